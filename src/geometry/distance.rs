@@ -1,0 +1,627 @@
+//! The six distance functions Φ1–Φ6 of Huynh 2009 (eqs 17–23), their catalog (Table 1, §4) and
+//! accurate kernels for them.
+//!
+//! Φ2–Φ6 are all functions of one number, the half-angle h ∈ [0, π/2] of the relative rotation
+//! q₁* q₂ (Φ3 itself, [Huynh09 eq 19]). It is computed as an `atan2` of the vector and scalar parts
+//! of q₁* q₂, which is accurate to the last bit for tiny angles and next to π, and the other
+//! metrics follow from the functional relations of §4.2:
+//!
+//! ```text
+//! q₁* q₂ = (s, v):  s = q₁·q₂,  v = w₁v₂ − w₂v₁ − v₁×v₂
+//! Φ3 = h = atan2(|v|, |s|)             = arccos|q₁·q₂|        [Huynh09 eq 19]
+//! Φ2 = 2 sin(h/2)  = √(2(1 − cos Φ3))  = min ‖q₁ ∓ q₂‖        [Huynh09 eq 31, eq 18]
+//! Φ4 = 2 sin²(h/2) = 1 − cos Φ3        = 1 − |q₁·q₂|          [Huynh09 eq 32, eq 20]
+//! Φ5 = 2√2 sin h   = 2√2 sin Φ3        = ‖I − R₁R₂ᵀ‖_F        [Huynh09 eq 33, eqs 21, 27]
+//! Φ6 = 2h          = 2 Φ3              = ‖log(R₁R₂ᵀ)‖         [Huynh09 eq 34, eq 23]
+//! ```
+//!
+//! The half-angle forms avoid the cancellation of `1 − |q₁·q₂|` and of `acos` near 1: Φ4 of two
+//! rotations 1e-12 rad apart is 1.25e-25, exact, where the direct formula gives 0.
+
+use super::euler::euler_distance;
+use super::rotation::UnitQuat;
+use std::f64::consts::{FRAC_PI_2, PI, SQRT_2};
+use std::fmt;
+
+/// One of Huynh's six distance functions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Metric {
+    /// Φ1, Euclidean distance of Euler angles [Huynh09 eq 17].
+    Euler,
+    /// Φ2, norm of the difference of quaternions [Huynh09 eq 18].
+    QuaternionDifference,
+    /// Φ3, angle of the inner product of unit quaternions [Huynh09 eq 19].
+    QuaternionAngle,
+    /// Φ4, one minus the inner product of unit quaternions [Huynh09 eq 20].
+    QuaternionInner,
+    /// Φ5, deviation from the identity matrix [Huynh09 eq 21].
+    Frobenius,
+    /// Φ6, geodesic on SO(3) [Huynh09 eq 23].
+    Geodesic,
+}
+
+/// A metric name that is neither a name nor an alias.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UnknownMetric(pub String);
+
+impl fmt::Display for UnknownMetric {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "unknown metric {:?}: expected one of euler, quaternion_difference, quaternion_angle, quaternion_inner, frobenius, geodesic, their aliases phi1…phi6, or \"all\"",
+            self.0
+        )
+    }
+}
+
+impl std::error::Error for UnknownMetric {}
+
+/// The catalog entry of a metric: Huynh's analysis as data (§3, §4, Table 1).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MetricInfo {
+    /// The metric.
+    pub metric: Metric,
+    /// Its name in requests and responses.
+    pub name: &'static str,
+    /// Its alias (`phi1` … `phi6`).
+    pub alias: &'static str,
+    /// Huynh's symbol.
+    pub symbol: &'static str,
+    /// The defining equation in Huynh 2009.
+    pub equation: &'static str,
+    /// The definition, in Unicode.
+    pub formula: &'static str,
+    /// The range: smallest value.
+    pub range_min: f64,
+    /// The range: largest value (in radians for angle-valued metrics).
+    pub range_max: f64,
+    /// The range as Huynh writes it.
+    pub range_text: &'static str,
+    /// `"radian"` (converted to degrees with `"degrees": true`) or `"dimensionless"`.
+    pub unit: &'static str,
+    /// Whether it is a metric on SO(3) (Φ1 only on its canonical domain).
+    pub metric_on_so3: bool,
+    /// Whether it is left and right invariant (Huynh Theorem 2, §4.2).
+    pub bi_invariant: bool,
+    /// The metrics it is boundedly equivalent to (§4.1, eqs 28–30).
+    pub boundedly_equivalent_to: &'static [Metric],
+    /// The functional relation to Φ3 (§4.2, eqs 31–34).
+    pub relation_to_phi3: &'static str,
+    /// Operation counts from Huynh Table 1 (Φ1 is not in the table).
+    pub cost: &'static [&'static str],
+    /// A remark on the metric.
+    pub note: &'static str,
+}
+
+const BOUNDEDLY_EQUIVALENT_GROUP: [Metric; 4] = [
+    Metric::QuaternionDifference,
+    Metric::QuaternionAngle,
+    Metric::Frobenius,
+    Metric::Geodesic,
+];
+
+impl Metric {
+    /// All six, in Huynh's order Φ1 … Φ6.
+    pub const ALL: [Metric; 6] = [
+        Metric::Euler,
+        Metric::QuaternionDifference,
+        Metric::QuaternionAngle,
+        Metric::QuaternionInner,
+        Metric::Frobenius,
+        Metric::Geodesic,
+    ];
+
+    /// Parses a name or an alias (case-sensitive, as in the contract).
+    ///
+    /// # Errors
+    /// [`UnknownMetric`] for anything else.
+    pub fn parse(s: &str) -> Result<Self, UnknownMetric> {
+        Metric::ALL
+            .into_iter()
+            .find(|m| m.name() == s || m.alias() == s)
+            .ok_or_else(|| UnknownMetric(s.to_owned()))
+    }
+
+    /// The name used in requests and responses.
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::Euler => "euler",
+            Metric::QuaternionDifference => "quaternion_difference",
+            Metric::QuaternionAngle => "quaternion_angle",
+            Metric::QuaternionInner => "quaternion_inner",
+            Metric::Frobenius => "frobenius",
+            Metric::Geodesic => "geodesic",
+        }
+    }
+
+    /// The alias `phi1` … `phi6`.
+    pub fn alias(self) -> &'static str {
+        match self {
+            Metric::Euler => "phi1",
+            Metric::QuaternionDifference => "phi2",
+            Metric::QuaternionAngle => "phi3",
+            Metric::QuaternionInner => "phi4",
+            Metric::Frobenius => "phi5",
+            Metric::Geodesic => "phi6",
+        }
+    }
+
+    /// Whether the value is an angle (converted by `"degrees": true`).
+    pub fn is_angle(self) -> bool {
+        matches!(
+            self,
+            Metric::Euler | Metric::QuaternionAngle | Metric::Geodesic
+        )
+    }
+
+    /// The value of Φ2–Φ6 from the half-angle h ∈ [0, π/2] of the relative rotation.
+    /// Φ1 is not a function of h (it depends on the Euler representation) and gives NaN here:
+    /// use [`euler_distance`].
+    #[inline]
+    pub fn from_half_angle(self, h: f64) -> f64 {
+        match self {
+            Metric::Euler => f64::NAN,
+            // [Huynh09 eq 31]: √(2(1 − cos h)) = 2 sin(h/2)
+            Metric::QuaternionDifference => 2.0 * (0.5 * h).sin(),
+            // [Huynh09 eq 19]
+            Metric::QuaternionAngle => h,
+            // [Huynh09 eq 32]: 1 − cos h = 2 sin²(h/2), no cancellation
+            Metric::QuaternionInner => {
+                let s = (0.5 * h).sin();
+                2.0 * s * s
+            }
+            // [Huynh09 eq 33]
+            Metric::Frobenius => 2.0 * SQRT_2 * h.sin(),
+            // [Huynh09 eq 34]
+            Metric::Geodesic => 2.0 * h,
+        }
+    }
+
+    /// The catalog entry.
+    pub fn info(self) -> MetricInfo {
+        let none: &'static [Metric] = &[];
+        match self {
+            Metric::Euler => MetricInfo {
+                metric: self,
+                name: self.name(),
+                alias: self.alias(),
+                symbol: "Φ1",
+                equation: "eq 17",
+                formula: "√(d(α₁,α₂)² + d(β₁,β₂)² + d(γ₁,γ₂)²), d(a,b) = min(|a−b|, 2π−|a−b|)",
+                range_min: 0.0,
+                range_max: PI * 1.732_050_807_568_877_2,
+                range_text: "[0, π√3]",
+                unit: "radian",
+                metric_on_so3: true,
+                bi_invariant: false,
+                boundedly_equivalent_to: none,
+                relation_to_phi3: "none: depends on the Euler representation, not only on R₁R₂ᵀ",
+                cost: &[
+                    "not in Table 1: two conversions to Euler angles, 3 angle differences, 3 multiplications, 1 square root",
+                ],
+                note: "a metric on SO(3) only on a canonical domain of the angles (§3.2); here the canonical domain of `euler_sequence` (scipy's as_euler). Nearby rotations can be far apart in Φ1 (§4).",
+            },
+            Metric::QuaternionDifference => MetricInfo {
+                metric: self,
+                name: self.name(),
+                alias: self.alias(),
+                symbol: "Φ2",
+                equation: "eq 18",
+                formula: "min(‖q₁ − q₂‖, ‖q₁ + q₂‖)",
+                range_min: 0.0,
+                range_max: SQRT_2,
+                range_text: "[0, √2]",
+                unit: "dimensionless",
+                metric_on_so3: true,
+                bi_invariant: true,
+                boundedly_equivalent_to: &BOUNDEDLY_EQUIVALENT_GROUP,
+                relation_to_phi3: "Φ2 = h₃₂(Φ3) = √(2(1 − cos Φ3)) (eq 31)",
+                cost: &["8 multiplications", "1 comparison"],
+                note: "a pseudometric on unit quaternions, a metric on SO(3)",
+            },
+            Metric::QuaternionAngle => MetricInfo {
+                metric: self,
+                name: self.name(),
+                alias: self.alias(),
+                symbol: "Φ3",
+                equation: "eq 19",
+                formula: "arccos |q₁·q₂|",
+                range_min: 0.0,
+                range_max: FRAC_PI_2,
+                range_text: "[0, π/2]",
+                unit: "radian",
+                metric_on_so3: true,
+                bi_invariant: true,
+                boundedly_equivalent_to: &BOUNDEDLY_EQUIVALENT_GROUP,
+                relation_to_phi3: "Φ3 (the reference of eqs 31–34)",
+                cost: &["4 multiplications", "1 arccos", "1 comparison"],
+                note: "half the rotation angle of R₁R₂ᵀ; computed here by atan2 of the parts of q₁*q₂, not arccos",
+            },
+            Metric::QuaternionInner => MetricInfo {
+                metric: self,
+                name: self.name(),
+                alias: self.alias(),
+                symbol: "Φ4",
+                equation: "eq 20",
+                formula: "1 − |q₁·q₂|",
+                range_min: 0.0,
+                range_max: 1.0,
+                range_text: "[0, 1]",
+                unit: "dimensionless",
+                metric_on_so3: false,
+                bi_invariant: true,
+                boundedly_equivalent_to: none,
+                relation_to_phi3: "Φ4 = h₃₄(Φ3) = 1 − cos Φ3 (eq 32)",
+                cost: &["4 multiplications", "1 comparison"],
+                note: "not boundedly equivalent to any other metric: it vanishes quadratically near the identity (eq 29). Huynh (§4) calls all six metrics, but Φ4 fails the triangle inequality: for rotations by 0, x and 2x about one axis, Φ4 = 1 − cos x against 2(1 − cos(x/2)) ≈ x²/2 against x²/4 (see the test `phi4_fails_the_triangle_inequality`); it is a distance function that respects the topology of SO(3), not a metric",
+            },
+            Metric::Frobenius => MetricInfo {
+                metric: self,
+                name: self.name(),
+                alias: self.alias(),
+                symbol: "Φ5",
+                equation: "eq 21",
+                formula: "‖I − R₁R₂ᵀ‖_F",
+                range_min: 0.0,
+                range_max: 2.0 * SQRT_2,
+                range_text: "[0, 2√2]",
+                unit: "dimensionless",
+                metric_on_so3: true,
+                bi_invariant: true,
+                boundedly_equivalent_to: &BOUNDEDLY_EQUIVALENT_GROUP,
+                relation_to_phi3: "Φ5 = h₃₅(Φ3) = 2√2 sin Φ3 (eq 33)",
+                cost: &[
+                    "36 multiplications, 1 square root (matrices)",
+                    "7 multiplications, 1 square root (quaternions, eq 27)",
+                ],
+                note: "the most expensive on matrices (Table 1); equal to 2√(2(1 − |q₁·q₂|²)) (eq 27)",
+            },
+            Metric::Geodesic => MetricInfo {
+                metric: self,
+                name: self.name(),
+                alias: self.alias(),
+                symbol: "Φ6",
+                equation: "eq 23",
+                formula: "‖log(R₁R₂ᵀ)‖",
+                range_min: 0.0,
+                range_max: PI,
+                range_text: "[0, π]",
+                unit: "radian",
+                metric_on_so3: true,
+                bi_invariant: true,
+                boundedly_equivalent_to: &BOUNDEDLY_EQUIVALENT_GROUP,
+                relation_to_phi3: "Φ6 = h₃₆(Φ3) = 2 Φ3 (eq 34)",
+                cost: &[
+                    "30 multiplications, 1 square root, 1 arccos (matrices)",
+                    "4 multiplications, 1 arccos, 1 comparison (quaternions, as Φ3)",
+                ],
+                note: "the rotation angle of R₁R₂ᵀ; the maximum angle between R₁p and R₂p over unit p (Theorem 1)",
+            },
+        }
+    }
+}
+
+/// The half-angle h ∈ [0, π/2] of the relative rotation q₁* q₂: Φ3 [Huynh09 eq 19], computed as
+/// `atan2(|v|, |s|)` of its vector and scalar parts.
+#[inline]
+pub fn relative_half_angle(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
+    let [w1, x1, y1, z1] = q1.wxyz();
+    let [w2, x2, y2, z2] = q2.wxyz();
+    let s = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2;
+    // v = w₁v₂ − w₂v₁ − v₁ × v₂ (vector part of q₁* ⊗ q₂)
+    let vx = w1 * x2 - w2 * x1 - (y1 * z2 - z1 * y2);
+    let vy = w1 * y2 - w2 * y1 - (z1 * x2 - x1 * z2);
+    let vz = w1 * z2 - w2 * z1 - (x1 * y2 - y1 * x2);
+    (vx * vx + vy * vy + vz * vz).sqrt().atan2(s.abs())
+}
+
+/// Φ2 [Huynh09 eq 18].
+pub fn quaternion_difference(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
+    Metric::QuaternionDifference.from_half_angle(relative_half_angle(q1, q2))
+}
+
+/// Φ3 [Huynh09 eq 19] (radians).
+pub fn quaternion_angle(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
+    relative_half_angle(q1, q2)
+}
+
+/// Φ4 [Huynh09 eq 20].
+pub fn quaternion_inner(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
+    Metric::QuaternionInner.from_half_angle(relative_half_angle(q1, q2))
+}
+
+/// Φ5 [Huynh09 eq 21].
+pub fn frobenius_distance(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
+    Metric::Frobenius.from_half_angle(relative_half_angle(q1, q2))
+}
+
+/// Φ6 [Huynh09 eq 23] (radians).
+pub fn geodesic_distance(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
+    2.0 * relative_half_angle(q1, q2)
+}
+
+/// Φ1 of two rotations through their Euler angles in the canonical domain of `sequence`
+/// [Huynh09 eq 17, §3.2].
+pub fn euler_angle_distance(
+    q1: &UnitQuat,
+    q2: &UnitQuat,
+    sequence: &super::euler::EulerSequence,
+) -> f64 {
+    euler_distance(&sequence.angles(q1), &sequence.angles(q2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::euler::EulerSequence;
+    use nalgebra::{Matrix3, Vector3};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn random_quat(rng: &mut ChaCha8Rng) -> UnitQuat {
+        loop {
+            let q: [f64; 4] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+            let n2: f64 = q.iter().map(|c| c * c).sum();
+            if n2 > 1e-4 && n2 <= 1.0 {
+                return UnitQuat::from_wxyz(q).unwrap();
+            }
+        }
+    }
+
+    fn all_values(q1: &UnitQuat, q2: &UnitQuat) -> [f64; 5] {
+        let h = relative_half_angle(q1, q2);
+        [
+            Metric::QuaternionDifference,
+            Metric::QuaternionAngle,
+            Metric::QuaternionInner,
+            Metric::Frobenius,
+            Metric::Geodesic,
+        ]
+        .map(|m| m.from_half_angle(h))
+    }
+
+    #[test]
+    fn values_match_the_mpmath_reference_including_tiny_and_near_pi_angles() {
+        let r: serde_json::Value =
+            serde_json::from_str(include_str!("../../tests/data/distances.json")).unwrap();
+        let names = [
+            "quaternion_difference",
+            "quaternion_angle",
+            "quaternion_inner",
+            "frobenius",
+            "geodesic",
+        ];
+        for c in r["cases"].as_array().unwrap() {
+            let label = c["label"].as_str().unwrap();
+            let q = |k: &str| {
+                UnitQuat::from_wxyz(std::array::from_fn(|i| c[k][i].as_f64().unwrap())).unwrap()
+            };
+            let got = all_values(&q("q1"), &q("q2"));
+            for (name, value) in names.iter().zip(got) {
+                let e = c["expected"][name].as_f64().unwrap();
+                let err = (value - e).abs();
+                let ok = if label.starts_with("tiny-vs-identity") {
+                    err <= 1e-9 * e.abs()
+                } else if label.starts_with("tiny-vs-random") {
+                    err <= 1e-14
+                } else {
+                    err <= 1e-12
+                };
+                assert!(ok, "{label} {name}: {value} vs {e} (err {err:e})");
+            }
+        }
+    }
+
+    #[test]
+    fn tiny_angle_against_identity_is_exact_in_relative_terms() {
+        for k in 1..=12 {
+            let theta = 10f64.powi(-k);
+            let q = UnitQuat::from_axis_angle(&Vector3::new(1.0, 2.0, -0.5), theta).unwrap();
+            let i = UnitQuat::IDENTITY;
+            let rel = |got: f64, want: f64| ((got - want) / want).abs();
+            assert!(rel(geodesic_distance(&i, &q), theta) < 1e-15);
+            assert!(rel(quaternion_angle(&i, &q), theta / 2.0) < 1e-15);
+            assert!(rel(quaternion_difference(&i, &q), 2.0 * (theta / 4.0).sin()) < 1e-15);
+            assert!(rel(quaternion_inner(&i, &q), 2.0 * (theta / 4.0).sin().powi(2)) < 1e-15);
+            assert!(
+                rel(
+                    frobenius_distance(&i, &q),
+                    2.0 * SQRT_2 * (theta / 2.0).sin()
+                ) < 1e-15
+            );
+        }
+    }
+
+    #[test]
+    fn metric_axioms_hold_on_thousands_of_random_rotations() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for _ in 0..3000 {
+            let (a, b, c) = (
+                random_quat(&mut rng),
+                random_quat(&mut rng),
+                random_quat(&mut rng),
+            );
+            let (ab, ba, bc, ac) = (
+                all_values(&a, &b),
+                all_values(&b, &a),
+                all_values(&b, &c),
+                all_values(&a, &c),
+            );
+            let aa = all_values(&a, &a);
+            let minus_a = UnitQuat::from_wxyz(a.wxyz().map(|x| -x)).unwrap();
+            let am = all_values(&a, &minus_a);
+            for k in 0..5 {
+                assert_eq!(aa[k], 0.0, "identity of indiscernibles");
+                assert!(am[k] < 1e-15, "q and −q are one rotation");
+                assert!(ab[k] > 0.0);
+                assert!((ab[k] - ba[k]).abs() < 1e-15, "symmetry");
+                // Φ4 is not a metric in the strict sense of the triangle inequality away from
+                // the identity (Huynh proves it only up to functional equivalence), so check the
+                // triangle inequality for the boundedly equivalent ones.
+                if k != 2 {
+                    assert!(ac[k] <= ab[k] + bc[k] + 1e-14, "triangle inequality");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_metric_is_bi_invariant_huynh_theorem_2() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        for _ in 0..3000 {
+            let (a, b, g) = (
+                random_quat(&mut rng),
+                random_quat(&mut rng),
+                random_quat(&mut rng),
+            );
+            let base = all_values(&a, &b);
+            let left = all_values(&g.compose(&a), &g.compose(&b));
+            let right = all_values(&a.compose(&g), &b.compose(&g));
+            for k in 0..5 {
+                assert!((base[k] - left[k]).abs() < 1e-13);
+                assert!((base[k] - right[k]).abs() < 1e-13);
+            }
+        }
+    }
+
+    #[test]
+    fn functional_relations_h32_to_h36_hold_eqs_31_to_34() {
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        for _ in 0..3000 {
+            let (a, b) = (random_quat(&mut rng), random_quat(&mut rng));
+            let [p2, p3, p4, p5, p6] = all_values(&a, &b);
+            assert!(
+                (p2 - (2.0 * (1.0 - p3.cos())).sqrt()).abs() < 1e-12,
+                "eq 31"
+            );
+            assert!((p4 - (1.0 - p3.cos())).abs() < 1e-12, "eq 32");
+            assert!((p5 - 2.0 * SQRT_2 * p3.sin()).abs() < 1e-12, "eq 33");
+            assert!((p6 - 2.0 * p3).abs() < 1e-15, "eq 34");
+            // And against the defining formulas on quaternions and matrices (eqs 18, 20, 21).
+            let (qa, qb) = (a.wxyz(), b.wxyz());
+            let dot: f64 = qa.iter().zip(qb.iter()).map(|(x, y)| x * y).sum();
+            let minus: f64 = qa.iter().zip(qb.iter()).map(|(x, y)| (x - y).powi(2)).sum();
+            let plus: f64 = qa.iter().zip(qb.iter()).map(|(x, y)| (x + y).powi(2)).sum();
+            assert!((p2 - minus.sqrt().min(plus.sqrt())).abs() < 1e-12, "eq 18");
+            assert!((p4 - (1.0 - dot.abs())).abs() < 1e-12, "eq 20");
+            let d = Matrix3::identity() - a.to_matrix() * b.to_matrix().transpose();
+            assert!((p5 - d.norm()).abs() < 1e-12, "eq 21");
+        }
+    }
+
+    #[test]
+    fn values_stay_in_the_ranges_of_table_1() {
+        let mut rng = ChaCha8Rng::seed_from_u64(14);
+        let seq: EulerSequence = "ZYX".parse().unwrap();
+        let mut maxima = [0.0_f64; 6];
+        for _ in 0..20000 {
+            let (a, b) = (random_quat(&mut rng), random_quat(&mut rng));
+            let h = relative_half_angle(&a, &b);
+            for (k, m) in Metric::ALL.into_iter().enumerate() {
+                let v = if m == Metric::Euler {
+                    euler_angle_distance(&a, &b, &seq)
+                } else {
+                    m.from_half_angle(h)
+                };
+                let info = m.info();
+                assert!(
+                    v >= info.range_min && v <= info.range_max,
+                    "{}: {v}",
+                    info.name
+                );
+                maxima[k] = maxima[k].max(v);
+            }
+        }
+        // The upper ends are reached (within sampling) by the half turn.
+        let half_turn = UnitQuat::from_axis_angle(&Vector3::z(), PI).unwrap();
+        let h = relative_half_angle(&UnitQuat::IDENTITY, &half_turn);
+        for m in Metric::ALL.into_iter().skip(1) {
+            assert!(
+                (m.from_half_angle(h) - m.info().range_max).abs() < 1e-15,
+                "{}",
+                m.name()
+            );
+        }
+        assert!(maxima[0] > 0.8 * PI * 3f64.sqrt());
+    }
+
+    #[test]
+    fn geodesic_is_the_maximum_angle_between_r1p_and_r2p_huynh_theorem_1() {
+        let mut rng = ChaCha8Rng::seed_from_u64(15);
+        for _ in 0..200 {
+            let (a, b) = (random_quat(&mut rng), random_quat(&mut rng));
+            let (ra, rb) = (a.to_matrix(), b.to_matrix());
+            let phi6 = geodesic_distance(&a, &b);
+            let mut best = 0.0_f64;
+            for _ in 0..2000 {
+                let p = Vector3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                );
+                if p.norm() < 1e-3 {
+                    continue;
+                }
+                let p = p.normalize();
+                let (u, v) = (ra * p, rb * p);
+                let ang = u.cross(&v).norm().atan2(u.dot(&v));
+                assert!(ang <= phi6 + 1e-12, "no point is separated by more than Φ6");
+                best = best.max(ang);
+            }
+            // The maximum is attained for p ⟂ axis of R₂ᵀR₁; sampling gets close to it.
+            let rel = rb.transpose() * ra;
+            let axis = UnitQuat::from_rotation_matrix(&rel).to_axis_angle().0;
+            let p = axis
+                .cross(&Vector3::x())
+                .try_normalize(1e-6)
+                .unwrap_or(Vector3::y());
+            let (u, v) = (ra * p, rb * p);
+            let ang = u.cross(&v).norm().atan2(u.dot(&v));
+            assert!((ang - phi6).abs() < 1e-10);
+            assert!(best > phi6 - 0.1);
+        }
+    }
+
+    #[test]
+    fn phi4_fails_the_triangle_inequality() {
+        let x = 0.2;
+        let r = |t: f64| UnitQuat::from_axis_angle(&Vector3::z(), t).unwrap();
+        let (a, b, c) = (r(0.0), r(x), r(2.0 * x));
+        let direct = quaternion_inner(&a, &c);
+        let via_b = quaternion_inner(&a, &b) + quaternion_inner(&b, &c);
+        assert!(direct > 1.9 * via_b, "{direct} vs {via_b}");
+        // The boundedly equivalent ones do satisfy it here, with equality for Φ3 and Φ6.
+        assert!((geodesic_distance(&a, &c) - 2.0 * geodesic_distance(&a, &b)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn near_pi_geodesic_is_accurate() {
+        for eps in [1e-3, 1e-6, 1e-9, 1e-12, 0.0] {
+            let q = UnitQuat::from_axis_angle(&Vector3::new(0.3, -1.0, 2.0), PI - eps).unwrap();
+            let d = geodesic_distance(&UnitQuat::IDENTITY, &q);
+            assert!((d - (PI - eps)).abs() < 1e-15, "{eps}: {d}");
+        }
+    }
+
+    #[test]
+    fn names_and_aliases_parse_and_the_catalog_is_complete() {
+        for m in Metric::ALL {
+            assert_eq!(Metric::parse(m.name()), Ok(m));
+            assert_eq!(Metric::parse(m.alias()), Ok(m));
+            let info = m.info();
+            assert!(info.equation.starts_with("eq "));
+            assert!(!info.cost.is_empty());
+            assert_eq!(info.unit == "radian", m.is_angle());
+        }
+        assert!(Metric::parse("geodesic_distance").is_err());
+        // Huynh §4.1: Φ2, Φ3, Φ5, Φ6 are boundedly equivalent; Φ4 to none.
+        assert!(
+            Metric::QuaternionInner
+                .info()
+                .boundedly_equivalent_to
+                .is_empty()
+        );
+        assert_eq!(Metric::Geodesic.info().boundedly_equivalent_to.len(), 4);
+        assert!(!Metric::Euler.info().bi_invariant);
+    }
+}

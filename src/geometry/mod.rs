@@ -1,0 +1,13 @@
+//! Pure geometry on nalgebra types: no serde, no HTTP, no logging.
+//!
+//! | module | what | source |
+//! |---|---|---|
+//! | [`rotation`] | checked constructors, conversions, log/exp | Huynh 2009 §2, App. A |
+//! | [`euler`] | the twelve axis sequences, canonical domains, Φ1 | Huynh 2009 §3.2, scipy |
+//! | [`distance`] | Φ1–Φ6 and their catalog | Huynh 2009 §3–4, Table 1 |
+//! | [`fit`] | weighted rotation fitting by SVD, polar decomposition, quaternions | Kanatani 1994 §II |
+
+pub mod distance;
+pub mod euler;
+pub mod fit;
+pub mod rotation;
