@@ -1,0 +1,195 @@
+//! `POST /v1/rotations/convert`: a rotation batch into every representation.
+
+use super::batch::{Mat3, Quat4, RotationBatch, Vec3, map_indices, parse_sequence, to_rotations};
+use super::error::{ApiError, ErrorResponses};
+use super::extract::run_json;
+use super::state::AppState;
+use axum::body::Bytes;
+use axum::extract::State;
+use axum::extract::rejection::BytesRejection;
+use axum::http::HeaderMap;
+use axum::response::Response;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+/// A target representation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Representation {
+    /// Canonical unit quaternions.
+    Quaternion,
+    /// Row-major rotation matrices.
+    Matrix,
+    /// Rotation vectors θu, θ ∈ [0, π].
+    RotationVector,
+    /// `[ux, uy, uz, θ]` with a unit axis and θ ∈ [0, π]; the identity gives axis (1, 0, 0).
+    AxisAngle,
+    /// Euler angles of `euler_sequence` in its canonical domain (scipy's `as_euler`).
+    Euler,
+}
+
+/// One representation or a list of them.
+#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[serde(untagged)]
+pub enum RepresentationSelection {
+    /// One representation.
+    One(Representation),
+    /// Several.
+    Many(Vec<Representation>),
+}
+
+/// A conversion request.
+#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ConvertRequest {
+    /// The rotations to convert.
+    pub rotations: RotationBatch,
+    /// The representations wanted. Default: quaternion, matrix, rotation_vector, axis_angle,
+    /// and euler when `euler_sequence` is given.
+    pub to: Option<RepresentationSelection>,
+    /// The sequence of the `euler` output (default: the input's, when the input is Euler angles).
+    #[schema(example = "xyz")]
+    pub euler_sequence: Option<String>,
+    /// Output quaternions as `[x, y, z, w]`.
+    #[serde(default)]
+    pub scalar_last: bool,
+    /// Angles in and out in degrees.
+    #[serde(default)]
+    pub degrees: bool,
+}
+
+/// A conversion response: only the requested keys.
+#[derive(Debug, Clone, Default, Serialize, ToSchema)]
+pub struct ConvertResponse {
+    /// Number of rotations.
+    pub count: usize,
+    /// Canonical quaternions (w ≥ 0; when w = 0 the first non-zero of x, y, z positive).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    pub quaternions: Option<Vec<Quat4>>,
+    /// Row-major matrices.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Vec<Vec<Vec<f64>>>>)]
+    pub matrices: Option<Vec<Mat3>>,
+    /// Rotation vectors.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    pub rotation_vectors: Option<Vec<Vec3>>,
+    /// Axis–angle `[ux, uy, uz, θ]`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    pub axis_angles: Option<Vec<Quat4>>,
+    /// Euler angles of `euler_sequence`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    pub euler: Option<Vec<Vec3>>,
+    /// The sequence of `euler`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub euler_sequence: Option<String>,
+}
+
+/// Computes a conversion.
+pub fn compute_convert(req: ConvertRequest, max_items: usize) -> Result<ConvertResponse, ApiError> {
+    let q = to_rotations(&req.rotations, "/rotations", req.degrees, max_items)?;
+    let wanted: Vec<Representation> = match &req.to {
+        Some(RepresentationSelection::One(r)) => vec![*r],
+        Some(RepresentationSelection::Many(v)) if v.is_empty() => {
+            return Err(ApiError::invalid("/to", "at least one representation is needed"));
+        }
+        Some(RepresentationSelection::Many(v)) => v.clone(),
+        None => {
+            let mut v = vec![
+                Representation::Quaternion,
+                Representation::Matrix,
+                Representation::RotationVector,
+                Representation::AxisAngle,
+            ];
+            if req.euler_sequence.is_some() {
+                v.push(Representation::Euler);
+            }
+            v
+        }
+    };
+    let deg = if req.degrees {
+        180.0 / std::f64::consts::PI
+    } else {
+        1.0
+    };
+    let n = q.len();
+    let q = &q;
+    let mut out = ConvertResponse {
+        count: n,
+        ..Default::default()
+    };
+    for r in wanted {
+        match r {
+            Representation::Quaternion => {
+                let last = req.scalar_last;
+                out.quaternions = Some(map_indices(n, |i| {
+                    let [w, x, y, z] = q[i].canonical();
+                    if last { [x, y, z, w] } else { [w, x, y, z] }
+                }));
+            }
+            Representation::Matrix => {
+                out.matrices = Some(map_indices(n, |i| {
+                    let m = q[i].to_matrix();
+                    std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]))
+                }));
+            }
+            Representation::RotationVector => {
+                out.rotation_vectors = Some(map_indices(n, |i| {
+                    let v = q[i].to_rotation_vector();
+                    [v[0] * deg, v[1] * deg, v[2] * deg]
+                }));
+            }
+            Representation::AxisAngle => {
+                out.axis_angles = Some(map_indices(n, |i| {
+                    let (a, t) = q[i].to_axis_angle();
+                    [a[0], a[1], a[2], t * deg]
+                }));
+            }
+            Representation::Euler => {
+                let seq = match (&req.euler_sequence, req.rotations.euler_sequence()) {
+                    (Some(s), _) => parse_sequence(Some(s), "/euler_sequence")?,
+                    (None, Some(s)) => s,
+                    (None, None) => {
+                        return Err(ApiError::invalid(
+                            "/euler_sequence",
+                            "euler output needs euler_sequence (e.g. \"ZYX\" or \"xyz\")",
+                        ));
+                    }
+                };
+                out.euler = Some(map_indices(n, |i| {
+                    let a = seq.angles(&q[i]);
+                    [a[0] * deg, a[1] * deg, a[2] * deg]
+                }));
+                out.euler_sequence = Some(seq.to_string());
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Converts a rotation batch to the requested representations.
+#[utoipa::path(
+    post,
+    path = "/v1/rotations/convert",
+    tag = "rotations",
+    request_body(content = ConvertRequest, description = "A rotation batch and the representations wanted", content_type = "application/json",
+        example = json!({"rotations": {"euler": [[0.1, 0.2, 0.3]], "sequence": "ZYX"}, "to": ["quaternion", "matrix", "rotation_vector", "axis_angle", "euler"], "euler_sequence": "xyz"})),
+    responses(
+        (status = 200, description = "The rotations in each requested representation", body = ConvertResponse),
+        ErrorResponses
+    )
+)]
+pub async fn convert(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    body: Result<Bytes, BytesRejection>,
+) -> Response {
+    let max_items = state.config.max_items;
+    run_json(&state, &headers, body, move |req: ConvertRequest| {
+        compute_convert(req, max_items)
+    })
+    .await
+}
