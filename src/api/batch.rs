@@ -26,14 +26,14 @@ pub type Vec3 = [f64; 3];
 pub struct RotationBatch {
     /// Quaternions `[w, x, y, z]` (scalar first, as in both papers), or `[x, y, z, w]` with
     /// `scalar_last`. Any non-zero finite length is normalised; q and −q are one rotation.
-    #[schema(value_type = Option<Vec<Vec<f64>>>, min_items = 1)]
+    #[schema(value_type = Option<Vec<super::schema::Quaternion>>, min_items = 1)]
     pub quaternions: Option<Vec<Quat4>>,
     /// Read `quaternions` as `[x, y, z, w]`.
     #[serde(default)]
     pub scalar_last: bool,
     /// Row-major rotation matrices; each must satisfy max |RᵀR − I| ≤ `tolerance` and det > 0
     /// unless `orthonormalize` is set.
-    #[schema(value_type = Option<Vec<Vec<Vec<f64>>>>, min_items = 1)]
+    #[schema(value_type = Option<Vec<super::schema::Matrix3>>, min_items = 1)]
     pub matrices: Option<Vec<Mat3>>,
     /// Tolerance on max |RᵀR − I| for `matrices` (default 1e-6).
     #[schema(minimum = 0.0)]
@@ -43,13 +43,13 @@ pub struct RotationBatch {
     #[serde(default)]
     pub orthonormalize: bool,
     /// Rotation vectors: axis times angle (radians, or degrees with `"degrees": true`).
-    #[schema(value_type = Option<Vec<Vec<f64>>>, min_items = 1)]
+    #[schema(value_type = Option<Vec<super::schema::Vector3>>, min_items = 1)]
     pub rotation_vectors: Option<Vec<Vec3>>,
     /// Axis–angle pairs `[ax, ay, az, angle]`; the axis may have any non-zero length.
-    #[schema(value_type = Option<Vec<Vec<f64>>>, min_items = 1)]
+    #[schema(value_type = Option<Vec<super::schema::AxisAngle>>, min_items = 1)]
     pub axis_angles: Option<Vec<Quat4>>,
     /// Euler angles `[a, b, c]` of the axis sequence `sequence`.
-    #[schema(value_type = Option<Vec<Vec<f64>>>, min_items = 1)]
+    #[schema(value_type = Option<Vec<super::schema::Vector3>>, min_items = 1)]
     pub euler: Option<Vec<Vec3>>,
     /// The Euler axis sequence, as in scipy: upper case intrinsic (`"ZYX"`), lower case
     /// extrinsic (`"xyz"`), Tait–Bryan or proper (`"ZXZ"`). Required with `euler`.
@@ -159,7 +159,10 @@ pub fn to_rotations(
     let pointer = format!("{at}/{key}");
     let n = batch.len();
     if n == 0 {
-        return Err(ApiError::invalid(pointer, "empty batch: at least one rotation is needed"));
+        return Err(ApiError::invalid(
+            pointer,
+            "empty batch: at least one rotation is needed",
+        ));
     }
     if n > max_items {
         return Err(ApiError::invalid(
@@ -187,7 +190,9 @@ pub fn to_rotations(
     }
     if let Some(m) = &batch.matrices {
         if batch.orthonormalize {
-            return convert_all(m, &pointer, |m| UnitQuat::from_matrix_orthonormalized(&mat3(m)));
+            return convert_all(m, &pointer, |m| {
+                UnitQuat::from_matrix_orthonormalized(&mat3(m))
+            });
         }
         let tol = batch.tolerance.unwrap_or(DEFAULT_MATRIX_TOLERANCE);
         if !(tol.is_finite() && tol >= 0.0) {
@@ -196,7 +201,9 @@ pub fn to_rotations(
                 RotationError::InvalidTolerance.to_string(),
             ));
         }
-        return convert_all(m, &pointer, |m| UnitQuat::from_matrix_checked(&mat3(m), tol));
+        return convert_all(m, &pointer, |m| {
+            UnitQuat::from_matrix_checked(&mat3(m), tol)
+        });
     }
     if let Some(v) = &batch.rotation_vectors {
         return convert_all(v, &pointer, |v| {

@@ -65,23 +65,23 @@ pub struct ConvertResponse {
     pub count: usize,
     /// Canonical quaternions (w ≥ 0; when w = 0 the first non-zero of x, y, z positive).
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    #[schema(value_type = Option<Vec<super::schema::Quaternion>>)]
     pub quaternions: Option<Vec<Quat4>>,
     /// Row-major matrices.
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[schema(value_type = Option<Vec<Vec<Vec<f64>>>>)]
+    #[schema(value_type = Option<Vec<super::schema::Matrix3>>)]
     pub matrices: Option<Vec<Mat3>>,
     /// Rotation vectors.
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    #[schema(value_type = Option<Vec<super::schema::Vector3>>)]
     pub rotation_vectors: Option<Vec<Vec3>>,
     /// Axis–angle `[ux, uy, uz, θ]`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    #[schema(value_type = Option<Vec<super::schema::AxisAngle>>)]
     pub axis_angles: Option<Vec<Quat4>>,
     /// Euler angles of `euler_sequence`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    #[schema(value_type = Option<Vec<super::schema::Vector3>>)]
     pub euler: Option<Vec<Vec3>>,
     /// The sequence of `euler`.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -94,7 +94,10 @@ pub fn compute_convert(req: ConvertRequest, max_items: usize) -> Result<ConvertR
     let wanted: Vec<Representation> = match &req.to {
         Some(RepresentationSelection::One(r)) => vec![*r],
         Some(RepresentationSelection::Many(v)) if v.is_empty() => {
-            return Err(ApiError::invalid("/to", "at least one representation is needed"));
+            return Err(ApiError::invalid(
+                "/to",
+                "at least one representation is needed",
+            ));
         }
         Some(RepresentationSelection::Many(v)) => v.clone(),
         None => {

@@ -37,7 +37,10 @@ pub fn body_bytes(body: Result<Bytes, BytesRejection>, limit: usize) -> Result<B
         if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE {
             ApiError::too_large(limit)
         } else {
-            ApiError::malformed(format!("could not read the request body: {rejection}"), None)
+            ApiError::malformed(
+                format!("could not read the request body: {rejection}"),
+                None,
+            )
         }
     })
 }
@@ -71,34 +74,36 @@ fn pointer_of(path: &serde_path_to_error::Path) -> String {
 /// well-formed body of the wrong shape (a string or boolean where a number belongs, a missing
 /// field, an array of the wrong length) is 422.
 pub fn parse_json<T: DeserializeOwned>(body: &[u8]) -> Result<T, ApiError> {
-    match serde_json::from_slice::<T>(body) {
-        Ok(v) => Ok(v),
-        Err(fast_err) => {
-            let mut de = serde_json::Deserializer::from_slice(body);
-            match serde_path_to_error::deserialize::<_, T>(&mut de) {
-                // The value parsed: the fast path failed on what follows it.
-                Ok(_) => Err(ApiError::malformed(
-                    format!("{}", strip_position(&fast_err.to_string()))
-                        + &format!(" at line {}, column {}", fast_err.line(), fast_err.column()),
-                    None,
-                )),
-                Err(err) => {
-                    let pointer = pointer_of(err.path());
-                    let inner = err.inner();
-                    let message = strip_position(&inner.to_string());
-                    match inner.classify() {
-                        serde_json::error::Category::Data => Err(ApiError::invalid(pointer, message)),
-                        _ if message.contains("number out of range") => {
-                            Err(ApiError::invalid(pointer, message))
-                        }
-                        _ => Err(ApiError::malformed(
-                            format!("{message} at line {}, column {}", inner.line(), inner.column()),
-                            Some(pointer),
-                        )),
-                    }
-                }
-            }
+    let fast_err = match serde_json::from_slice::<T>(body) {
+        Ok(v) => return Ok(v),
+        Err(e) => e,
+    };
+    // Well-formed at all? A syntax error is 400 wherever it is.
+    if let Err(syntax) = serde_json::from_slice::<serde::de::IgnoredAny>(body)
+        && !strip_position(&syntax.to_string()).contains("number out of range")
+    {
+        {
+            return Err(ApiError::malformed(
+                format!(
+                    "{} at line {}, column {}",
+                    strip_position(&syntax.to_string()),
+                    syntax.line(),
+                    syntax.column()
+                ),
+                None,
+            ));
         }
+    }
+    let mut de = serde_json::Deserializer::from_slice(body);
+    match serde_path_to_error::deserialize::<_, T>(&mut de) {
+        Ok(_) => Err(ApiError::malformed(
+            strip_position(&fast_err.to_string()),
+            None,
+        )),
+        Err(err) => Err(ApiError::invalid(
+            pointer_of(err.path()),
+            strip_position(&err.inner().to_string()),
+        )),
     }
 }
 
@@ -147,9 +152,8 @@ where
         let req: Req = parse_json(&bytes)?;
         drop_early(bytes);
         let resp = work(req)?;
-        serde_json::to_vec(&resp).map_err(|e| {
-            ApiError::invalid("", format!("the result could not be serialised: {e}"))
-        })
+        serde_json::to_vec(&resp)
+            .map_err(|e| ApiError::invalid("", format!("the result could not be serialised: {e}")))
     };
     let result = if large {
         let span = tracing::Span::current();
