@@ -6,12 +6,14 @@
 //! | [`euler`] | the twelve axis sequences, canonical domains, Φ1 | Huynh 2009 §3.2, scipy |
 //! | [`distance`] | Φ1–Φ6 and their catalog | Huynh 2009 §3–4, Table 1 |
 //! | [`fit`] | weighted rotation fitting by SVD, polar decomposition, quaternions | Kanatani 1994 §II |
+//! | [`essential`] | essential-matrix decomposition G = h × R, the twisted pair | Kanatani 1994 §III–IV |
 //! | [`covariance`] | covariance of a rotation fitted to three vectors | Kanatani 1994 §V |
 //! | [`contour`] | iso-error grids of Φ6 and their contour lines | Huynh 2009 §5.1 |
 
 pub mod contour;
 pub mod covariance;
 pub mod distance;
+pub mod essential;
 pub mod euler;
 pub mod fit;
 pub mod rotation;
