@@ -17,6 +17,10 @@ pub enum LogFormat {
 #[derive(Debug, Clone, Parser)]
 #[command(name = "rotation-service", version, about)]
 pub struct Config {
+    /// What to do (default: serve).
+    #[command(subcommand)]
+    pub command: Option<Command>,
+
     /// Address to listen on.
     #[arg(long, env = "ROTSVC_BIND", default_value = "0.0.0.0:8080")]
     pub bind: SocketAddr,
@@ -39,9 +43,10 @@ pub struct Config {
     #[arg(long, env = "ROTSVC_LOG", default_value = "info")]
     pub log_filter: String,
 
-    /// Seconds a request may take before it is answered with 503.
-    #[arg(long, env = "ROTSVC_REQUEST_TIMEOUT", default_value_t = 120)]
-    pub request_timeout_secs: u64,
+    /// Milliseconds a `/v1` request may take before it is answered with 503 (2 minutes: a
+    /// million-pair request takes about a second).
+    #[arg(long, env = "ROTSVC_REQUEST_TIMEOUT_MS", default_value_t = 120_000)]
+    pub request_timeout_ms: u64,
 
     /// Requests processed at once; excess requests are shed with 503 and `Retry-After`.
     #[arg(long, env = "ROTSVC_CONCURRENCY_LIMIT", default_value_t = 256)]
@@ -51,10 +56,75 @@ pub struct Config {
     #[arg(long, env = "ROTSVC_SHUTDOWN_GRACE", default_value_t = 30)]
     pub shutdown_grace_secs: u64,
 
+    /// Seconds a client may take to send the request head (slow-client protection).
+    #[arg(long, env = "ROTSVC_HEADER_TIMEOUT", default_value_t = 10)]
+    pub header_timeout_secs: u64,
+
+    /// Seconds to keep serving (with `/readyz` at 503) after the shutdown signal before new
+    /// connections are refused, so load balancers can drain the instance.
+    #[arg(long, env = "ROTSVC_DRAIN", default_value_t = 0)]
+    pub drain_secs: u64,
+
+    /// API keys, comma-separated. When any key is configured (here or in `api_keys_file`),
+    /// every `/v1` route requires `Authorization: Bearer <key>`.
+    #[arg(
+        long,
+        env = "ROTSVC_API_KEYS",
+        value_delimiter = ',',
+        hide_env_values = true
+    )]
+    pub api_keys: Vec<String>,
+
+    /// A file with one API key per line (blank lines and `#` comments ignored).
+    #[arg(long, env = "ROTSVC_API_KEYS_FILE")]
+    pub api_keys_file: Option<std::path::PathBuf>,
+
+    /// Allowed CORS origins, comma-separated (`*` for any). None by default: no CORS headers.
+    #[arg(long, env = "ROTSVC_CORS_ORIGINS", value_delimiter = ',')]
+    pub cors_origins: Vec<String>,
+
+    /// Serve `/metrics` on this separate address instead of the main one.
+    #[arg(long, env = "ROTSVC_METRICS_BIND")]
+    pub metrics_bind: Option<SocketAddr>,
+
     /// Requests whose body is at least this many bytes are parsed and computed on the blocking
     /// pool, so the async workers stay free for health checks and small requests.
     #[arg(long, env = "ROTSVC_BLOCKING_THRESHOLD", default_value_t = 64 * 1024)]
     pub blocking_threshold: usize,
+}
+
+/// Commands other than serving.
+#[derive(Debug, Clone, clap::Subcommand)]
+pub enum Command {
+    /// Probe `GET /healthz` of a running instance on the configured bind port (127.0.0.1 when
+    /// bound to all interfaces) and exit 0 when it answers 200, 1 otherwise: the container
+    /// health check, which needs no shell or curl in the image.
+    Healthcheck,
+}
+
+impl Config {
+    /// All API keys: from `api_keys` and from `api_keys_file`.
+    ///
+    /// # Errors
+    /// The file cannot be read.
+    pub fn load_api_keys(&self) -> std::io::Result<Vec<String>> {
+        let mut keys: Vec<String> = self
+            .api_keys
+            .iter()
+            .map(|k| k.trim().to_owned())
+            .filter(|k| !k.is_empty())
+            .collect();
+        if let Some(path) = &self.api_keys_file {
+            let text = std::fs::read_to_string(path)?;
+            keys.extend(
+                text.lines()
+                    .map(str::trim)
+                    .filter(|l| !l.is_empty() && !l.starts_with('#'))
+                    .map(str::to_owned),
+            );
+        }
+        Ok(keys)
+    }
 }
 
 impl Default for Config {

@@ -16,6 +16,7 @@ pub mod api;
 pub mod config;
 pub mod geometry;
 pub mod render;
+pub mod server;
 pub mod telemetry;
 
 pub use api::app;

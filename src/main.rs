@@ -1,77 +1,77 @@
 //! The rotation-service binary: configuration, telemetry, bind, serve with graceful shutdown.
 
 use clap::Parser;
-use rotation_service::{AppState, Config, app, telemetry};
+use rotation_service::config::Command;
+use rotation_service::server::{Stopped, probe_health, serve, shutdown_signal};
+use rotation_service::{AppState, Config, api, telemetry};
+use std::process::ExitCode;
 use std::time::Duration;
 
 #[tokio::main]
-async fn main() -> std::process::ExitCode {
+async fn main() -> ExitCode {
     let config = Config::parse();
+    if let Some(Command::Healthcheck) = config.command {
+        return if probe_health(config.bind).await {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::FAILURE
+        };
+    }
     telemetry::init(&config);
+    let state = match AppState::try_new(config) {
+        Ok(s) => s,
+        Err(e) => {
+            tracing::error!(error = %e, "cannot read the API key file");
+            return ExitCode::FAILURE;
+        }
+    };
+    let config = state.config.clone();
     let listener = match tokio::net::TcpListener::bind(config.bind).await {
         Ok(l) => l,
         Err(e) => {
             tracing::error!(bind = %config.bind, error = %e, "cannot listen");
-            return std::process::ExitCode::FAILURE;
+            return ExitCode::FAILURE;
         }
     };
-    let grace = Duration::from_secs(config.shutdown_grace_secs);
-    let state = AppState::new(config);
-    tracing::info!(addr = %state.config.bind, "listening");
-    let router = app(state.clone());
-    let (signalled_tx, signalled_rx) = tokio::sync::oneshot::channel::<()>();
-    let shutdown_state = state.clone();
-    let server = axum::serve(listener, router).with_graceful_shutdown(async move {
-        shutdown_signal().await;
-        tracing::info!("shutdown signal: finishing in-flight requests");
-        shutdown_state.set_not_ready();
-        let _ = signalled_tx.send(());
-    });
-    let serve = tokio::spawn(async move { server.await });
-    tokio::pin!(serve);
-    let result = tokio::select! {
-        r = &mut serve => r,
-        _ = async {
-            let _ = signalled_rx.await;
-            tokio::time::sleep(grace).await;
-        } => {
-            tracing::warn!(grace_secs = grace.as_secs(), "grace period over: exiting with requests still in flight");
-            return std::process::ExitCode::FAILURE;
-        }
-    };
-    match result {
-        Ok(Ok(())) => {
-            tracing::info!("stopped");
-            std::process::ExitCode::SUCCESS
-        }
-        Ok(Err(e)) => {
-            tracing::error!(error = %e, "server error");
-            std::process::ExitCode::FAILURE
-        }
-        Err(e) => {
-            tracing::error!(error = %e, "server task failed");
-            std::process::ExitCode::FAILURE
+    if let Some(addr) = config.metrics_bind {
+        match tokio::net::TcpListener::bind(addr).await {
+            Ok(l) => {
+                let router = api::metrics_app(state.clone());
+                tokio::spawn(async move {
+                    let _ = axum::serve(l, router).await;
+                });
+                tracing::info!(%addr, "metrics listening");
+            }
+            Err(e) => {
+                tracing::error!(%addr, error = %e, "cannot listen for metrics");
+                return ExitCode::FAILURE;
+            }
         }
     }
-}
-
-async fn shutdown_signal() {
-    let ctrl_c = async {
-        let _ = tokio::signal::ctrl_c().await;
-    };
-    #[cfg(unix)]
-    let terminate = async {
-        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(mut s) => {
-                s.recv().await;
-            }
-            Err(_) => std::future::pending::<()>().await,
+    tracing::info!(
+        addr = %config.bind,
+        auth = !state.api_keys.is_empty(),
+        body_limit = config.body_limit,
+        "listening"
+    );
+    let router = api::app(state.clone());
+    let stopped = serve(
+        listener,
+        router,
+        state,
+        shutdown_signal(),
+        Duration::from_secs(config.drain_secs),
+        Duration::from_secs(config.shutdown_grace_secs),
+    )
+    .await;
+    match stopped {
+        Stopped::Clean => {
+            tracing::info!("stopped cleanly");
+            ExitCode::SUCCESS
         }
-    };
-    #[cfg(not(unix))]
-    let terminate = std::future::pending::<()>();
-    tokio::select! {
-        _ = ctrl_c => {},
-        _ = terminate => {},
+        Stopped::GraceExpired => {
+            tracing::warn!("grace period over with requests still in flight");
+            ExitCode::FAILURE
+        }
     }
 }

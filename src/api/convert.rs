@@ -88,6 +88,12 @@ pub struct ConvertResponse {
     pub euler_sequence: Option<String>,
 }
 
+impl super::ops::Counted for ConvertResponse {
+    fn item_count(&self) -> usize {
+        self.count
+    }
+}
+
 /// Computes a conversion.
 pub fn compute_convert(req: ConvertRequest, max_items: usize) -> Result<ConvertResponse, ApiError> {
     let q = to_rotations(&req.rotations, "/rotations", req.degrees, max_items)?;

@@ -139,6 +139,12 @@ pub struct DistancesResponse {
     pub summary: Option<ByMetric<Summary>>,
 }
 
+impl super::ops::Counted for DistancesResponse {
+    fn item_count(&self) -> usize {
+        self.count
+    }
+}
+
 /// Resolves the requested metrics (deduplicated, in request order; `"all"` in Huynh's order).
 fn resolve_metrics(sel: Option<&MetricSelection>) -> Result<Vec<Metric>, ApiError> {
     let names: Vec<(String, String)> = match sel {

@@ -2,6 +2,7 @@
 //! JSON-Pointer errors, and running the work off the async runtime when it is large.
 
 use super::error::{ApiError, escape_token};
+use super::ops::{Counted, ItemCount};
 use super::state::AppState;
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
@@ -137,7 +138,7 @@ pub async fn run_json<Req, Resp, F>(
 ) -> Response
 where
     Req: DeserializeOwned + Send + 'static,
-    Resp: Serialize + Send + 'static,
+    Resp: Serialize + Counted + Send + 'static,
     F: FnOnce(Req) -> Result<Resp, ApiError> + Send + 'static,
 {
     if let Err(e) = check_json_content_type(headers) {
@@ -148,11 +149,13 @@ where
         Err(e) => return e.into_response(),
     };
     let large = bytes.len() >= state.config.blocking_threshold;
-    let job = move || -> Result<Vec<u8>, ApiError> {
+    let job = move || -> Result<(Vec<u8>, usize), ApiError> {
         let req: Req = parse_json(&bytes)?;
         drop_early(bytes);
         let resp = work(req)?;
+        let items = resp.item_count();
         serde_json::to_vec(&resp)
+            .map(|body| (body, items))
             .map_err(|e| ApiError::invalid("", format!("the result could not be serialised: {e}")))
     };
     let result = if large {
@@ -168,7 +171,11 @@ where
         job()
     };
     match result {
-        Ok(body) => json_response(body),
+        Ok((body, items)) => {
+            let mut resp = json_response(body);
+            resp.extensions_mut().insert(ItemCount(items));
+            resp
+        }
         Err(e) => e.into_response(),
     }
 }

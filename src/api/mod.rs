@@ -7,6 +7,7 @@ pub mod distances;
 pub mod error;
 pub mod extract;
 pub mod health;
+pub mod ops;
 pub mod schema;
 pub mod state;
 
@@ -16,6 +17,8 @@ use axum::http::{Request, Uri};
 use axum::response::IntoResponse;
 use error::ApiError;
 use state::AppState;
+use tower_http::cors::{AllowOrigin, CorsLayer};
+use tower_http::request_id::{PropagateRequestIdLayer, SetRequestIdLayer};
 use tower_http::trace::TraceLayer;
 use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
@@ -49,6 +52,7 @@ fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(convert::convert))
         .routes(routes!(health::healthz))
         .routes(routes!(health::readyz))
+        .routes(routes!(ops::metrics))
 }
 
 /// The OpenAPI document the service serves at `/openapi.json`.
@@ -72,14 +76,28 @@ async fn method_not_allowed() -> impl IntoResponse {
 }
 
 /// The whole service as a router, ready to serve (tests call it with a port-0 listener).
+///
+/// Layers, outermost first: CORS (when configured), request id (accepted from `x-request-id` or
+/// generated, echoed in the response), a trace span per request carrying the id, metrics, and
+/// the `/v1` guard (API keys, concurrency limit with shedding, request timeout).
 pub fn app(state: AppState) -> Router {
-    let (router, spec) = routes().split_for_parts();
+    let (mut router, spec) = routes().split_for_parts();
+    if state.config.metrics_bind.is_some() {
+        // /metrics lives on its own listener (see [`metrics_app`]); answer 404 here.
+        router = router.route("/metrics", axum::routing::get(not_found));
+    }
     let body_limit = state.config.body_limit;
-    router
+    let router = router
         .merge(SwaggerUi::new("/docs").url("/openapi.json", spec))
         .fallback(not_found)
         .method_not_allowed_fallback(method_not_allowed)
         .layer(DefaultBodyLimit::max(body_limit))
+        .layer(axum::middleware::from_fn_with_state(state.clone(), ops::guard))
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            ops::record_metrics,
+        ))
+        .layer(PropagateRequestIdLayer::x_request_id())
         .layer(
             TraceLayer::new_for_http().make_span_with(|req: &Request<_>| {
                 let path = req
@@ -87,8 +105,49 @@ pub fn app(state: AppState) -> Router {
                     .get::<axum::extract::MatchedPath>()
                     .map(|p| p.as_str().to_owned())
                     .unwrap_or_else(|| req.uri().path().to_owned());
-                tracing::info_span!("request", method = %req.method(), path = %path)
+                let id = req
+                    .headers()
+                    .get("x-request-id")
+                    .and_then(|v| v.to_str().ok())
+                    .unwrap_or("")
+                    .to_owned();
+                tracing::info_span!("request", method = %req.method(), path = %path, request_id = %id)
             }),
         )
+        .layer(SetRequestIdLayer::x_request_id(ops::MakeId::default()));
+    let router = match cors_layer(&state.config.cors_origins) {
+        Some(cors) => router.layer(cors),
+        None => router,
+    };
+    router.with_state(state)
+}
+
+/// The router of the separate metrics listener (`--metrics-bind`).
+pub fn metrics_app(state: AppState) -> Router {
+    Router::new()
+        .route("/metrics", axum::routing::get(ops::metrics))
+        .fallback(not_found)
         .with_state(state)
+}
+
+fn cors_layer(origins: &[String]) -> Option<CorsLayer> {
+    if origins.is_empty() {
+        return None;
+    }
+    let layer = CorsLayer::new()
+        .allow_methods([axum::http::Method::GET, axum::http::Method::POST])
+        .allow_headers([
+            axum::http::header::CONTENT_TYPE,
+            axum::http::header::AUTHORIZATION,
+            axum::http::header::ACCEPT,
+        ])
+        .expose_headers([axum::http::HeaderName::from_static("x-request-id")]);
+    if origins.iter().any(|o| o == "*") {
+        return Some(layer.allow_origin(AllowOrigin::any()));
+    }
+    let list: Vec<axum::http::HeaderValue> = origins
+        .iter()
+        .filter_map(|o| axum::http::HeaderValue::from_str(o).ok())
+        .collect();
+    Some(layer.allow_origin(AllowOrigin::list(list)))
 }

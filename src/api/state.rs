@@ -1,22 +1,56 @@
 //! Shared state of the handlers.
 
+use super::ops::Metrics;
 use crate::config::Config;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use tokio::sync::Semaphore;
 
-/// What every handler can see: the configuration and the readiness flag.
+/// What every handler can see: the configuration, the readiness flag, the metrics, the API keys
+/// and the concurrency limiter.
 #[derive(Debug, Clone)]
 pub struct AppState {
     /// The configuration the service was started with.
     pub config: Arc<Config>,
+    /// The Prometheus metrics.
+    pub metrics: Arc<Metrics>,
+    /// Accepted API keys (empty: no authentication).
+    pub api_keys: Arc<Vec<String>>,
+    /// Permits for concurrent `/v1` requests.
+    pub limiter: Arc<Semaphore>,
     ready: Arc<AtomicBool>,
 }
 
 impl AppState {
-    /// State for a service that is ready for traffic.
+    /// State for a service that is ready for traffic, with the keys of `config` (also those of
+    /// its key file).
+    ///
+    /// # Errors
+    /// The API key file cannot be read.
+    pub fn try_new(config: Config) -> std::io::Result<Self> {
+        let keys = config.load_api_keys()?;
+        Ok(Self::with_keys(config, keys))
+    }
+
+    /// State with the keys given on the command line or in the environment only (the key file,
+    /// if any, is ignored: use [`AppState::try_new`] to read it).
     pub fn new(config: Config) -> Self {
+        let keys = config
+            .api_keys
+            .iter()
+            .map(|k| k.trim().to_owned())
+            .filter(|k| !k.is_empty())
+            .collect();
+        Self::with_keys(config, keys)
+    }
+
+    fn with_keys(config: Config, keys: Vec<String>) -> Self {
+        let permits = config.concurrency_limit.max(1);
         Self {
             config: Arc::new(config),
+            metrics: Arc::new(Metrics::default()),
+            api_keys: Arc::new(keys),
+            limiter: Arc::new(Semaphore::new(permits)),
             ready: Arc::new(AtomicBool::new(true)),
         }
     }

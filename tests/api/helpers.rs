@@ -58,8 +58,17 @@ pub async fn spawn_app_with(tweak: impl FnOnce(&mut Config)) -> TestApp {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     let router = app(state.clone());
+    let serve_state = state.clone();
     let handle = tokio::spawn(async move {
-        let _ = axum::serve(listener, router).await;
+        let _ = rotation_service::server::serve(
+            listener,
+            router,
+            serve_state,
+            std::future::pending::<()>(),
+            std::time::Duration::ZERO,
+            std::time::Duration::from_secs(1),
+        )
+        .await;
     });
     TestApp {
         addr,

@@ -7,3 +7,4 @@ mod distances;
 mod errors;
 mod openapi;
 mod operations;
+mod ops;
