@@ -250,3 +250,12 @@ pub fn map_indices<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync + Send) -> V
         (0..n).map(f).collect()
     }
 }
+
+/// Maps `f` over a slice, on all cores above the parallel threshold, in order.
+pub fn map_slice<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Sync + Send) -> Vec<U> {
+    if items.len() >= PARALLEL_THRESHOLD {
+        items.par_iter().map(f).collect()
+    } else {
+        items.iter().map(f).collect()
+    }
+}

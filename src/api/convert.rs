@@ -1,6 +1,6 @@
 //! `POST /v1/rotations/convert`: a rotation batch into every representation.
 
-use super::batch::{Mat3, Quat4, RotationBatch, Vec3, map_indices, parse_sequence, to_rotations};
+use super::batch::{Mat3, Quat4, RotationBatch, Vec3, map_slice, parse_sequence, to_rotations};
 use super::error::{ApiError, ErrorResponses};
 use super::extract::run_json;
 use super::state::AppState;
@@ -134,27 +134,31 @@ pub fn compute_convert(req: ConvertRequest, max_items: usize) -> Result<ConvertR
         match r {
             Representation::Quaternion => {
                 let last = req.scalar_last;
-                out.quaternions = Some(map_indices(n, |i| {
-                    let [w, x, y, z] = q[i].canonical();
+                out.quaternions = Some(map_slice(q, |q| {
+                    let [w, x, y, z] = q.canonical();
                     if last { [x, y, z, w] } else { [w, x, y, z] }
                 }));
             }
             Representation::Matrix => {
-                out.matrices = Some(map_indices(n, |i| {
-                    let m = q[i].to_matrix();
-                    std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]))
+                out.matrices = Some(map_slice(q, |q| {
+                    let m = q.to_matrix();
+                    [
+                        [m.m11, m.m12, m.m13],
+                        [m.m21, m.m22, m.m23],
+                        [m.m31, m.m32, m.m33],
+                    ]
                 }));
             }
             Representation::RotationVector => {
-                out.rotation_vectors = Some(map_indices(n, |i| {
-                    let v = q[i].to_rotation_vector();
-                    [v[0] * deg, v[1] * deg, v[2] * deg]
+                out.rotation_vectors = Some(map_slice(q, |q| {
+                    let v = q.to_rotation_vector();
+                    [v.x * deg, v.y * deg, v.z * deg]
                 }));
             }
             Representation::AxisAngle => {
-                out.axis_angles = Some(map_indices(n, |i| {
-                    let (a, t) = q[i].to_axis_angle();
-                    [a[0], a[1], a[2], t * deg]
+                out.axis_angles = Some(map_slice(q, |q| {
+                    let (a, t) = q.to_axis_angle();
+                    [a.x, a.y, a.z, t * deg]
                 }));
             }
             Representation::Euler => {
@@ -168,8 +172,8 @@ pub fn compute_convert(req: ConvertRequest, max_items: usize) -> Result<ConvertR
                         ));
                     }
                 };
-                out.euler = Some(map_indices(n, |i| {
-                    let a = seq.angles(&q[i]);
+                out.euler = Some(map_slice(q, |q| {
+                    let a = seq.angles(q);
                     [a[0] * deg, a[1] * deg, a[2] * deg]
                 }));
                 out.euler_sequence = Some(seq.to_string());

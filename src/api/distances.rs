@@ -1,7 +1,7 @@
 //! `POST /v1/distances` and `GET /v1/distances/metrics`: Huynh's six metrics over rotation
 //! batches, elementwise (with broadcasting) or cross, with summaries.
 
-use super::batch::{RotationBatch, map_indices, parse_sequence, to_rotations};
+use super::batch::{RotationBatch, map_indices, map_slice, parse_sequence, to_rotations};
 use super::error::{ApiError, ErrorResponses};
 use super::extract::run_json;
 use super::state::AppState;
@@ -221,7 +221,11 @@ pub fn summarize(values: &[f64]) -> Summary {
     let median = if n % 2 == 1 {
         upper
     } else {
-        let lower = v[..mid].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let lower = v
+            .iter()
+            .take(mid)
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
         0.5 * (lower + upper)
     };
     Summary {
@@ -328,18 +332,21 @@ pub fn compute_distances(
             });
             for &m in many {
                 let s = scale(m);
-                let v = map_indices(count, |k| m.from_half_angle(h[k]) * s);
+                let v = map_slice(&h, |&h| m.from_half_angle(h) * s);
                 values.push((m, v));
             }
         }
     }
     if let Some(seq) = sequence {
-        let ea = map_indices(la, |i| seq.angles(&qa[i]));
-        let eb = map_indices(lb, |j| seq.angles(&qb[j]));
+        let ea = map_slice(qa, |q| seq.angles(q));
+        let eb = map_slice(qb, |q| seq.angles(q));
         let s = scale(Metric::Euler);
         let v = map_indices(count, |k| {
             let (i, j) = pair(k);
-            euler_distance(&ea[i], &eb[j]) * s
+            match (ea.get(i), eb.get(j)) {
+                (Some(x), Some(y)) => euler_distance(x, y) * s,
+                _ => f64::NAN,
+            }
         });
         values.push((Metric::Euler, v));
     }

@@ -42,6 +42,10 @@
 //! classified as `value ≥ level`, crossings are linearly interpolated on cell edges, saddle cells
 //! are resolved by the average of the four corners, and segments are joined into polylines through
 //! the cell-edge each crossing lies on (never by comparing floats), in O(cells) time per level.
+// Indexing here is over fixed-size 3×3 / 4×4 arrays and constant tables with loop counters and
+// internal indices, never with request data (which reaches this module as typed fixed-size
+// values): the crate-wide `indexing_slicing` lint is relaxed for this module only.
+#![allow(clippy::indexing_slicing)]
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 use std::fmt;

@@ -45,6 +45,10 @@
 //! Eigenvalues: the covariance check uses the closed form of a symmetric 3×3 spectrum; the
 //! principal axis of `V[R]` comes from cyclic Jacobi rotations (orthonormal eigenvectors even
 //! for repeated eigenvalues). Neither allocates, nor does anything else per frame.
+// Indexing here is over fixed-size 3×3 / 4×4 arrays and constant tables with loop counters and
+// internal indices, never with request data (which reaches this module as typed fixed-size
+// values): the crate-wide `indexing_slicing` lint is relaxed for this module only.
+#![allow(clippy::indexing_slicing)]
 
 use crate::geometry::fit::nearest_rotation;
 use nalgebra::{Matrix3, Vector3};

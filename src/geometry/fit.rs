@@ -35,6 +35,10 @@
 //! the three methods agree to the conditioning of the problem itself. Inputs are
 //! rescaled (by powers of two for point data, so exactly) before any product is formed, so
 //! finite inputs of any magnitude never overflow into NaN.
+// Indexing here is over fixed-size 3×3 / 4×4 arrays and constant tables with loop counters and
+// internal indices, never with request data (which reaches this module as typed fixed-size
+// values): the crate-wide `indexing_slicing` lint is relaxed for this module only.
+#![allow(clippy::indexing_slicing)]
 
 use nalgebra::{Matrix3, Matrix4, Rotation3, SMatrix, SVector, Vector3};
 use std::fmt;

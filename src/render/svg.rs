@@ -5,6 +5,10 @@
 //! Pure string building with `std`: every number is written with a fixed number of decimals and
 //! every piece of text is XML-escaped, so the output is well-formed XML in the SVG namespace and
 //! the same input always gives the same bytes.
+// Indexing here is over fixed-size 3×3 / 4×4 arrays and constant tables with loop counters and
+// internal indices, never with request data (which reaches this module as typed fixed-size
+// values): the crate-wide `indexing_slicing` lint is relaxed for this module only.
+#![allow(clippy::indexing_slicing)]
 
 use std::fmt::Write;
 
