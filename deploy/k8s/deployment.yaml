@@ -1,0 +1,136 @@
+# rotation-service Deployment. The service is stateless (every request carries all its input and
+# nothing is kept between requests), so replicas need no coordination: scale by adding pods.
+---
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: rotation-service
+  labels:
+    app.kubernetes.io/name: rotation-service
+    app.kubernetes.io/component: api
+spec:
+  # The HorizontalPodAutoscaler (hpa.yaml) owns the replica count once it is running; 3 is the
+  # count before it first acts.
+  replicas: 3
+  revisionHistoryLimit: 5
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: rotation-service
+  strategy:
+    type: RollingUpdate
+    rollingUpdate:
+      # Never go below the wanted count during a rollout: a new pod must be ready first.
+      maxUnavailable: 0
+      maxSurge: 1
+  template:
+    metadata:
+      labels:
+        app.kubernetes.io/name: rotation-service
+        app.kubernetes.io/component: api
+    spec:
+      automountServiceAccountToken: false
+      enableServiceLinks: false
+      # preStop sleep (5 s) + the service's own shutdown grace (ROTSVC_SHUTDOWN_GRACE, 30 s)
+      # + a margin, so the kubelet never SIGKILLs a pod that is still finishing requests.
+      terminationGracePeriodSeconds: 45
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 65532
+        runAsGroup: 65532
+        seccompProfile:
+          type: RuntimeDefault
+      topologySpreadConstraints:
+        - maxSkew: 1
+          topologyKey: kubernetes.io/hostname
+          whenUnsatisfiable: ScheduleAnyway
+          labelSelector:
+            matchLabels:
+              app.kubernetes.io/name: rotation-service
+        - maxSkew: 1
+          topologyKey: topology.kubernetes.io/zone
+          whenUnsatisfiable: ScheduleAnyway
+          labelSelector:
+            matchLabels:
+              app.kubernetes.io/name: rotation-service
+      containers:
+        - name: rotation-service
+          # Built from the repository's Dockerfile; replace with your registry's name and tag.
+          image: rotation-service:0.1.0
+          imagePullPolicy: IfNotPresent
+          ports:
+            - name: http
+              containerPort: 8080
+              protocol: TCP
+          env:
+            - name: ROTSVC_BIND
+              value: "0.0.0.0:8080"
+            - name: ROTSVC_LOG_FORMAT
+              value: "json"
+            - name: ROTSVC_LOG
+              value: "info"
+            # 256 MiB, the service default: about a million quaternion pairs in one request.
+            - name: ROTSVC_BODY_LIMIT
+              value: "268435456"
+            - name: ROTSVC_MAX_ITEMS
+              value: "4000000"
+            - name: ROTSVC_REQUEST_TIMEOUT
+              value: "120"
+            # Requests computed at once per pod; more are shed with 503 + Retry-After. Each
+            # request near the body limit can take several times its body size in memory, so
+            # this bounds memory together with the limit below.
+            - name: ROTSVC_CONCURRENCY_LIMIT
+              value: "256"
+            - name: ROTSVC_SHUTDOWN_GRACE
+              value: "30"
+            - name: ROTSVC_BLOCKING_THRESHOLD
+              value: "65536"
+          # Measured: idle RSS is about 6 MiB; one 230 MiB request (1.5 M quaternion pairs, all
+          # six metrics, a 160 MiB answer) peaks at about 350 MiB. The request covers one such
+          # request; the limit about five at once.
+          resources:
+            requests:
+              cpu: 500m
+              memory: 512Mi
+            limits:
+              cpu: "2"
+              memory: 2Gi
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            privileged: false
+            runAsNonRoot: true
+            capabilities:
+              drop:
+                - ALL
+          # Startup is a bind and a listen; allow a slow node 30 s before liveness counts.
+          startupProbe:
+            httpGet:
+              path: /healthz
+              port: http
+            periodSeconds: 1
+            failureThreshold: 30
+            timeoutSeconds: 2
+          readinessProbe:
+            httpGet:
+              path: /readyz
+              port: http
+            periodSeconds: 5
+            failureThreshold: 1
+            successThreshold: 1
+            timeoutSeconds: 2
+          livenessProbe:
+            httpGet:
+              path: /healthz
+              port: http
+            periodSeconds: 10
+            failureThreshold: 3
+            # Generous: a pod busy with large requests answers health checks late, not never.
+            timeoutSeconds: 5
+          lifecycle:
+            # The service stops accepting connections as soon as it gets SIGTERM. Wait first
+            # while the endpoints controller and kube-proxy / ingress take the pod out of
+            # rotation, so no new connection lands on a closed port. The image has no shell:
+            # this is the kubelet's own sleep action (Kubernetes >= 1.30).
+            preStop:
+              sleep:
+                seconds: 5
