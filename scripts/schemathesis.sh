@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# Property-based API testing of the served OpenAPI document with Schemathesis, against a release
+# binary on 127.0.0.1. Fixed seed and bounded examples (well under 5 minutes on 2 cores).
+#
+#   ST_SEED (20260101)  ST_MAX_EXAMPLES (100 per operation)  ST_TIMEOUT (290 s hard stop)
+#   ST_CHECKS (all)  ST_MODE (all: positive and negative data)  ST_WORKERS (2)
+#   ST_REPORT_DIR (report folder; default a temp dir, removed on exit)  ROTSVC_BIN
+#   ST_EXTRA_ARGS (more `schemathesis run` arguments, split on spaces)
+#
+# Schemathesis lives in .venv-ci/schemathesis (git-ignored). Exit status: Schemathesis's (non-zero
+# when any check failed).
+set -euo pipefail
+# shellcheck source=scripts/lib.sh
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
+
+venv="${VENV_DIR:-$ROTSVC_REPO/.venv-ci/schemathesis}"
+st_version="${SCHEMATHESIS_VERSION:-4.32.5}"
+if [[ ! -x "$venv/bin/schemathesis" ]]; then
+    python3 -m venv "$venv"
+    "$venv/bin/pip" install --quiet --disable-pip-version-check "schemathesis==$st_version"
+fi
+
+bin=$(release_binary)
+port=$(free_port)
+workdir=$(mktemp -d)
+report_dir=${ST_REPORT_DIR:-$workdir/report}
+mkdir -p "$report_dir"
+server_pid=""
+# shellcheck disable=SC2317  # run by the trap below
+cleanup() {
+    stop_pid "$server_pid"
+    rm -rf "$workdir"
+}
+trap cleanup EXIT INT TERM
+
+ROTSVC_BIND=127.0.0.1:$port ROTSVC_LOG=warn "$bin" >"$workdir/server.log" 2>&1 &
+server_pid=$!
+wait_http "http://127.0.0.1:$port/openapi.json" 30 "$server_pid" || { cat "$workdir/server.log" >&2; exit 1; }
+log "server pid $server_pid on 127.0.0.1:$port; schemathesis $("$venv/bin/schemathesis" --version | awk '{print $NF}')"
+
+read -r -a extra_args <<<"${ST_EXTRA_ARGS:-}"
+status=0
+timeout --signal=INT --kill-after=10 "${ST_TIMEOUT:-290}" \
+    "$venv/bin/schemathesis" run "http://127.0.0.1:$port/openapi.json" \
+    --checks "${ST_CHECKS:-all}" \
+    --mode "${ST_MODE:-all}" \
+    --phases examples,coverage,fuzzing \
+    --max-examples "${ST_MAX_EXAMPLES:-100}" \
+    --seed "${ST_SEED:-20260101}" \
+    --generation-database none \
+    --workers "${ST_WORKERS:-2}" \
+    --request-timeout 30 \
+    --continue-on-failure \
+    --no-color \
+    --report junit,ndjson --report-dir "$report_dir" \
+    "${extra_args[@]}" || status=$?
+
+if [[ $status -ne 0 ]]; then
+    for f in "$report_dir"/*.ndjson; do
+        [[ -f "$f" ]] && python3 "$ROTSVC_REPO/scripts/schemathesis_summary.py" "$f"
+    done
+fi
+
+kill -0 "$server_pid" 2>/dev/null || { log "the server died under Schemathesis"; status=1; }
+if grep -qi 'panic' "$workdir/server.log"; then
+    log "server panicked:"
+    grep -i -A3 'panic' "$workdir/server.log" | head -20 >&2
+    status=1
+fi
+exit "$status"
