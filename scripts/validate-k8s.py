@@ -3,7 +3,9 @@
 
 Stdlib plus PyYAML. Exit 1 with one line per broken property.
 """
+import os
 import pathlib
+import re
 import sys
 
 import yaml
@@ -42,12 +44,23 @@ def main():
     env = {e["name"]: e["value"] for e in c["env"]}
     check(all(k.startswith("ROTSVC_") for k in env), "deployment: env is ROTSVC_* only")
     grace = int(env.get("ROTSVC_SHUTDOWN_GRACE", "30"))
+    drain = int(env.get("ROTSVC_DRAIN", "0"))
     pre_stop = c.get("lifecycle", {}).get("preStop", {}).get("sleep", {}).get("seconds", 0)
     check(
-        pod["terminationGracePeriodSeconds"] > grace + pre_stop,
+        pod["terminationGracePeriodSeconds"] > pre_stop + drain + grace,
         f"deployment: terminationGracePeriodSeconds {pod['terminationGracePeriodSeconds']} > "
-        f"preStop {pre_stop} + ROTSVC_SHUTDOWN_GRACE {grace}",
+        f"preStop {pre_stop} + ROTSVC_DRAIN {drain} + ROTSVC_SHUTDOWN_GRACE {grace}",
     )
+    # Every ROTSVC_* variable should be one the binary reads (clap ignores unknown ones, so a
+    # renamed setting would silently fall back to its default). A warning: the manifest may
+    # name settings of a newer service than this checkout's.
+    config_rs = pathlib.Path(
+        os.environ.get("ROTSVC_CONFIG_RS", K8S.parent.parent / "src" / "config.rs")).read_text()
+    known = set(re.findall(r'env\s*=\s*"(ROTSVC_[A-Z0-9_]+)"', config_rs))
+    for name in sorted(set(env) - known):
+        print(f"WARN deployment env {name} is not read by this checkout's src/config.rs")
+    for name in sorted(known - set(env)):
+        print(f"note: {name} is left at its default")
     port = int(env["ROTSVC_BIND"].rsplit(":", 1)[1])
     check(
         any(p["containerPort"] == port and p["name"] == "http" for p in c["ports"]),

@@ -30,8 +30,8 @@ spec:
     spec:
       automountServiceAccountToken: false
       enableServiceLinks: false
-      # preStop sleep (5 s) + the service's own shutdown grace (ROTSVC_SHUTDOWN_GRACE, 30 s)
-      # + a margin, so the kubelet never SIGKILLs a pod that is still finishing requests.
+      # ROTSVC_DRAIN (5 s, still serving with /readyz at 503) + ROTSVC_SHUTDOWN_GRACE (30 s, for
+      # the requests in flight) + a margin: the kubelet never SIGKILLs a pod that is finishing.
       terminationGracePeriodSeconds: 45
       securityContext:
         runAsNonRoot: true
@@ -61,6 +61,10 @@ spec:
             - name: http
               containerPort: 8080
               protocol: TCP
+            # Prometheus text on its own port (ROTSVC_METRICS_BIND), not behind the Service.
+            - name: metrics
+              containerPort: 9090
+              protocol: TCP
           env:
             - name: ROTSVC_BIND
               value: "0.0.0.0:8080"
@@ -73,15 +77,26 @@ spec:
               value: "268435456"
             - name: ROTSVC_MAX_ITEMS
               value: "4000000"
-            - name: ROTSVC_REQUEST_TIMEOUT
-              value: "120"
+            - name: ROTSVC_REQUEST_TIMEOUT_MS
+              value: "120000"
+            # Seconds a client may take to send the request head.
+            - name: ROTSVC_HEADER_TIMEOUT
+              value: "10"
             # Requests computed at once per pod; more are shed with 503 + Retry-After. Each
             # request near the body limit can take several times its body size in memory, so
             # this bounds memory together with the limit below.
             - name: ROTSVC_CONCURRENCY_LIMIT
               value: "256"
+            # On SIGTERM: keep serving for ROTSVC_DRAIN seconds with /readyz at 503 while the
+            # pod leaves the Service's endpoints (and kube-proxy / ingress catch up), then stop
+            # accepting and give in-flight requests ROTSVC_SHUTDOWN_GRACE seconds. The image
+            # has no shell, so this replaces a `preStop: sleep` hook.
+            - name: ROTSVC_DRAIN
+              value: "5"
             - name: ROTSVC_SHUTDOWN_GRACE
               value: "30"
+            - name: ROTSVC_METRICS_BIND
+              value: "0.0.0.0:9090"
             - name: ROTSVC_BLOCKING_THRESHOLD
               value: "65536"
           # Measured: idle RSS is about 6 MiB; one 230 MiB request (1.5 M quaternion pairs, all
@@ -126,11 +141,3 @@ spec:
             failureThreshold: 3
             # Generous: a pod busy with large requests answers health checks late, not never.
             timeoutSeconds: 5
-          lifecycle:
-            # The service stops accepting connections as soon as it gets SIGTERM. Wait first
-            # while the endpoints controller and kube-proxy / ingress take the pod out of
-            # rotation, so no new connection lands on a closed port. The image has no shell:
-            # this is the kubelet's own sleep action (Kubernetes >= 1.30).
-            preStop:
-              sleep:
-                seconds: 5
