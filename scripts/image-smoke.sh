@@ -9,6 +9,7 @@
 #     `healthcheck` subcommand (SMOKE_REQUIRE_HEALTHCHECK=1 makes that a failure);
 #   - `podman stop` (SIGTERM) ends it with exit code 0.
 # The container and the image are removed at the end, whatever happened.
+# SMOKE_STATIC_BIN=path uses a static binary built elsewhere instead of building this checkout.
 set -euo pipefail
 # shellcheck source=scripts/lib.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
@@ -30,10 +31,15 @@ fi
 rustup target list --installed 2>/dev/null | grep -qx "$target" \
     || die "rust target $target is not installed (rustup target list --installed)"
 
-log "static build: RUSTFLAGS=-C target-feature=+crt-static cargo build --release --target $target"
-(cd "$ROTSVC_REPO" && RUSTFLAGS="-C target-feature=+crt-static" \
-    cargo build --release --locked --target "$target" --bin rotation-service >&2)
-bin="$ROTSVC_REPO/target/$target/release/rotation-service"
+if [[ -n "${SMOKE_STATIC_BIN:-}" ]]; then
+    bin=$SMOKE_STATIC_BIN
+    log "using the prebuilt binary $bin"
+else
+    log "static build: RUSTFLAGS=-C target-feature=+crt-static cargo build --release --target $target"
+    (cd "$ROTSVC_REPO" && RUSTFLAGS="-C target-feature=+crt-static" \
+        cargo build --release --locked --target "$target" --bin rotation-service >&2)
+    bin="$ROTSVC_REPO/target/$target/release/rotation-service"
+fi
 
 ctx=$(mktemp -d)
 failures=0
@@ -134,8 +140,8 @@ if [[ "$exit_code" == 0 ]]; then
 else
     fail "exit code after SIGTERM: $exit_code"
 fi
-if podman logs "$name" 2>&1 | grep '"stopped"' >/dev/null; then
-    ok "the service logged \"stopped\" (graceful shutdown)"
+if podman logs "$name" 2>&1 | grep '"message":"stopped' >/dev/null; then
+    ok "the service logged that it stopped (graceful shutdown)"
 else
     fail "no 'stopped' in the logs"
 fi
