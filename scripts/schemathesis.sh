@@ -6,6 +6,7 @@
 #   ST_CHECKS (all)  ST_MODE (all: positive and negative data)  ST_WORKERS (2)
 #   ST_REPORT_DIR (report folder; default a temp dir, removed on exit)  ROTSVC_BIN
 #   ST_EXTRA_ARGS (more `schemathesis run` arguments, split on spaces)
+#   ST_CONFIG (a schemathesis.toml, e.g. to let positive_data_acceptance expect 422 as well)
 #
 # Schemathesis lives in .venv-ci/schemathesis (git-ignored). Exit status: Schemathesis's (non-zero
 # when any check failed).
@@ -40,8 +41,10 @@ log "server pid $server_pid on 127.0.0.1:$port; schemathesis $("$venv/bin/schema
 
 read -r -a extra_args <<<"${ST_EXTRA_ARGS:-}"
 status=0
+config_args=()
+[[ -n "${ST_CONFIG:-}" ]] && config_args=(--config-file "$ST_CONFIG")
 timeout --signal=INT --kill-after=10 "${ST_TIMEOUT:-290}" \
-    "$venv/bin/schemathesis" run "http://127.0.0.1:$port/openapi.json" \
+    "$venv/bin/schemathesis" "${config_args[@]}" run "http://127.0.0.1:$port/openapi.json" \
     --checks "${ST_CHECKS:-all}" \
     --mode "${ST_MODE:-all}" \
     --phases examples,coverage,fuzzing \
