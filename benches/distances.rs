@@ -1,0 +1,271 @@
+//! Kernel benchmarks for `bench/run`: every Huynh metric on 1e6 pairs on one core, the parallel
+//! batch path of `/v1/distances`, and the fitting and essential-matrix kernels.
+//!
+//! The ids are flat (no groups) so that `bench/run` finds each estimate at
+//! `target/criterion/<id>/new/estimates.json`. The numpy/scipy counterparts are in
+//! `bench/kernels.py`; the data are drawn from the same distributions (not the same values).
+//!
+//! Run alone: `cargo bench --bench distances -- --warm-up-time 1 --measurement-time 3`.
+
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use rotation_service::api::distances::{DistancesRequest, compute_distances};
+use rotation_service::geometry::distance::{Metric, relative_half_angle};
+use rotation_service::geometry::essential::{
+    EssentialOptions, decompose_essential, essential_from_motion,
+};
+use rotation_service::geometry::euler::{EulerSequence, euler_distance};
+use rotation_service::geometry::fit::{PointProblem, fit_points};
+use rotation_service::geometry::rotation::UnitQuat;
+use std::hint::black_box;
+
+const PAIRS: usize = 1_000_000;
+const FIT_POINTS: usize = 1_000_000;
+const FIT_PROBLEMS: usize = 100_000;
+const FIT_PROBLEM_POINTS: usize = 10;
+const ESSENTIALS: usize = 100_000;
+/// The default `ROTSVC_MAX_ITEMS`.
+const MAX_ITEMS: usize = 4_000_000;
+
+/// A uniformly random unit quaternion (Shoemake 1992), as raw `[w, x, y, z]`.
+fn random_wxyz(rng: &mut ChaCha8Rng) -> [f64; 4] {
+    let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
+    let tau = std::f64::consts::TAU;
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    [
+        a * (tau * u2).sin(),
+        a * (tau * u2).cos(),
+        b * (tau * u3).sin(),
+        b * (tau * u3).cos(),
+    ]
+}
+
+fn random_quats(rng: &mut ChaCha8Rng, n: usize) -> Vec<UnitQuat> {
+    (0..n)
+        .map(|_| UnitQuat::from_wxyz(random_wxyz(rng)).expect("unit quaternion"))
+        .collect()
+}
+
+fn random_rotation(rng: &mut ChaCha8Rng) -> Matrix3<f64> {
+    UnitQuat::from_wxyz(random_wxyz(rng))
+        .expect("unit quaternion")
+        .to_matrix()
+}
+
+fn random_point(rng: &mut ChaCha8Rng, spread: f64) -> Vector3<f64> {
+    Vector3::new(
+        rng.random_range(-spread..spread),
+        rng.random_range(-spread..spread),
+        rng.random_range(-spread..spread),
+    )
+}
+
+/// A set of 3-D points.
+type Points = Vec<Vector3<f64>>;
+
+/// `n` source points and their images under a random rigid motion plus noise of 0.01.
+fn rigid_pair(rng: &mut ChaCha8Rng, n: usize) -> (Points, Points) {
+    let r = random_rotation(rng);
+    let t = random_point(rng, 5.0);
+    let source: Points = (0..n).map(|_| random_point(rng, 1.0)).collect();
+    let target = source
+        .iter()
+        .map(|p| r * p + t + random_point(rng, 0.01))
+        .collect();
+    (source, target)
+}
+
+fn quat_metric(c: &mut Criterion, id: &str, metric: Metric, a: &[UnitQuat], b: &[UnitQuat]) {
+    let mut out = vec![0.0_f64; a.len()];
+    c.bench_function(id, |bench| {
+        bench.iter(|| {
+            for ((o, qa), qb) in out.iter_mut().zip(a).zip(b) {
+                *o = metric.from_half_angle(relative_half_angle(qa, qb));
+            }
+            black_box(&mut out);
+        })
+    });
+}
+
+fn kernels(c: &mut Criterion) {
+    let mut rng = ChaCha8Rng::seed_from_u64(20090101);
+    let a = random_quats(&mut rng, PAIRS);
+    let b = random_quats(&mut rng, PAIRS);
+
+    // One metric at a time, one core: the loop the service runs per chunk.
+    quat_metric(c, "kernel_geodesic_1e6", Metric::Geodesic, &a, &b);
+    quat_metric(
+        c,
+        "kernel_quaternion_difference_1e6",
+        Metric::QuaternionDifference,
+        &a,
+        &b,
+    );
+    quat_metric(
+        c,
+        "kernel_quaternion_angle_1e6",
+        Metric::QuaternionAngle,
+        &a,
+        &b,
+    );
+    quat_metric(
+        c,
+        "kernel_quaternion_inner_1e6",
+        Metric::QuaternionInner,
+        &a,
+        &b,
+    );
+    quat_metric(c, "kernel_frobenius_1e6", Metric::Frobenius, &a, &b);
+
+    let seq: EulerSequence = "ZYX".parse().expect("sequence");
+    let mut out = vec![0.0_f64; PAIRS];
+    c.bench_function("kernel_euler_1e6", |bench| {
+        bench.iter(|| {
+            for ((o, qa), qb) in out.iter_mut().zip(&a).zip(&b) {
+                *o = euler_distance(&seq.angles(qa), &seq.angles(qb));
+            }
+            black_box(&mut out);
+        })
+    });
+
+    // All six on one core, as compute_distances does it: one half-angle pass, then each metric.
+    let quat_metrics = [
+        Metric::QuaternionDifference,
+        Metric::QuaternionAngle,
+        Metric::QuaternionInner,
+        Metric::Frobenius,
+        Metric::Geodesic,
+    ];
+    let mut h = vec![0.0_f64; PAIRS];
+    let mut outs = vec![vec![0.0_f64; PAIRS]; 6];
+    c.bench_function("kernel_all_1e6", |bench| {
+        bench.iter(|| {
+            for ((hk, qa), qb) in h.iter_mut().zip(&a).zip(&b) {
+                *hk = relative_half_angle(qa, qb);
+            }
+            for (m, o) in quat_metrics.iter().zip(outs.iter_mut()) {
+                for (ok, hk) in o.iter_mut().zip(&h) {
+                    *ok = m.from_half_angle(*hk);
+                }
+            }
+            for ((o, qa), qb) in outs[5].iter_mut().zip(&a).zip(&b) {
+                *o = euler_distance(&seq.angles(qa), &seq.angles(qb));
+            }
+            black_box(&mut outs);
+        })
+    });
+}
+
+fn quaternion_request(
+    a: &[UnitQuat],
+    b: &[UnitQuat],
+    extra: serde_json::Value,
+) -> DistancesRequest {
+    let qa: Vec<[f64; 4]> = a.iter().map(UnitQuat::wxyz).collect();
+    let qb: Vec<[f64; 4]> = b.iter().map(UnitQuat::wxyz).collect();
+    let mut v = serde_json::json!({"a": {"quaternions": qa}, "b": {"quaternions": qb}});
+    if let (Some(obj), serde_json::Value::Object(more)) = (v.as_object_mut(), extra) {
+        obj.extend(more);
+    }
+    serde_json::from_value(v).expect("a valid DistancesRequest")
+}
+
+/// The parallel batch path of `/v1/distances` after parsing: normalisation of both batches,
+/// the metrics and (here) no serialisation. Uses every core rayon sees.
+fn batch_path(c: &mut Criterion) {
+    let mut rng = ChaCha8Rng::seed_from_u64(20090102);
+    let a = random_quats(&mut rng, PAIRS);
+    let b = random_quats(&mut rng, PAIRS);
+    let geodesic = quaternion_request(&a, &b, serde_json::json!({"metrics": ["geodesic"]}));
+    c.bench_function("batch_geodesic_1e6", |bench| {
+        bench.iter_batched(
+            || geodesic.clone(),
+            |req| black_box(compute_distances(req, MAX_ITEMS).expect("distances")),
+            BatchSize::PerIteration,
+        )
+    });
+    drop(geodesic);
+    let all = quaternion_request(
+        &a,
+        &b,
+        serde_json::json!({"metrics": "all", "euler_sequence": "ZYX"}),
+    );
+    c.bench_function("batch_all_1e6", |bench| {
+        bench.iter_batched(
+            || all.clone(),
+            |req| black_box(compute_distances(req, MAX_ITEMS).expect("distances")),
+            BatchSize::PerIteration,
+        )
+    });
+}
+
+fn fitting(c: &mut Criterion) {
+    let mut rng = ChaCha8Rng::seed_from_u64(19940501);
+    let (source, target) = rigid_pair(&mut rng, FIT_POINTS);
+    let weights: Vec<f64> = (0..FIT_POINTS)
+        .map(|_| rng.random_range(0.5..2.0))
+        .collect();
+    c.bench_function("fit_points_1e6", |bench| {
+        bench.iter(|| {
+            let problem = PointProblem {
+                weights: Some(&weights),
+                ..PointProblem::new(&source, &target)
+            };
+            black_box(fit_points(&problem).expect("fit"))
+        })
+    });
+
+    let problems: Vec<(Points, Points)> = (0..FIT_PROBLEMS)
+        .map(|_| rigid_pair(&mut rng, FIT_PROBLEM_POINTS))
+        .collect();
+    c.bench_function("fit_batch_1e5x10", |bench| {
+        bench.iter(|| {
+            let fits: Vec<_> = problems
+                .iter()
+                .map(|(s, t)| fit_points(&PointProblem::new(s, t)).expect("fit"))
+                .collect();
+            black_box(fits)
+        })
+    });
+    c.bench_function("fit_batch_1e5x10_par", |bench| {
+        bench.iter(|| {
+            let fits: Vec<_> = problems
+                .par_iter()
+                .map(|(s, t)| fit_points(&PointProblem::new(s, t)).expect("fit"))
+                .collect();
+            black_box(fits)
+        })
+    });
+}
+
+fn essential(c: &mut Criterion) {
+    let mut rng = ChaCha8Rng::seed_from_u64(19940502);
+    let matrices: Vec<Matrix3<f64>> = (0..ESSENTIALS)
+        .map(|_| {
+            let r = random_rotation(&mut rng);
+            let h = random_point(&mut rng, 1.0);
+            essential_from_motion(&h, &r)
+        })
+        .collect();
+    let options = EssentialOptions::default();
+    c.bench_function("essential_1e5", |bench| {
+        bench.iter(|| {
+            let out: Vec<_> = matrices
+                .iter()
+                .map(|g| decompose_essential(g, &options, None).expect("decomposition"))
+                .collect();
+            black_box(out)
+        })
+    });
+    // Sanity check that the timed kernel does real work: a known motion is recovered.
+    let r = Rotation3::from_euler_angles(0.1, 0.2, 0.3).into_inner();
+    let g = essential_from_motion(&Vector3::new(0.0, 0.0, 1.0), &r);
+    let d = decompose_essential(&g, &options, None).expect("decomposition");
+    assert!(d.solutions.iter().any(|m| (m.rotation - r).amax() < 1e-9));
+}
+
+criterion_group!(benches, kernels, batch_path, fitting, essential);
+criterion_main!(benches);
