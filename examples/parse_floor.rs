@@ -1,0 +1,123 @@
+//! The parse-only floor of `bench/run`'s end-to-end rows: how long the service's own typed
+//! deserialisation takes to turn a request body into arrays, with nothing else around it.
+//!
+//! ```text
+//! cargo run --release --example parse_floor -- distances bench/out/body_geodesic.json [reps]
+//! cargo run --release --example parse_floor -- fit bench/out/body_fit.json [reps]
+//! cargo run --release --example parse_floor -- essential bench/out/body_essential.json [reps]
+//! ```
+//!
+//! Prints one JSON line: `{"kind", "path", "bytes", "reps", "best_s", "median_s", "type"}`.
+//!
+//! `distances` parses into the service's `DistancesRequest` with `serde_json::from_slice`, as
+//! the handler does (`api::extract::parse_json`, fast path). The fit and essential request types
+//! are not in `src/api` yet (their handlers are on another branch), so `fit` and `essential`
+//! parse into mirrors of the api.md contract with the same array types (`Vec<[f64; 3]>`,
+//! `Vec<[[f64; 3]; 3]>`); replace them with the service's own types once they land.
+
+use rotation_service::api::distances::DistancesRequest;
+use serde::Deserialize;
+use std::hint::black_box;
+use std::time::Instant;
+
+/// One fitting problem as api.md describes it (mirror; see the module doc).
+#[allow(dead_code)]
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FitProblemMirror {
+    source: Option<Vec<[f64; 3]>>,
+    target: Option<Vec<[f64; 3]>>,
+    weights: Option<Vec<f64>>,
+    correlation: Option<[[f64; 3]; 3]>,
+    method: Option<String>,
+    translation: Option<bool>,
+    scale: Option<bool>,
+    covariances: Option<Vec<[[f64; 3]; 3]>>,
+    noise_sigma: Option<f64>,
+}
+
+/// An essential-matrix batch as api.md describes it (mirror; see the module doc).
+#[allow(dead_code)]
+#[derive(Deserialize)]
+struct EssentialBatchMirror {
+    matrices: Vec<[[f64; 3]; 3]>,
+    normalize: Option<bool>,
+    tolerance: Option<f64>,
+    correspondences: Option<CorrespondencesMirror>,
+}
+
+/// Point correspondences (mirror).
+#[allow(dead_code)]
+#[derive(Deserialize)]
+struct CorrespondencesMirror {
+    points: Vec<[f64; 2]>,
+    points_prime: Vec<[f64; 2]>,
+}
+
+/// A batch of fitting problems (mirror).
+#[allow(dead_code)]
+#[derive(Deserialize)]
+struct FitBatchMirror {
+    problems: Vec<FitProblemMirror>,
+}
+
+fn time_parse<T: for<'de> Deserialize<'de>>(body: &[u8], reps: usize) -> Vec<f64> {
+    (0..reps)
+        .map(|_| {
+            let start = Instant::now();
+            let parsed: T = serde_json::from_slice(body).unwrap_or_else(|e| {
+                eprintln!("parse_floor: the body does not parse: {e}");
+                std::process::exit(2)
+            });
+            let seconds = start.elapsed().as_secs_f64();
+            // Freeing the arrays is not part of parsing.
+            drop(black_box(parsed));
+            seconds
+        })
+        .collect()
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let (kind, path) = match args.as_slice() {
+        [kind, path, ..] => (kind.as_str(), path.as_str()),
+        _ => {
+            eprintln!("usage: parse_floor distances|fit|essential BODY.json [REPS]");
+            std::process::exit(2)
+        }
+    };
+    let reps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(5).max(1);
+    let body = std::fs::read(path).unwrap_or_else(|e| {
+        eprintln!("parse_floor: cannot read {path}: {e}");
+        std::process::exit(2)
+    });
+    let (mut times, type_name) = match kind {
+        "distances" => (
+            time_parse::<DistancesRequest>(&body, reps),
+            "rotation_service::api::distances::DistancesRequest",
+        ),
+        "fit" => (
+            time_parse::<FitBatchMirror>(&body, reps),
+            "contract mirror of the fit batch (no fit request type in src/api yet)",
+        ),
+        "essential" => (
+            time_parse::<EssentialBatchMirror>(&body, reps),
+            "contract mirror of the essential batch (no essential request type in src/api yet)",
+        ),
+        other => {
+            eprintln!("parse_floor: unknown kind {other:?} (distances, fit or essential)");
+            std::process::exit(2)
+        }
+    };
+    times.sort_by(f64::total_cmp);
+    let line = serde_json::json!({
+        "kind": kind,
+        "path": path,
+        "bytes": body.len(),
+        "reps": reps,
+        "best_s": times[0],
+        "median_s": times[times.len() / 2],
+        "type": type_name,
+    });
+    println!("{line}");
+}
