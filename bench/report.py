@@ -1,0 +1,254 @@
+"""Builds bench/run's markdown table of ratios from bench/out/*.jsonl and criterion's estimates.
+
+    report.py --out bench/out --criterion target/criterion --since EPOCH
+
+Only estimates written after EPOCH (this run) are used; an older or missing one makes its row
+"missing". Standard library only.
+"""
+
+import argparse
+import json
+import os
+import sys
+
+
+def load_jsonl(path):
+    rows = {}
+    if os.path.exists(path):
+        with open(path) as f:
+            for line in f:
+                line = line.strip()
+                if line.startswith("{"):
+                    r = json.loads(line)
+                    rows[r["name"]] = r
+    return rows
+
+
+def load_json(path):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return {}
+
+
+class Criterion:
+    def __init__(self, root, since):
+        self.root, self.since = root, since
+
+    def seconds(self, bench_id):
+        path = os.path.join(self.root, bench_id, "new", "estimates.json")
+        if not os.path.exists(path) or os.path.getmtime(path) < self.since:
+            return None
+        est = load_json(path)
+        return est["median"]["point_estimate"] / 1e9
+
+
+def fmt_time(s):
+    if s is None:
+        return "missing"
+    if s >= 10:
+        return f"{s:.1f} s"
+    if s >= 1e-3:
+        return f"{s * 1e3:.3g} ms"
+    return f"{s * 1e6:.3g} µs"
+
+
+def fmt_bytes(b):
+    return f"{b / 2**20:.1f} MiB"
+
+
+class Table:
+    def __init__(self):
+        self.rows = []
+        self.unmet = []
+
+    def add(self, what, measured, baseline, ratio, target=None, ok=None):
+        if ok is None:
+            status = "info" if target is None else "missing"
+        else:
+            status = "met" if ok else "**NOT met**"
+            if not ok:
+                self.unmet.append(what)
+        self.rows.append((what, measured, baseline, ratio, target or "—", status))
+
+    def skip(self, what, why):
+        self.rows.append((what, f"skipped: {why}", "", "", "", "skipped"))
+
+    def ratio_row(self, what, mine_label, mine, base_label, base, target_x=None, faster=True):
+        """`base / mine` ("× faster") when `faster`, else `mine / base`; target is a minimum
+        for faster rows and a maximum otherwise."""
+        if mine is None or base is None:
+            self.add(what, f"{mine_label} {fmt_time(mine)}", f"{base_label} {fmt_time(base)}", "missing",
+                     None if target_x is None else f"{'≥' if faster else '≤'} {target_x}×", None)
+            return
+        r = base / mine if faster else mine / base
+        ratio = f"{r:.2f}× ({base_label}/{mine_label})" if faster else f"{r:.2f}× ({mine_label}/{base_label})"
+        if target_x is None:
+            self.add(what, f"{mine_label} {fmt_time(mine)}", f"{base_label} {fmt_time(base)}", ratio)
+        else:
+            ok = r >= target_x if faster else r <= target_x
+            self.add(what, f"{mine_label} {fmt_time(mine)}", f"{base_label} {fmt_time(base)}", ratio,
+                     f"{'≥' if faster else '≤'} {target_x}×", ok)
+
+    def markdown(self):
+        head = ("what", "measured", "baseline", "ratio", "target", "status")
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for r in self.rows:
+            lines.append("| " + " | ".join(str(c) for c in r) + " |")
+        return "\n".join(lines)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--criterion", required=True)
+    ap.add_argument("--since", type=float, default=0)
+    args = ap.parse_args()
+    k = load_jsonl(os.path.join(args.out, "kernels.jsonl"))
+    e = load_jsonl(os.path.join(args.out, "e2e.jsonl"))
+    s = load_jsonl(os.path.join(args.out, "small.jsonl"))
+    start = load_json(os.path.join(args.out, "meta_start.json"))
+    end = load_json(os.path.join(args.out, "meta_end.json"))
+    c = Criterion(args.criterion, args.since)
+    t = Table()
+
+    def ks(name):
+        return k.get(name, {}).get("seconds")
+
+    # --- kernels, one core --------------------------------------------------------------------
+    for metric in ["geodesic", "quaternion_difference", "quaternion_angle", "quaternion_inner", "frobenius"]:
+        t.ratio_row(f"{metric} 1e6 pairs, 1 core", "rust", c.seconds(f"kernel_{metric}_1e6"),
+                    "numpy-accurate", ks(f"numpy_{metric}_1e6"), 5)
+    t.ratio_row("geodesic 1e6 pairs, 1 core, vs scipy", "rust", c.seconds("kernel_geodesic_1e6"),
+                "scipy inv()*magnitude()", ks("scipy_geodesic_1e6"))
+    t.ratio_row("euler (Φ1, ZYX) 1e6 pairs, 1 core", "rust", c.seconds("kernel_euler_1e6"),
+                "scipy as_euler+numpy", ks("scipy_euler_1e6"), 5)
+    t.ratio_row("all six metrics 1e6 pairs, 1 core", "rust", c.seconds("kernel_all_1e6"),
+                "numpy-accurate+scipy as_euler", ks("numpy_all_1e6"), 5)
+    t.ratio_row(f"geodesic 1e6 pairs, batch path ({start.get('nproc', '?')} cores, incl. normalising)", "rust",
+                c.seconds("batch_geodesic_1e6"), "numpy-accurate 1 core", ks("numpy_geodesic_1e6"))
+    t.ratio_row(f"all metrics 1e6 pairs, batch path ({start.get('nproc', '?')} cores)", "rust",
+                c.seconds("batch_all_1e6"), "numpy-accurate 1 core", ks("numpy_all_1e6"))
+    t.ratio_row("weighted fit of 1e6 points, 1 core", "rust", c.seconds("fit_points_1e6"),
+                "numpy weighted Kabsch", ks("numpy_fit_points_1e6"), 5)
+    t.ratio_row("fit batch 1e5 × 10 points, 1 core", "rust", c.seconds("fit_batch_1e5x10"),
+                "numpy batched Kabsch", ks("numpy_fit_batch_1e5x10"), 5)
+    av = k.get("scipy_align_vectors_1e5x10", {})
+    t.ratio_row(f"fit batch 1e5 × 10 points, 1 core, vs scipy (loop timed on {av.get('scaled_from', '?')}, scaled)",
+                "rust", c.seconds("fit_batch_1e5x10"), "scipy align_vectors loop", av.get("seconds"), 200)
+    t.ratio_row(f"fit batch 1e5 × 10 points, rayon ({start.get('nproc', '?')} cores)", "rust",
+                c.seconds("fit_batch_1e5x10_par"), "numpy batched Kabsch 1 core", ks("numpy_fit_batch_1e5x10"))
+    cv = k.get("cv2_essential_1e5", {})
+    if cv.get("skipped"):
+        t.skip("essential decomposition 1e5, 1 core", cv["skipped"])
+    else:
+        t.ratio_row(f"essential decomposition 1e5, 1 core (cv2 timed on {cv.get('scaled_from', '?')}, scaled)",
+                    "rust", c.seconds("essential_1e5"), "cv2.decomposeEssentialMat loop", cv.get("seconds"), 10)
+
+    # --- end to end ---------------------------------------------------------------------------
+    g = e.get("e2e_geodesic_1e6")
+    if g:
+        t.ratio_row("e2e geodesic 1e6 pairs: total / parse floor", "total", g["seconds"], "parse floor",
+                    g["parse_floor_s"], 1.5, faster=False)
+        t.ratio_row("e2e geodesic 1e6 pairs vs scipy on parsed arrays", "total", g["seconds"], "scipy",
+                    g["scipy_s"])
+    else:
+        t.skip("e2e geodesic 1e6 pairs", "no result (see bench/out/e2e.jsonl)")
+    rss = e.get("rss_geodesic_1e6")
+    if rss:
+        r = rss["hwm_after"] / rss["body_bytes"]
+        t.add("peak RSS / body size, 1e6-pair geodesic, fresh server",
+              f"VmHWM {fmt_bytes(rss['hwm_after'])} (idle {fmt_bytes(rss['hwm_before'])})",
+              f"body {fmt_bytes(rss['body_bytes'])}", f"{r:.2f}×", "≤ 3×", r <= 3)
+    a = e.get("e2e_all_1e6")
+    if a:
+        t.ratio_row("e2e all metrics 1e6 pairs (euler ZYX): total / parse floor", "total", a["seconds"],
+                    "parse floor", a["parse_floor_s"], faster=False)
+        t.ratio_row("e2e all metrics 1e6 pairs vs scipy/numpy on parsed arrays", "total", a["seconds"],
+                    "scipy/numpy", a["scipy_s"])
+    f = e.get("e2e_fit_1e5x10")
+    if f is None or f.get("skipped"):
+        t.skip("e2e fit batch 1e5 × 10 points", (f or {}).get("skipped", "no result"))
+    else:
+        t.ratio_row("e2e fit batch 1e5 × 10: total / parse floor (contract-mirror type)", "total", f["seconds"],
+                    "parse floor", f["parse_floor_s"], faster=False)
+        t.ratio_row("e2e fit batch 1e5 × 10 vs numpy batched Kabsch", "total", f["seconds"], "numpy",
+                    f["numpy_batched_s"])
+        t.ratio_row("e2e fit batch 1e5 × 10 vs scipy align_vectors loop (scaled)", "total", f["seconds"], "scipy",
+                    f["scipy_s"])
+    es = e.get("e2e_essential_1e5")
+    if es is None or es.get("skipped"):
+        t.skip("e2e essential batch 1e5", (es or {}).get("skipped", "no result"))
+    else:
+        t.ratio_row("e2e essential batch 1e5: total / parse floor (contract-mirror type)", "total", es["seconds"],
+                    "parse floor", es["parse_floor_s"], faster=False)
+        if es.get("cv2_s"):
+            t.ratio_row("e2e essential batch 1e5 vs cv2 loop (scaled)", "total", es["seconds"], "cv2", es["cv2_s"])
+
+    # --- small requests -----------------------------------------------------------------------
+    if s.get("small", {}).get("skipped"):
+        t.skip("one-pair requests", s["small"]["skipped"])
+    for conns in (1, 16, 64):
+        r = s.get(f"small_c{conns}")
+        if not r:
+            continue
+        d, h = r["distances"], r["healthz"]
+        ratio = d["rps"] / h["rps"]
+        errs = sum(d[x] for x in ("errors_connect", "errors_read", "errors_write", "errors_status", "errors_timeout"))
+        err_note = f", {errs} errors" if errs else ""
+        target = "≥ 0.5" if conns == 64 else None
+        t.add(f"one-pair @{conns} conns: distances / healthz throughput",
+              f"distances {d['rps']:.0f} req/s{err_note}", f"healthz {h['rps']:.0f} req/s", f"{ratio:.2f}",
+              target, (ratio >= 0.5 and errs == 0) if target else None)
+        p99 = d["p99_us"] / 1e3
+        t.add(f"one-pair @{conns} conns: latency p50 / p99",
+              f"distances {d['p50_us'] / 1e3:.2f} / {p99:.2f} ms", f"healthz {h['p50_us'] / 1e3:.2f} / {h['p99_us'] / 1e3:.2f} ms",
+              f"{d['p99_us'] / max(h['p99_us'], 1):.2f} (p99 ratio)", "p99 < 5 ms" if conns == 64 else None,
+              (p99 < 5) if conns == 64 else None)
+
+    # --- print --------------------------------------------------------------------------------
+    out = []
+    out.append("# rotation-service benchmark: ratios from one run on one machine\n")
+    out.append(f"- date: {start.get('date', '?')}; git {start.get('git', '?')}; {start.get('nproc', '?')} CPUs, "
+               f"{start.get('cpu', '?')}; kernel {start.get('kernel', '?')}")
+    la0, la1 = start.get("loadavg"), end.get("loadavg")
+    if la0:
+        out.append(f"- load average at start {la0[0]:.2f}, at end {la1[0]:.2f}" if la1 else
+                   f"- load average at start {la0[0]:.2f}")
+    env = k.get("environment", {})
+    if env:
+        pools = [f"{p.get('internal_api')} {p.get('version')} {p.get('architecture')} ({os.path.basename(p.get('filepath', ''))})"
+                 for p in env.get("threadpools", [])]
+        out.append(f"- numpy {env.get('numpy')}, scipy {env.get('scipy')}, cv2 {env.get('cv2') or 'not installed'}; "
+                   f"BLAS per threadpoolctl: {'; '.join(pools) or 'none'}; limited to 1 thread for the baselines; "
+                   f"OPENBLAS_CORETYPE/OPENBLAS_L2_SIZE unset for them")
+    chk = k.get("check_geodesic_numpy_vs_scipy")
+    if chk:
+        out.append(f"- numpy-accurate vs scipy geodesic, max |Δ| = {chk['max_abs_diff']:.1e} rad")
+    chk = e.get("check_e2e_geodesic_vs_numpy")
+    if chk:
+        out.append(f"- service vs numpy-accurate geodesic on the e2e data, max |Δ| = {chk['max_abs_diff']:.1e} rad")
+    out.append("- times are best of N (numpy, e2e) or criterion medians; 1 core = one thread, the batch path "
+               "and the server use every core")
+    out.append("")
+    out.append(t.markdown())
+    out.append("")
+    for name in ("e2e_geodesic_1e6", "e2e_all_1e6", "e2e_fit_1e5x10", "e2e_essential_1e5"):
+        r = e.get(name)
+        if r and not r.get("skipped"):
+            out.append(f"- {name}: body {fmt_bytes(r['body_bytes'])}, response {fmt_bytes(r['response_bytes'])}; "
+                       f"client encode {fmt_time(r['client_encode_s'])} and decode {fmt_time(r['client_decode_s'])} "
+                       f"(both outside the total); client + loopback alone (a socket sink answering as many bytes) "
+                       f"{fmt_time(r['client_loopback_floor_s'])} of the total {fmt_time(r['seconds'])}; "
+                       f"parse floor type: {r['parse_floor_type']}")
+    out.append("")
+    if t.unmet:
+        out.append("Not met: " + "; ".join(t.unmet) + ".")
+    else:
+        out.append("Every target with a measurement was met.")
+    print("\n".join(out))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
