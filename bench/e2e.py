@@ -7,8 +7,9 @@
 "all" request, a 1e5-problem fit batch and a 1e5-matrix essential batch. Each is timed from the
 first byte sent to the last byte received, with the body encoded beforehand (the encode time is
 reported on its own, as is the time to decode the answer), best of --reps. Each is set against
-the parse-only floor (examples/parse_floor.rs on the same body) and scipy/numpy computing the
-same from arrays already in memory. A section whose endpoint answers 404 is skipped.
+the parse-only floor (examples/parse_floor.rs on the same body, run just before each request so
+that both see the same moments of a noisy machine) and scipy/numpy computing the same from arrays
+already in memory. A section whose endpoint answers 404 is skipped.
 
 `small`: wrk with bench/wrk.lua, one-pair POST /v1/distances and GET /healthz at 1, 16 and 64
 connections.
@@ -129,22 +130,35 @@ def client_floor(body, reply_len, reps):
         sink.close()
 
 
-def time_request(port, path, body, reps, check):
-    """Best of `reps` (status must be 200 each time); `check` validates the first answer."""
-    best = float("inf")
+def time_request(port, path, body, reps, check, floor=None):
+    """Best of `reps` requests (status must be 200 each time); `check` validates the first answer
+    and returns the seconds it spent decoding it (or None). With `floor` = (exe, kind, body
+    path), the parse floor runs once before each request, so that both are sampled in the same
+    moments of a noisy machine; its best is returned too."""
+    best = best_floor = float("inf")
     data = None
+    floor_type = None
+    decode_s = None
     for i in range(reps):
+        if floor:
+            f = parse_floor(*floor, 1)
+            best_floor = min(best_floor, f["best_s"])
+            floor_type = f["type"]
         status, data, seconds = post(port, path, body)
         if status != 200:
             raise RuntimeError(f"{path}: HTTP {status}: {data[:500]!r}")
         best = min(best, seconds)
         if i == 0:
-            t0 = time.perf_counter()
-            decoded = json.loads(data)
-            decode_s = time.perf_counter() - t0
-            check(decoded)
-            del decoded
-    return best, len(data), decode_s
+            decode_s = check(data)
+    return {"seconds": best, "response_bytes": len(data), "client_decode_s": decode_s,
+            "parse_floor_s": best_floor if floor else None, "parse_floor_type": floor_type}
+
+
+def decoded(data):
+    """json.loads of an answer and the seconds it took."""
+    t0 = time.perf_counter()
+    v = json.loads(data)
+    return v, time.perf_counter() - t0
 
 
 def probe(port, path, body):
@@ -194,37 +208,32 @@ def large(args):
         first_request_s=first_s,
     )
 
-    def check_geo(v):
+    def check_geo(data):
+        v, seconds = decoded(data)
         got = np.asarray(v["distances"]["geodesic"])
         assert v["count"] == n and got.shape == (n,)
         emit(name="check_e2e_geodesic_vs_numpy", max_abs_diff=float(np.max(np.abs(got - ref_geo))))
+        return seconds
 
-    total, resp_len, decode_s = time_request(port, "/v1/distances", body_geo, reps, check_geo)
-    floor = parse_floor(args.parse_floor, "distances", paths["geodesic"], reps)
-    client = client_floor(body_geo, resp_len, reps)
+    r = time_request(port, "/v1/distances", body_geo, reps, check_geo,
+                     (args.parse_floor, "distances", paths["geodesic"]))
+    client = client_floor(body_geo, r["response_bytes"], reps)
     with kernels.threadpool_limits(limits=1):
         scipy_s, _ = kernels.best_of(lambda: kernels.scipy_geodesic(qa_s, qb_s), reps)
-    emit(
-        name="e2e_geodesic_1e6",
-        seconds=total,
-        parse_floor_s=floor["best_s"],
-        parse_floor_type=floor["type"],
-        scipy_s=scipy_s,
-        client_encode_s=encode_s,
-        client_decode_s=decode_s,
-        client_loopback_floor_s=client,
-        body_bytes=len(body_geo),
-        response_bytes=resp_len,
-        n=n,
-    )
+    emit(name="e2e_geodesic_1e6", **r, scipy_s=scipy_s, client_encode_s=encode_s,
+         client_loopback_floor_s=client, body_bytes=len(body_geo), n=n)
 
     # 2. all six metrics (Φ1 with ZYX).
-    def check_all(v):
-        assert v["count"] == n and len(v["distances"]) == 6
+    def check_all(data):
+        # Not decoded (100+ MB of JSON takes the client longer than the server): checked cheaply.
+        assert data.startswith(b'{"count":%d,' % n), data[:100]
+        for m in ("euler", "quaternion_difference", "quaternion_angle", "quaternion_inner", "frobenius", "geodesic"):
+            assert b'"%s":[' % m.encode() in data, m
+        return None
 
-    total, resp_len, decode_s = time_request(port, "/v1/distances", body_all, reps, check_all)
-    floor = parse_floor(args.parse_floor, "distances", paths["all"], reps)
-    client = client_floor(body_all, resp_len, reps)
+    r = time_request(port, "/v1/distances", body_all, reps, check_all,
+                     (args.parse_floor, "distances", paths["all"]))
+    client = client_floor(body_all, r["response_bytes"], reps)
 
     def scipy_all():
         # scipy where it has the metric (Φ6 magnitude, Φ1 as_euler), accurate numpy otherwise.
@@ -235,19 +244,8 @@ def large(args):
 
     with kernels.threadpool_limits(limits=1):
         scipy_s, _ = kernels.best_of(scipy_all, reps)
-    emit(
-        name="e2e_all_1e6",
-        seconds=total,
-        parse_floor_s=floor["best_s"],
-        parse_floor_type=floor["type"],
-        scipy_s=scipy_s,
-        client_encode_s=encode_s,
-        client_decode_s=decode_s,
-        client_loopback_floor_s=client,
-        body_bytes=len(body_all),
-        response_bytes=resp_len,
-        n=n,
-    )
+    emit(name="e2e_all_1e6", **r, scipy_s=scipy_s, client_encode_s=encode_s,
+         client_loopback_floor_s=client, body_bytes=len(body_all), n=n)
     del body_geo, body_all, qa, qb, qa_s, qb_s, ref_geo
     for p in paths.values():
         os.remove(p)
@@ -272,31 +270,20 @@ def large(args):
             with open(path, "wb") as f:
                 f.write(body)
 
-            def check_fit(v):
+            def check_fit(data):
+                v, seconds = decoded(data)
                 assert len(v["results"]) == m and "rotation" in v["results"][0], str(v)[:300]
+                return seconds
 
-            total, resp_len, decode_s = time_request(port, "/v1/fit", body, reps, check_fit)
-            floor = parse_floor(args.parse_floor, "fit", path, reps)
-            client = client_floor(body, resp_len, reps)
+            r = time_request(port, "/v1/fit", body, reps, check_fit, (args.parse_floor, "fit", path))
+            client = client_floor(body, r["response_bytes"], reps)
             with kernels.threadpool_limits(limits=1):
                 numpy_s, _ = kernels.best_of(lambda: kernels.batched_kabsch(src, tgt), reps)
                 sub = min(m, args.align_subset)
                 align_s, _ = kernels.best_of(lambda: kernels.align_vectors_loop(src[:sub], tgt[:sub]), 1)
-            emit(
-                name="e2e_fit_1e5x10",
-                seconds=total,
-                parse_floor_s=floor["best_s"],
-                parse_floor_type=floor["type"],
-                numpy_batched_s=numpy_s,
-                scipy_s=align_s * m / sub,
-                scipy_scaled_from=sub,
-                client_encode_s=fit_encode_s,
-                client_decode_s=decode_s,
-                client_loopback_floor_s=client,
-                body_bytes=len(body),
-                response_bytes=resp_len,
-                n=m,
-            )
+            emit(name="e2e_fit_1e5x10", **r, numpy_batched_s=numpy_s, scipy_s=align_s * m / sub,
+                 scipy_scaled_from=sub, client_encode_s=fit_encode_s, client_loopback_floor_s=client,
+                 body_bytes=len(body), n=m)
             os.remove(path)
 
     # 4. essential batch: 1e5 matrices.
@@ -315,24 +302,16 @@ def large(args):
         with open(path, "wb") as f:
             f.write(body)
 
-        def check_ess(v):
+        def check_ess(data):
+            v, seconds = decoded(data)
             assert len(v["results"]) == e and "solutions" in v["results"][0], str(v)[:300]
+            return seconds
 
-        total, resp_len, decode_s = time_request(port, "/v1/essential/decompose", body, reps, check_ess)
-        floor = parse_floor(args.parse_floor, "essential", path, reps)
-        client = client_floor(body, resp_len, reps)
-        row = dict(
-            name="e2e_essential_1e5",
-            seconds=total,
-            parse_floor_s=floor["best_s"],
-            parse_floor_type=floor["type"],
-            client_encode_s=ess_encode_s,
-            client_decode_s=decode_s,
-            client_loopback_floor_s=client,
-            body_bytes=len(body),
-            response_bytes=resp_len,
-            n=e,
-        )
+        r = time_request(port, "/v1/essential/decompose", body, reps, check_ess,
+                         (args.parse_floor, "essential", path))
+        client = client_floor(body, r["response_bytes"], reps)
+        row = dict(name="e2e_essential_1e5", **r, client_encode_s=ess_encode_s,
+                   client_loopback_floor_s=client, body_bytes=len(body), n=e)
         if kernels.cv2 is not None:
             sub = min(e, args.cv2_subset)
             mats = [np.ascontiguousarray(x) for x in g[:sub]]
@@ -391,7 +370,7 @@ def main():
     lg.add_argument("--pid", type=int, required=True)
     lg.add_argument("--out", required=True)
     lg.add_argument("--parse-floor", required=True)
-    lg.add_argument("--reps", type=int, default=3)
+    lg.add_argument("--reps", type=int, default=4)
     lg.add_argument("--pairs", type=int, default=1_000_000)
     lg.add_argument("--fit-problems", type=int, default=100_000)
     lg.add_argument("--essentials", type=int, default=100_000)

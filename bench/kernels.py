@@ -1,6 +1,8 @@
 """numpy/scipy/OpenCV counterparts of the Rust kernels in benches/distances.rs.
 
-Each timing is the best of a few repetitions (time.perf_counter). Loops that are too slow to
+Each timing is the best of a few repetitions (time.perf_counter), and beside it the best CPU
+time of the thread (time.thread_time, "cpu_seconds"), which the other tenants of a shared
+machine barely move: bench/run judges the one-core ratios on it. Loops that are too slow to
 run in full (scipy align_vectors, cv2.decomposeEssentialMat) are timed on a subset and scaled
 linearly to the full count; the output says so ("scaled_from").
 
@@ -39,13 +41,21 @@ def emit(**fields):
     print(json.dumps(fields), flush=True)
 
 
+LAST_CPU = [None]
+
+
 def best_of(fn, reps):
-    best = float("inf")
+    """Best wall time (perf_counter) of `reps` calls, and the result of the last one. The best
+    CPU time of this thread (thread_time) over the same calls is left in LAST_CPU[0]."""
+    best = best_cpu = float("inf")
     result = None
     for _ in range(reps):
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         result = fn()
         best = min(best, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.thread_time() - c0)
+    LAST_CPU[0] = best_cpu
     return best, result
 
 
@@ -243,19 +253,19 @@ def main():
             ("numpy_all_1e6", np_all),
         ]:
             seconds, _ = best_of(lambda: fn(q1, q2), reps)
-            emit(name=name, seconds=seconds, n=PAIRS)
+            emit(name=name, seconds=seconds, cpu_seconds=LAST_CPU[0], n=PAIRS)
         del q1, q2, geo_np, geo_sp
 
         src, tgt = rigid_problems(rng, 1, FIT_POINTS)
         src, tgt = src[0], tgt[0]
         w = rng.uniform(0.5, 2.0, FIT_POINTS)
         seconds, _ = best_of(lambda: weighted_kabsch(src, tgt, w), reps)
-        emit(name="numpy_fit_points_1e6", seconds=seconds, n=FIT_POINTS)
+        emit(name="numpy_fit_points_1e6", seconds=seconds, cpu_seconds=LAST_CPU[0], n=FIT_POINTS)
         del src, tgt, w
 
         src, tgt = rigid_problems(rng, FIT_PROBLEMS, FIT_PROBLEM_POINTS)
         seconds, (r, _, _) = best_of(lambda: batched_kabsch(src, tgt), reps)
-        emit(name="numpy_fit_batch_1e5x10", seconds=seconds, n=FIT_PROBLEMS)
+        emit(name="numpy_fit_batch_1e5x10", seconds=seconds, cpu_seconds=LAST_CPU[0], n=FIT_PROBLEMS)
 
         m = min(args.align_subset, FIT_PROBLEMS)
         seconds, fits = best_of(lambda: align_vectors_loop(src[:m], tgt[:m]), 1)
@@ -263,6 +273,7 @@ def main():
         emit(
             name="scipy_align_vectors_1e5x10",
             seconds=seconds * FIT_PROBLEMS / m,
+            cpu_seconds=LAST_CPU[0] * FIT_PROBLEMS / m,
             n=FIT_PROBLEMS,
             scaled_from=m,
             subset_seconds=seconds,
@@ -280,6 +291,7 @@ def main():
             emit(
                 name="cv2_essential_1e5",
                 seconds=seconds * ESSENTIALS / m,
+                cpu_seconds=LAST_CPU[0] * ESSENTIALS / m,
                 n=ESSENTIALS,
                 scaled_from=m,
                 subset_seconds=seconds,

@@ -49,6 +49,8 @@ def fmt_time(s):
         return "missing"
     if s >= 10:
         return f"{s:.1f} s"
+    if s >= 1:
+        return f"{s:.2f} s"
     if s >= 1e-3:
         return f"{s * 1e3:.3g} ms"
     return f"{s * 1e6:.3g} µs"
@@ -75,21 +77,31 @@ class Table:
     def skip(self, what, why):
         self.rows.append((what, f"skipped: {why}", "", "", "", "skipped"))
 
-    def ratio_row(self, what, mine_label, mine, base_label, base, target_x=None, faster=True):
-        """`base / mine` ("× faster") when `faster`, else `mine / base`; target is a minimum
-        for faster rows and a maximum otherwise."""
+    def ratio_row(self, what, mine_label, mine, base_label, base, target_x=None, faster=True,
+                  mine_cpu=None, base_cpu=None):
+        """`base / mine` ("× faster") when `faster`, else `mine / base`; the target is a minimum
+        for faster rows and a maximum otherwise. With CPU times on both sides (one-core rows)
+        the ratio is judged on them, and the wall-time ratio is shown beside it."""
+        target = None if target_x is None else f"{'≥' if faster else '≤'} {target_x}×"
+        use_cpu = mine_cpu is not None and base_cpu is not None
+        measured = f"{mine_label} {fmt_time(mine)}" + (f" (cpu {fmt_time(mine_cpu)})" if use_cpu else "")
+        baseline = f"{base_label} {fmt_time(base)}" + (f" (cpu {fmt_time(base_cpu)})" if use_cpu else "")
         if mine is None or base is None:
-            self.add(what, f"{mine_label} {fmt_time(mine)}", f"{base_label} {fmt_time(base)}", "missing",
-                     None if target_x is None else f"{'≥' if faster else '≤'} {target_x}×", None)
+            self.add(what, measured, baseline, "missing", target, None)
             return
-        r = base / mine if faster else mine / base
-        ratio = f"{r:.2f}× ({base_label}/{mine_label})" if faster else f"{r:.2f}× ({mine_label}/{base_label})"
-        if target_x is None:
-            self.add(what, f"{mine_label} {fmt_time(mine)}", f"{base_label} {fmt_time(base)}", ratio)
+
+        def ratio(m, b):
+            return b / m if faster else m / b
+
+        how = f"{base_label}/{mine_label}" if faster else f"{mine_label}/{base_label}"
+        if use_cpu:
+            r = ratio(mine_cpu, base_cpu)
+            text = f"{r:.2f}× cpu, {ratio(mine, base):.2f}× wall ({how})"
         else:
-            ok = r >= target_x if faster else r <= target_x
-            self.add(what, f"{mine_label} {fmt_time(mine)}", f"{base_label} {fmt_time(base)}", ratio,
-                     f"{'≥' if faster else '≤'} {target_x}×", ok)
+            r = ratio(mine, base)
+            text = f"{r:.2f}× ({how})"
+        ok = None if target_x is None else (r >= target_x if faster else r <= target_x)
+        self.add(what, measured, baseline, text, target, ok)
 
     def markdown(self):
         head = ("what", "measured", "baseline", "ratio", "target", "status")
@@ -116,35 +128,42 @@ def main():
     def ks(name):
         return k.get(name, {}).get("seconds")
 
+    def kc(name):
+        return k.get(name, {}).get("cpu_seconds")
+
+    def one_core(what, rust_id, base_label, base_name, target_x=None):
+        t.ratio_row(what, "rust", c.seconds(rust_id), base_label, ks(base_name), target_x,
+                    mine_cpu=c.seconds(f"cpu_{rust_id}"), base_cpu=kc(base_name))
+
     # --- kernels, one core --------------------------------------------------------------------
     for metric in ["geodesic", "quaternion_difference", "quaternion_angle", "quaternion_inner", "frobenius"]:
-        t.ratio_row(f"{metric} 1e6 pairs, 1 core", "rust", c.seconds(f"kernel_{metric}_1e6"),
-                    "numpy-accurate", ks(f"numpy_{metric}_1e6"), 5)
-    t.ratio_row("geodesic 1e6 pairs, 1 core, vs scipy", "rust", c.seconds("kernel_geodesic_1e6"),
-                "scipy inv()*magnitude()", ks("scipy_geodesic_1e6"))
-    t.ratio_row("euler (Φ1, ZYX) 1e6 pairs, 1 core", "rust", c.seconds("kernel_euler_1e6"),
-                "scipy as_euler+numpy", ks("scipy_euler_1e6"), 5)
-    t.ratio_row("all six metrics 1e6 pairs, 1 core", "rust", c.seconds("kernel_all_1e6"),
-                "numpy-accurate+scipy as_euler", ks("numpy_all_1e6"), 5)
+        one_core(f"{metric} 1e6 pairs, 1 core", f"kernel_{metric}_1e6", "numpy-accurate",
+                 f"numpy_{metric}_1e6", 5)
+    one_core("geodesic 1e6 pairs, 1 core, vs scipy", "kernel_geodesic_1e6", "scipy inv()*magnitude()",
+             "scipy_geodesic_1e6")
+    one_core("euler (Φ1, ZYX) 1e6 pairs, 1 core", "kernel_euler_1e6", "scipy as_euler+numpy",
+             "scipy_euler_1e6", 5)
+    one_core("all six metrics 1e6 pairs, 1 core", "kernel_all_1e6", "numpy-accurate+scipy as_euler",
+             "numpy_all_1e6", 5)
     t.ratio_row(f"geodesic 1e6 pairs, batch path ({start.get('nproc', '?')} cores, incl. normalising)", "rust",
                 c.seconds("batch_geodesic_1e6"), "numpy-accurate 1 core", ks("numpy_geodesic_1e6"))
     t.ratio_row(f"all metrics 1e6 pairs, batch path ({start.get('nproc', '?')} cores)", "rust",
                 c.seconds("batch_all_1e6"), "numpy-accurate 1 core", ks("numpy_all_1e6"))
-    t.ratio_row("weighted fit of 1e6 points, 1 core", "rust", c.seconds("fit_points_1e6"),
-                "numpy weighted Kabsch", ks("numpy_fit_points_1e6"), 5)
-    t.ratio_row("fit batch 1e5 × 10 points, 1 core", "rust", c.seconds("fit_batch_1e5x10"),
-                "numpy batched Kabsch", ks("numpy_fit_batch_1e5x10"), 5)
+    one_core("weighted fit of 1e6 points, 1 core (kernel target)", "fit_points_1e6", "numpy weighted Kabsch",
+             "numpy_fit_points_1e6", 5)
+    one_core("fit batch 1e5 × 10 points, 1 core", "fit_batch_1e5x10", "numpy batched Kabsch",
+             "numpy_fit_batch_1e5x10", 5)
     av = k.get("scipy_align_vectors_1e5x10", {})
-    t.ratio_row(f"fit batch 1e5 × 10 points, 1 core, vs scipy (loop timed on {av.get('scaled_from', '?')}, scaled)",
-                "rust", c.seconds("fit_batch_1e5x10"), "scipy align_vectors loop", av.get("seconds"), 200)
+    one_core(f"fit batch 1e5 × 10 points, 1 core, vs scipy (loop timed on {av.get('scaled_from', '?')}, scaled)",
+             "fit_batch_1e5x10", "scipy align_vectors loop", "scipy_align_vectors_1e5x10", 200)
     t.ratio_row(f"fit batch 1e5 × 10 points, rayon ({start.get('nproc', '?')} cores)", "rust",
                 c.seconds("fit_batch_1e5x10_par"), "numpy batched Kabsch 1 core", ks("numpy_fit_batch_1e5x10"))
     cv = k.get("cv2_essential_1e5", {})
     if cv.get("skipped"):
         t.skip("essential decomposition 1e5, 1 core", cv["skipped"])
     else:
-        t.ratio_row(f"essential decomposition 1e5, 1 core (cv2 timed on {cv.get('scaled_from', '?')}, scaled)",
-                    "rust", c.seconds("essential_1e5"), "cv2.decomposeEssentialMat loop", cv.get("seconds"), 10)
+        one_core(f"essential decomposition 1e5, 1 core (cv2 timed on {cv.get('scaled_from', '?')}, scaled)",
+                 "essential_1e5", "cv2.decomposeEssentialMat loop", "cv2_essential_1e5", 10)
 
     # --- end to end ---------------------------------------------------------------------------
     g = e.get("e2e_geodesic_1e6")
@@ -230,7 +249,10 @@ def main():
     if chk:
         out.append(f"- service vs numpy-accurate geodesic on the e2e data, max |Δ| = {chk['max_abs_diff']:.1e} rad")
     out.append("- times are best of N (numpy, e2e) or criterion medians; 1 core = one thread, the batch path "
-               "and the server use every core")
+               "and the server use every core. One-core rows show wall time and the thread's CPU time "
+               "(CLOCK_THREAD_CPUTIME_ID: Rust via clock_gettime, Python time.thread_time) and are judged on CPU time, "
+               "which other tenants of the machine barely move; e2e rows are wall time, with the parse "
+               "floor run just before each request")
     out.append("")
     out.append(t.markdown())
     out.append("")
@@ -238,7 +260,8 @@ def main():
         r = e.get(name)
         if r and not r.get("skipped"):
             out.append(f"- {name}: body {fmt_bytes(r['body_bytes'])}, response {fmt_bytes(r['response_bytes'])}; "
-                       f"client encode {fmt_time(r['client_encode_s'])} and decode {fmt_time(r['client_decode_s'])} "
+                       f"client encode {fmt_time(r['client_encode_s'])} and decode "
+                       f"{fmt_time(r['client_decode_s']) if r.get('client_decode_s') else '(not decoded)'} "
                        f"(both outside the total); client + loopback alone (a socket sink answering as many bytes) "
                        f"{fmt_time(r['client_loopback_floor_s'])} of the total {fmt_time(r['seconds'])}; "
                        f"parse floor type: {r['parse_floor_type']}")

@@ -5,8 +5,19 @@
 //! `target/criterion/<id>/new/estimates.json`. The numpy/scipy counterparts are in
 //! `bench/kernels.py`; the data are drawn from the same distributions (not the same values).
 //!
+//! Every single-threaded kernel is measured twice: in wall time (`<id>`) and in the CPU time of
+//! the benchmarking thread (`cpu_<id>`, `clock_gettime(CLOCK_THREAD_CPUTIME_ID)`). On a shared machine
+//! the second is nearly immune to the other tenants, so `bench/run` judges the one-core ratios
+//! on it (against `time.thread_time` in `bench/kernels.py`). The parallel paths are wall time only.
+//!
 //! Run alone: `cargo bench --bench distances -- --warm-up-time 1 --measurement-time 3`.
+//! `BENCH_SCALE=100` divides every size by 100 (for profiling under valgrind, with
+//! `--profile-time`).
 
+#[cfg(not(all(target_os = "linux", target_pointer_width = "64")))]
+compile_error!("benches/distances.rs reads the thread CPU clock of 64-bit Linux");
+
+use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
@@ -29,6 +40,74 @@ const FIT_PROBLEM_POINTS: usize = 10;
 const ESSENTIALS: usize = 100_000;
 /// The default `ROTSVC_MAX_ITEMS`.
 const MAX_ITEMS: usize = 4_000_000;
+
+/// `n` divided by `BENCH_SCALE` (default 1), at least 1.
+fn scaled(n: usize) -> usize {
+    let scale: usize = std::env::var("BENCH_SCALE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    (n / scale.max(1)).max(1)
+}
+
+/// `struct timespec` on 64-bit Linux.
+#[repr(C)]
+struct Timespec {
+    tv_sec: i64,
+    tv_nsec: i64,
+}
+
+unsafe extern "C" {
+    /// POSIX `clock_gettime` from the C library std already links.
+    fn clock_gettime(clock: i32, tp: *mut Timespec) -> i32;
+}
+
+/// Linux's `CLOCK_THREAD_CPUTIME_ID`, the clock of Python's `time.thread_time`.
+const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+
+/// CPU time of the calling thread in nanoseconds.
+fn thread_cpu_ns() -> u64 {
+    let mut ts = Timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable `struct timespec` (two 64-bit fields on 64-bit Linux,
+    // the only target this benchmark runs on), and the clock id is a constant the kernel knows.
+    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// A criterion measurement of the benchmarking thread's CPU time, for single-threaded
+/// routines: time the thread spent waiting for a CPU (another tenant's build) is not counted.
+struct ThreadCpu;
+
+static WALL: WallTime = WallTime;
+
+impl Measurement for ThreadCpu {
+    type Intermediate = u64;
+    type Value = u64;
+
+    fn start(&self) -> u64 {
+        thread_cpu_ns()
+    }
+    fn end(&self, start: u64) -> u64 {
+        thread_cpu_ns().saturating_sub(start)
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, value: &u64) -> f64 {
+        *value as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        // Nanoseconds, like wall time.
+        WALL.formatter()
+    }
+}
 
 /// A uniformly random unit quaternion (Shoemake 1992), as raw `[w, x, y, z]`.
 fn random_wxyz(rng: &mut ChaCha8Rng) -> [f64; 4] {
@@ -78,7 +157,13 @@ fn rigid_pair(rng: &mut ChaCha8Rng, n: usize) -> (Points, Points) {
     (source, target)
 }
 
-fn quat_metric(c: &mut Criterion, id: &str, metric: Metric, a: &[UnitQuat], b: &[UnitQuat]) {
+fn quat_metric<M: Measurement + 'static>(
+    c: &mut Criterion<M>,
+    id: &str,
+    metric: Metric,
+    a: &[UnitQuat],
+    b: &[UnitQuat],
+) {
     let mut out = vec![0.0_f64; a.len()];
     c.bench_function(id, |bench| {
         bench.iter(|| {
@@ -90,39 +175,51 @@ fn quat_metric(c: &mut Criterion, id: &str, metric: Metric, a: &[UnitQuat], b: &
     });
 }
 
-fn kernels(c: &mut Criterion) {
+fn kernels<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
     let mut rng = ChaCha8Rng::seed_from_u64(20090101);
-    let a = random_quats(&mut rng, PAIRS);
-    let b = random_quats(&mut rng, PAIRS);
+    let a = random_quats(&mut rng, scaled(PAIRS));
+    let b = random_quats(&mut rng, scaled(PAIRS));
 
     // One metric at a time, one core: the loop the service runs per chunk.
-    quat_metric(c, "kernel_geodesic_1e6", Metric::Geodesic, &a, &b);
     quat_metric(
         c,
-        "kernel_quaternion_difference_1e6",
+        &format!("{prefix}kernel_geodesic_1e6"),
+        Metric::Geodesic,
+        &a,
+        &b,
+    );
+    quat_metric(
+        c,
+        &format!("{prefix}kernel_quaternion_difference_1e6"),
         Metric::QuaternionDifference,
         &a,
         &b,
     );
     quat_metric(
         c,
-        "kernel_quaternion_angle_1e6",
+        &format!("{prefix}kernel_quaternion_angle_1e6"),
         Metric::QuaternionAngle,
         &a,
         &b,
     );
     quat_metric(
         c,
-        "kernel_quaternion_inner_1e6",
+        &format!("{prefix}kernel_quaternion_inner_1e6"),
         Metric::QuaternionInner,
         &a,
         &b,
     );
-    quat_metric(c, "kernel_frobenius_1e6", Metric::Frobenius, &a, &b);
+    quat_metric(
+        c,
+        &format!("{prefix}kernel_frobenius_1e6"),
+        Metric::Frobenius,
+        &a,
+        &b,
+    );
 
     let seq: EulerSequence = "ZYX".parse().expect("sequence");
-    let mut out = vec![0.0_f64; PAIRS];
-    c.bench_function("kernel_euler_1e6", |bench| {
+    let mut out = vec![0.0_f64; a.len()];
+    c.bench_function(&format!("{prefix}kernel_euler_1e6"), |bench| {
         bench.iter(|| {
             for ((o, qa), qb) in out.iter_mut().zip(&a).zip(&b) {
                 *o = euler_distance(&seq.angles(qa), &seq.angles(qb));
@@ -139,9 +236,9 @@ fn kernels(c: &mut Criterion) {
         Metric::Frobenius,
         Metric::Geodesic,
     ];
-    let mut h = vec![0.0_f64; PAIRS];
-    let mut outs = vec![vec![0.0_f64; PAIRS]; 6];
-    c.bench_function("kernel_all_1e6", |bench| {
+    let mut h = vec![0.0_f64; a.len()];
+    let mut outs = vec![vec![0.0_f64; a.len()]; 6];
+    c.bench_function(&format!("{prefix}kernel_all_1e6"), |bench| {
         bench.iter(|| {
             for ((hk, qa), qb) in h.iter_mut().zip(&a).zip(&b) {
                 *hk = relative_half_angle(qa, qb);
@@ -177,8 +274,8 @@ fn quaternion_request(
 /// the metrics and (here) no serialisation. Uses every core rayon sees.
 fn batch_path(c: &mut Criterion) {
     let mut rng = ChaCha8Rng::seed_from_u64(20090102);
-    let a = random_quats(&mut rng, PAIRS);
-    let b = random_quats(&mut rng, PAIRS);
+    let a = random_quats(&mut rng, scaled(PAIRS));
+    let b = random_quats(&mut rng, scaled(PAIRS));
     let geodesic = quaternion_request(&a, &b, serde_json::json!({"metrics": ["geodesic"]}));
     c.bench_function("batch_geodesic_1e6", |bench| {
         bench.iter_batched(
@@ -202,13 +299,14 @@ fn batch_path(c: &mut Criterion) {
     });
 }
 
-fn fitting(c: &mut Criterion) {
+/// The single-threaded fitting kernels.
+fn fitting<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
     let mut rng = ChaCha8Rng::seed_from_u64(19940501);
-    let (source, target) = rigid_pair(&mut rng, FIT_POINTS);
-    let weights: Vec<f64> = (0..FIT_POINTS)
+    let (source, target) = rigid_pair(&mut rng, scaled(FIT_POINTS));
+    let weights: Vec<f64> = (0..source.len())
         .map(|_| rng.random_range(0.5..2.0))
         .collect();
-    c.bench_function("fit_points_1e6", |bench| {
+    c.bench_function(&format!("{prefix}fit_points_1e6"), |bench| {
         bench.iter(|| {
             let problem = PointProblem {
                 weights: Some(&weights),
@@ -218,10 +316,8 @@ fn fitting(c: &mut Criterion) {
         })
     });
 
-    let problems: Vec<(Points, Points)> = (0..FIT_PROBLEMS)
-        .map(|_| rigid_pair(&mut rng, FIT_PROBLEM_POINTS))
-        .collect();
-    c.bench_function("fit_batch_1e5x10", |bench| {
+    let problems = fit_problems(&mut rng);
+    c.bench_function(&format!("{prefix}fit_batch_1e5x10"), |bench| {
         bench.iter(|| {
             let fits: Vec<_> = problems
                 .iter()
@@ -230,6 +326,18 @@ fn fitting(c: &mut Criterion) {
             black_box(fits)
         })
     });
+}
+
+fn fit_problems(rng: &mut ChaCha8Rng) -> Vec<(Points, Points)> {
+    (0..scaled(FIT_PROBLEMS))
+        .map(|_| rigid_pair(rng, FIT_PROBLEM_POINTS))
+        .collect()
+}
+
+/// The fit batch on every core (what a batch endpoint can do with rayon).
+fn fitting_parallel(c: &mut Criterion) {
+    let mut rng = ChaCha8Rng::seed_from_u64(19940501);
+    let problems = fit_problems(&mut rng);
     c.bench_function("fit_batch_1e5x10_par", |bench| {
         bench.iter(|| {
             let fits: Vec<_> = problems
@@ -241,9 +349,9 @@ fn fitting(c: &mut Criterion) {
     });
 }
 
-fn essential(c: &mut Criterion) {
+fn essential<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
     let mut rng = ChaCha8Rng::seed_from_u64(19940502);
-    let matrices: Vec<Matrix3<f64>> = (0..ESSENTIALS)
+    let matrices: Vec<Matrix3<f64>> = (0..scaled(ESSENTIALS))
         .map(|_| {
             let r = random_rotation(&mut rng);
             let h = random_point(&mut rng, 1.0);
@@ -251,7 +359,7 @@ fn essential(c: &mut Criterion) {
         })
         .collect();
     let options = EssentialOptions::default();
-    c.bench_function("essential_1e5", |bench| {
+    c.bench_function(&format!("{prefix}essential_1e5"), |bench| {
         bench.iter(|| {
             let out: Vec<_> = matrices
                 .iter()
@@ -267,5 +375,22 @@ fn essential(c: &mut Criterion) {
     assert!(d.solutions.iter().any(|m| (m.rotation - r).amax() < 1e-9));
 }
 
-criterion_group!(benches, kernels, batch_path, fitting, essential);
-criterion_main!(benches);
+fn one_core_wall(c: &mut Criterion) {
+    kernels(c, "");
+    fitting(c, "");
+    essential(c, "");
+}
+
+fn one_core_cpu(c: &mut Criterion<ThreadCpu>) {
+    kernels(c, "cpu_");
+    fitting(c, "cpu_");
+    essential(c, "cpu_");
+}
+
+criterion_group!(wall, one_core_wall, batch_path, fitting_parallel);
+criterion_group! {
+    name = cpu;
+    config = Criterion::default().with_measurement(ThreadCpu);
+    targets = one_core_cpu
+}
+criterion_main!(wall, cpu);
