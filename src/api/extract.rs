@@ -91,6 +91,17 @@ pub fn parse_json<T: DeserializeOwned>(body: &[u8]) -> Result<T, ApiError> {
                         _ if message.contains("number out of range") => {
                             Err(ApiError::invalid(pointer, message))
                         }
+                        // serde_json reports an array longer than a fixed-length one
+                        // (`[f64; 3]`) as "trailing characters" inside it: in a well-formed
+                        // body that is a wrong shape, not a syntax error.
+                        _ if message == "trailing characters"
+                            && serde_json::from_slice::<serde::de::IgnoredAny>(body).is_ok() =>
+                        {
+                            Err(ApiError::invalid(
+                                pointer,
+                                "too many entries: this array has a fixed length",
+                            ))
+                        }
                         _ => Err(ApiError::malformed(
                             format!("{message} at line {}, column {}", inner.line(), inner.column()),
                             Some(pointer),
@@ -173,4 +184,27 @@ where
 /// plus the response, not the body as well.
 fn drop_early(bytes: Bytes) {
     drop(bytes);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, serde::Deserialize)]
+    #[allow(dead_code)]
+    struct Fixed {
+        v: Vec<[f64; 3]>,
+    }
+
+    #[test]
+    fn an_array_longer_than_its_fixed_length_is_a_422_naming_it() {
+        let e = parse_json::<Fixed>(br#"{"v": [[1, 2, 3], [1, 2, 3, 4]]}"#).unwrap_err();
+        assert_eq!(e.status, StatusCode::UNPROCESSABLE_ENTITY);
+        assert_eq!(e.problem.errors[0].pointer, "/v/1");
+        let e = parse_json::<Fixed>(br#"{"v": [[1, 2]]}"#).unwrap_err();
+        assert_eq!(e.status, StatusCode::UNPROCESSABLE_ENTITY);
+        // Not well-formed: still a syntax error.
+        let e = parse_json::<Fixed>(br#"{"v": [[1, 2, 3 4]]}"#).unwrap_err();
+        assert_eq!(e.status, StatusCode::BAD_REQUEST);
+    }
 }
