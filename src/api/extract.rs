@@ -186,6 +186,159 @@ fn drop_early(bytes: Bytes) {
     drop(bytes);
 }
 
+/// A response body already encoded, with its media type.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Encoded {
+    /// The `Content-Type` of `body`, e.g. `image/svg+xml`.
+    pub content_type: &'static str,
+    /// The bytes.
+    pub body: Vec<u8>,
+}
+
+impl Encoded {
+    /// `value` serialised as `application/json`.
+    ///
+    /// # Errors
+    /// 422 (never expected) when serialisation fails, as in [`run_json`].
+    pub fn json<T: Serialize>(value: &T) -> Result<Self, ApiError> {
+        serde_json::to_vec(value)
+            .map(|body| Self {
+                content_type: "application/json",
+                body,
+            })
+            .map_err(|e| ApiError::invalid("", format!("the result could not be serialised: {e}")))
+    }
+}
+
+/// Like [`run_json`], for operations that choose their own representation: `work` returns the
+/// encoded body with its media type. With `always_blocking` the work runs on the blocking pool
+/// whatever the body size (for work that grows with what the request asks for, not with its
+/// length).
+pub async fn run_encoded<Req, F>(
+    state: &AppState,
+    headers: &HeaderMap,
+    body: Result<Bytes, BytesRejection>,
+    always_blocking: bool,
+    work: F,
+) -> Response
+where
+    Req: DeserializeOwned + Send + 'static,
+    F: FnOnce(Req) -> Result<Encoded, ApiError> + Send + 'static,
+{
+    if let Err(e) = check_json_content_type(headers) {
+        return e.into_response();
+    }
+    let bytes = match body_bytes(body, state.config.body_limit) {
+        Ok(b) => b,
+        Err(e) => return e.into_response(),
+    };
+    let blocking = always_blocking || bytes.len() >= state.config.blocking_threshold;
+    let job = move || -> Result<Encoded, ApiError> {
+        let req: Req = parse_json(&bytes)?;
+        drop_early(bytes);
+        work(req)
+    };
+    let result = if blocking {
+        let span = tracing::Span::current();
+        match tokio::task::spawn_blocking(move || span.in_scope(job)).await {
+            Ok(r) => r,
+            Err(e) => {
+                tracing::error!(error = %e, "request worker failed");
+                return (StatusCode::INTERNAL_SERVER_ERROR, "internal error").into_response();
+            }
+        }
+    } else {
+        job()
+    };
+    match result {
+        Ok(encoded) => {
+            let mut resp = (StatusCode::OK, encoded.body).into_response();
+            resp.headers_mut().insert(
+                header::CONTENT_TYPE,
+                HeaderValue::from_static(encoded.content_type),
+            );
+            resp
+        }
+        Err(e) => e.into_response(),
+    }
+}
+
+/// Content negotiation (RFC 9110 §12.5.1): the entry of `offered` (media types, in the server's
+/// order of preference) that the request's `Accept` header rates highest. Each offered type gets
+/// the quality of the most specific range matching it (`type/subtype` over `type/*` over `*/*`;
+/// parameters other than `q` are ignored); ties go to the earlier offer. No `Accept` header
+/// accepts anything, so the first offer.
+///
+/// # Errors
+/// 406 when every offered type has quality 0 (none matches, or `q=0`).
+pub fn negotiate<'a>(headers: &HeaderMap, offered: &[&'a str]) -> Result<&'a str, ApiError> {
+    let ranges: Vec<(String, f64)> = headers
+        .get_all(header::ACCEPT)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .filter_map(media_range)
+        .collect();
+    let first = offered.first().copied();
+    if ranges.is_empty() {
+        // No (readable) Accept: anything is acceptable.
+        return first.ok_or_else(|| ApiError::not_acceptable("nothing"));
+    }
+    let quality = |offer: &str| -> f64 {
+        let offer = offer.to_ascii_lowercase();
+        let kind = offer.split('/').next().unwrap_or("");
+        let mut best: Option<(u8, f64)> = None;
+        for (range, q) in &ranges {
+            let specificity = if *range == offer {
+                3
+            } else if range.strip_suffix("/*") == Some(kind) {
+                2
+            } else if range == "*/*" {
+                1
+            } else {
+                continue;
+            };
+            if best.is_none_or(|(s, _)| specificity > s) {
+                best = Some((specificity, *q));
+            }
+        }
+        best.map_or(0.0, |(_, q)| q)
+    };
+    let mut chosen: Option<(&'a str, f64)> = None;
+    for &offer in offered {
+        let q = quality(offer);
+        if q > 0.0 && chosen.is_none_or(|(_, best)| q > best) {
+            chosen = Some((offer, q));
+        }
+    }
+    chosen
+        .map(|(offer, _)| offer)
+        .ok_or_else(|| ApiError::not_acceptable(&offered.join(" or ")))
+}
+
+/// One element of an `Accept` header: the lower-cased media range and its quality, `None` when
+/// it is empty or its `q` is not a number in [0, 1].
+fn media_range(element: &str) -> Option<(String, f64)> {
+    let mut parts = element.split(';');
+    let range = parts.next()?.trim().to_ascii_lowercase();
+    if range.is_empty() {
+        return None;
+    }
+    let mut q = 1.0;
+    for param in parts {
+        if let Some((name, value)) = param.split_once('=')
+            && name.trim().eq_ignore_ascii_case("q")
+        {
+            q = value
+                .trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|q| (0.0..=1.0).contains(q))?;
+        }
+    }
+    Some((range, q))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -206,5 +359,56 @@ mod tests {
         // Not well-formed: still a syntax error.
         let e = parse_json::<Fixed>(br#"{"v": [[1, 2, 3 4]]}"#).unwrap_err();
         assert_eq!(e.status, StatusCode::BAD_REQUEST);
+    }
+
+    fn accept(value: &str) -> HeaderMap {
+        let mut h = HeaderMap::new();
+        h.insert(header::ACCEPT, HeaderValue::from_str(value).unwrap());
+        h
+    }
+
+    const OFFERED: [&str; 2] = ["application/json", "image/svg+xml"];
+
+    #[test]
+    fn negotiation_takes_the_most_specific_range_and_breaks_ties_by_the_servers_order() {
+        let pick = |a: &str| negotiate(&accept(a), &OFFERED).map_err(|e| e.status);
+        assert_eq!(
+            negotiate(&HeaderMap::new(), &OFFERED),
+            Ok("application/json")
+        );
+        assert_eq!(pick("*/*"), Ok("application/json"));
+        assert_eq!(pick("IMAGE/SVG+XML"), Ok("image/svg+xml"));
+        assert_eq!(
+            pick("image/svg+xml, application/json"),
+            Ok("application/json")
+        );
+        assert_eq!(
+            pick("application/json; q=0.4, image/*; q=0.5"),
+            Ok("image/svg+xml")
+        );
+        assert_eq!(pick("*/*;q=0.1, image/svg+xml"), Ok("image/svg+xml"));
+        assert_eq!(pick("application/json;q=0, */*"), Ok("image/svg+xml"));
+        assert_eq!(
+            pick("text/html, application/json;charset=utf-8"),
+            Ok("application/json")
+        );
+        // A range with an unreadable q is ignored.
+        assert_eq!(
+            pick("image/svg+xml;q=high, application/json;q=0.2"),
+            Ok("application/json")
+        );
+        for refused in [
+            "text/html",
+            "application/json;q=0, image/svg+xml;q=0",
+            "image/png",
+        ] {
+            assert_eq!(pick(refused), Err(StatusCode::NOT_ACCEPTABLE), "{refused}");
+        }
+        let e = negotiate(&accept("text/html"), &OFFERED).unwrap_err();
+        assert!(
+            e.problem
+                .detail
+                .contains("application/json or image/svg+xml")
+        );
     }
 }
