@@ -3,6 +3,7 @@
 
 pub mod batch;
 pub mod convert;
+pub mod covariance;
 pub mod distances;
 pub mod error;
 pub mod extract;
@@ -35,6 +36,7 @@ the covariance of a fitted rotation after Kanatani (1994). Angles are radians un
     tags(
         (name = "distances", description = "Huynh 2009: Φ1–Φ6 between rotations"),
         (name = "rotations", description = "Conversions between representations"),
+        (name = "covariance", description = "Kanatani 1994 §V: the best-fitting rotation to a noisy frame and its covariance"),
         (name = "operations", description = "Health and readiness")
     ),
     components(schemas(error::Problem, error::FieldError))
@@ -46,6 +48,7 @@ fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(distances::distances))
         .routes(routes!(distances::metrics_catalog))
         .routes(routes!(convert::convert))
+        .routes(routes!(covariance::covariance))
         .routes(routes!(health::healthz))
         .routes(routes!(health::readyz))
 }

@@ -3,6 +3,7 @@
 mod helpers;
 
 mod convert;
+mod covariance;
 mod distances;
 mod errors;
 mod openapi;
