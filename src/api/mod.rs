@@ -8,6 +8,7 @@ pub mod distances;
 pub mod error;
 pub mod extract;
 pub mod health;
+pub mod iso_error;
 pub mod state;
 
 use axum::Router;
@@ -37,6 +38,7 @@ the covariance of a fitted rotation after Kanatani (1994). Angles are radians un
         (name = "distances", description = "Huynh 2009: Φ1–Φ6 between rotations"),
         (name = "rotations", description = "Conversions between representations"),
         (name = "covariance", description = "Kanatani 1994 §V: the best-fitting rotation to a noisy frame and its covariance"),
+        (name = "iso-error", description = "Huynh 2009 §5.1: iso-error grids and contour plots of Φ6"),
         (name = "operations", description = "Health and readiness")
     ),
     components(schemas(error::Problem, error::FieldError))
@@ -49,6 +51,7 @@ fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(distances::metrics_catalog))
         .routes(routes!(convert::convert))
         .routes(routes!(covariance::covariance))
+        .routes(routes!(iso_error::iso_error))
         .routes(routes!(health::healthz))
         .routes(routes!(health::readyz))
 }

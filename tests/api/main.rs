@@ -6,5 +6,6 @@ mod convert;
 mod covariance;
 mod distances;
 mod errors;
+mod iso_error;
 mod openapi;
 mod operations;
