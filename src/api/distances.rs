@@ -240,6 +240,9 @@ fn euler_sequence_for(req: &DistancesRequest) -> Result<EulerSequence, ApiError>
     }
 }
 
+/// Maps the index of an output distance to the indices into a and b.
+type PairIndex = Box<dyn Fn(usize) -> (usize, usize) + Sync>;
+
 /// Computes the response of a distances request.
 pub fn compute_distances(
     req: DistancesRequest,
@@ -255,7 +258,7 @@ pub fn compute_distances(
     let qb = to_rotations(&req.b, "/b", req.degrees, max_items)?;
     let (la, lb) = (qa.len(), qb.len());
     // index k of the output → (index into a, index into b)
-    let (count, cols, pair): (usize, Option<usize>, Box<dyn Fn(usize) -> (usize, usize) + Sync>) =
+    let (count, cols, pair): (usize, Option<usize>, PairIndex) =
         match req.pairing {
             Pairing::Elementwise => {
                 if la == lb {

@@ -43,8 +43,9 @@ pub struct Problem {
 pub struct ApiError {
     /// The status.
     pub status: StatusCode,
-    /// The problem body.
-    pub problem: Problem,
+    /// The problem body (boxed: errors travel in `Result`s on every path, and a small `Err`
+    /// keeps those cheap; the allocation happens only when something is wrong).
+    pub problem: Box<Problem>,
     /// Seconds for a `Retry-After` header (503 when shedding load).
     pub retry_after: Option<u64>,
 }
@@ -53,13 +54,13 @@ impl ApiError {
     fn new(status: StatusCode, slug: &str, title: &str, detail: impl Into<String>) -> Self {
         Self {
             status,
-            problem: Problem {
+            problem: Box::new(Problem {
                 kind: format!("urn:rotation-service:problem:{slug}"),
                 title: title.to_owned(),
                 status: status.as_u16(),
                 detail: detail.into(),
                 errors: Vec::new(),
-            },
+            }),
             retry_after: None,
         }
     }
@@ -189,7 +190,7 @@ impl ApiError {
 
     /// The problem as an `{"error": ...}` entry of a batch result.
     pub fn into_problem(self) -> Problem {
-        self.problem
+        *self.problem
     }
 }
 

@@ -78,7 +78,7 @@ pub fn parse_json<T: DeserializeOwned>(body: &[u8]) -> Result<T, ApiError> {
             match serde_path_to_error::deserialize::<_, T>(&mut de) {
                 // The value parsed: the fast path failed on what follows it.
                 Ok(_) => Err(ApiError::malformed(
-                    format!("{}", strip_position(&fast_err.to_string()))
+                    strip_position(&fast_err.to_string())
                         + &format!(" at line {}, column {}", fast_err.line(), fast_err.column()),
                     None,
                 )),

@@ -375,10 +375,11 @@ mod tests {
         loop {
             let q: [f64; 4] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
             let n2: f64 = q.iter().map(|c| c * c).sum();
-            if n2 > 1e-4 && n2 <= 1.0 {
-                if let Ok(u) = UnitQuat::from_wxyz(q) {
-                    return u;
-                }
+            if n2 > 1e-4
+                && n2 <= 1.0
+                && let Ok(u) = UnitQuat::from_wxyz(q)
+            {
+                return u;
             }
         }
     }

@@ -49,8 +49,10 @@ impl TestResponse {
 
 /// Starts the service with the default configuration changed by `tweak`.
 pub async fn spawn_app_with(tweak: impl FnOnce(&mut Config)) -> TestApp {
-    let mut config = Config::default();
-    config.bind = "127.0.0.1:0".parse().unwrap();
+    let mut config = Config {
+        bind: "127.0.0.1:0".parse().unwrap(),
+        ..Config::default()
+    };
     tweak(&mut config);
     let state = AppState::new(config);
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
@@ -142,10 +144,7 @@ fn parse_response(raw: &[u8]) -> TestResponse {
 
 fn dechunk(mut b: &[u8]) -> Vec<u8> {
     let mut out = Vec::new();
-    loop {
-        let Some(pos) = b.windows(2).position(|w| w == b"\r\n") else {
-            break;
-        };
+    while let Some(pos) = b.windows(2).position(|w| w == b"\r\n") {
         let size = usize::from_str_radix(std::str::from_utf8(&b[..pos]).unwrap().trim(), 16)
             .unwrap_or(0);
         if size == 0 {
