@@ -159,7 +159,10 @@ pub fn to_rotations(
     let pointer = format!("{at}/{key}");
     let n = batch.len();
     if n == 0 {
-        return Err(ApiError::invalid(pointer, "empty batch: at least one rotation is needed"));
+        return Err(ApiError::invalid(
+            pointer,
+            "empty batch: at least one rotation is needed",
+        ));
     }
     if n > max_items {
         return Err(ApiError::invalid(
@@ -187,7 +190,9 @@ pub fn to_rotations(
     }
     if let Some(m) = &batch.matrices {
         if batch.orthonormalize {
-            return convert_all(m, &pointer, |m| UnitQuat::from_matrix_orthonormalized(&mat3(m)));
+            return convert_all(m, &pointer, |m| {
+                UnitQuat::from_matrix_orthonormalized(&mat3(m))
+            });
         }
         let tol = batch.tolerance.unwrap_or(DEFAULT_MATRIX_TOLERANCE);
         if !(tol.is_finite() && tol >= 0.0) {
@@ -196,7 +201,9 @@ pub fn to_rotations(
                 RotationError::InvalidTolerance.to_string(),
             ));
         }
-        return convert_all(m, &pointer, |m| UnitQuat::from_matrix_checked(&mat3(m), tol));
+        return convert_all(m, &pointer, |m| {
+            UnitQuat::from_matrix_checked(&mat3(m), tol)
+        });
     }
     if let Some(v) = &batch.rotation_vectors {
         return convert_all(v, &pointer, |v| {

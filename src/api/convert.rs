@@ -94,7 +94,10 @@ pub fn compute_convert(req: ConvertRequest, max_items: usize) -> Result<ConvertR
     let wanted: Vec<Representation> = match &req.to {
         Some(RepresentationSelection::One(r)) => vec![*r],
         Some(RepresentationSelection::Many(v)) if v.is_empty() => {
-            return Err(ApiError::invalid("/to", "at least one representation is needed"));
+            return Err(ApiError::invalid(
+                "/to",
+                "at least one representation is needed",
+            ));
         }
         Some(RepresentationSelection::Many(v)) => v.clone(),
         None => {

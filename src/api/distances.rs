@@ -151,7 +151,10 @@ fn resolve_metrics(sel: Option<&MetricSelection>) -> Result<Vec<Metric>, ApiErro
             .collect(),
     };
     if names.is_empty() {
-        return Err(ApiError::invalid("/metrics", "at least one metric is needed"));
+        return Err(ApiError::invalid(
+            "/metrics",
+            "at least one metric is needed",
+        ));
     }
     let mut out = Vec::new();
     for (name, pointer) in names {
@@ -258,37 +261,36 @@ pub fn compute_distances(
     let qb = to_rotations(&req.b, "/b", req.degrees, max_items)?;
     let (la, lb) = (qa.len(), qb.len());
     // index k of the output → (index into a, index into b)
-    let (count, cols, pair): (usize, Option<usize>, PairIndex) =
-        match req.pairing {
-            Pairing::Elementwise => {
-                if la == lb {
-                    (la, None, Box::new(|k| (k, k)))
-                } else if la == 1 {
-                    (lb, None, Box::new(|k| (0, k)))
-                } else if lb == 1 {
-                    (la, None, Box::new(|k| (k, 0)))
-                } else {
-                    return Err(ApiError::invalid(
-                        "/b",
-                        format!(
-                            "elementwise pairing needs equal lengths or one side of length 1: a has {la}, b has {lb} (use \"pairing\": \"cross\" for every a against every b)"
-                        ),
-                    ));
-                }
+    let (count, cols, pair): (usize, Option<usize>, PairIndex) = match req.pairing {
+        Pairing::Elementwise => {
+            if la == lb {
+                (la, None, Box::new(|k| (k, k)))
+            } else if la == 1 {
+                (lb, None, Box::new(|k| (0, k)))
+            } else if lb == 1 {
+                (la, None, Box::new(|k| (k, 0)))
+            } else {
+                return Err(ApiError::invalid(
+                    "/b",
+                    format!(
+                        "elementwise pairing needs equal lengths or one side of length 1: a has {la}, b has {lb} (use \"pairing\": \"cross\" for every a against every b)"
+                    ),
+                ));
             }
-            Pairing::Cross => {
-                let n = la.saturating_mul(lb);
-                if n > max_items {
-                    return Err(ApiError::invalid(
-                        "/pairing",
-                        format!(
-                            "cross pairing of {la} × {lb} rotations gives {n} distances, more than the limit of {max_items}"
-                        ),
-                    ));
-                }
-                (n, Some(lb), Box::new(move |k| (k / lb, k % lb)))
+        }
+        Pairing::Cross => {
+            let n = la.saturating_mul(lb);
+            if n > max_items {
+                return Err(ApiError::invalid(
+                    "/pairing",
+                    format!(
+                        "cross pairing of {la} × {lb} rotations gives {n} distances, more than the limit of {max_items}"
+                    ),
+                ));
             }
-        };
+            (n, Some(lb), Box::new(move |k| (k / lb, k % lb)))
+        }
+    };
     let to_deg = if req.degrees {
         180.0 / std::f64::consts::PI
     } else {
@@ -336,14 +338,9 @@ pub fn compute_distances(
     }
     // Answer in the order the metrics were asked for.
     values.sort_by_key(|(m, _)| metrics.iter().position(|x| x == m));
-    let summary = req.summary.then(|| {
-        ByMetric(
-            values
-                .iter()
-                .map(|(m, v)| (*m, summarize(v)))
-                .collect(),
-        )
-    });
+    let summary = req
+        .summary
+        .then(|| ByMetric(values.iter().map(|(m, v)| (*m, summarize(v))).collect()));
     Ok(DistancesResponse {
         count,
         shape: cols.map(|_| [la, lb]),

@@ -37,7 +37,10 @@ pub fn body_bytes(body: Result<Bytes, BytesRejection>, limit: usize) -> Result<B
         if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE {
             ApiError::too_large(limit)
         } else {
-            ApiError::malformed(format!("could not read the request body: {rejection}"), None)
+            ApiError::malformed(
+                format!("could not read the request body: {rejection}"),
+                None,
+            )
         }
     })
 }
@@ -87,7 +90,9 @@ pub fn parse_json<T: DeserializeOwned>(body: &[u8]) -> Result<T, ApiError> {
                     let inner = err.inner();
                     let message = strip_position(&inner.to_string());
                     match inner.classify() {
-                        serde_json::error::Category::Data => Err(ApiError::invalid(pointer, message)),
+                        serde_json::error::Category::Data => {
+                            Err(ApiError::invalid(pointer, message))
+                        }
                         _ if message.contains("number out of range") => {
                             Err(ApiError::invalid(pointer, message))
                         }
@@ -103,7 +108,11 @@ pub fn parse_json<T: DeserializeOwned>(body: &[u8]) -> Result<T, ApiError> {
                             ))
                         }
                         _ => Err(ApiError::malformed(
-                            format!("{message} at line {}, column {}", inner.line(), inner.column()),
+                            format!(
+                                "{message} at line {}, column {}",
+                                inner.line(),
+                                inner.column()
+                            ),
                             Some(pointer),
                         )),
                     }
@@ -158,9 +167,8 @@ where
         let req: Req = parse_json(&bytes)?;
         drop_early(bytes);
         let resp = work(req)?;
-        serde_json::to_vec(&resp).map_err(|e| {
-            ApiError::invalid("", format!("the result could not be serialised: {e}"))
-        })
+        serde_json::to_vec(&resp)
+            .map_err(|e| ApiError::invalid("", format!("the result could not be serialised: {e}")))
     };
     let result = if large {
         let span = tracing::Span::current();
