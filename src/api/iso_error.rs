@@ -6,7 +6,8 @@ use super::error::{ApiError, ErrorResponses, Problem};
 use super::extract::{Encoded, negotiate, run_encoded};
 use super::state::AppState;
 use crate::geometry::contour::{
-    Axis, ContourLine, DEFAULT_STEPS, IsoErrorGrid, default_levels, iso_error_grid, validate_levels,
+    Axis, ContourError, ContourLine, DEFAULT_STEPS, IsoErrorGrid, default_levels, iso_error_grid,
+    validate_levels,
 };
 use crate::render::svg::iso_error_svg;
 use axum::body::Bytes;
@@ -133,7 +134,7 @@ fn compute(req: &IsoErrorRequest) -> Result<Computed, ApiError> {
         &radians(dev, default_dev),
         &radians(diff, default_diff),
     )
-    .map_err(|e| ApiError::invalid(e.pointer(), e.to_string()))?;
+    .map_err(contour_error)?;
     // In radians the axes are the geometry's samples. In degrees they are computed from the
     // request's own bounds, so 0–180° in 181 steps reads 0, 1, …, 180 rather than carrying the
     // last-bit noise of a degree → radian → degree round trip (they differ from the samples
@@ -153,7 +154,7 @@ fn compute(req: &IsoErrorRequest) -> Result<Computed, ApiError> {
     let (levels, levels_rad) = match &req.levels {
         Some(given) => {
             let rad: Vec<f64> = given.iter().map(|l| l * unit).collect();
-            validate_levels(&rad).map_err(|e| ApiError::invalid(e.pointer(), e.to_string()))?;
+            validate_levels(&rad).map_err(contour_error)?;
             (given.clone(), rad)
         }
         None => {
@@ -178,6 +179,16 @@ fn compute(req: &IsoErrorRequest) -> Result<Computed, ApiError> {
         levels_rad,
         lines,
     })
+}
+
+/// A geometry error as a 422 at its pointer. Its message opens with the field's path
+/// ("deviation/steps: …"), which the pointer already gives, so that is dropped.
+fn contour_error(e: ContourError) -> ApiError {
+    let pointer = e.pointer();
+    let message = e.to_string();
+    let path = format!("{}: ", pointer.trim_start_matches('/'));
+    let message = message.strip_prefix(&path).unwrap_or(&message).to_owned();
+    ApiError::invalid(pointer, message)
 }
 
 /// The samples of an axis already checked by the geometry, `min + (max − min)·k / (steps − 1)`

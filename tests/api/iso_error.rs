@@ -308,7 +308,11 @@ async fn each_invalid_request_is_a_422_naming_the_field() {
         &json!({"theta0": 40, "deviation": {"steps": 1001}}),
     )
     .await;
-    assert_problem(&resp, 422, "/deviation/steps");
+    let problem = assert_problem(&resp, 422, "/deviation/steps");
+    assert_eq!(
+        problem["errors"][0]["message"],
+        "1001 samples is outside 2..=1000"
+    );
     // A body that is not JSON.
     let resp = app.post_raw("/v1/iso-error", b"{\"theta0\": ").await;
     assert_no_pointer_problem(&resp, 400);
