@@ -17,8 +17,15 @@ fn any_json() -> impl Strategy<Value = Value> {
             .prop_map(|x| json!(x)),
         (-5i64..5).prop_map(|x| json!(x)),
         prop_oneof![
-            Just("geodesic"), Just("all"), Just("ZYX"), Just("xyz"), Just("cross"), Just("euler"),
-            Just("quaternion"), Just("zxz"), Just("")
+            Just("geodesic"),
+            Just("all"),
+            Just("ZYX"),
+            Just("xyz"),
+            Just("cross"),
+            Just("euler"),
+            Just("quaternion"),
+            Just("zxz"),
+            Just("")
         ]
         .prop_map(|s| json!(s)),
     ];
@@ -28,11 +35,24 @@ fn any_json() -> impl Strategy<Value = Value> {
             prop::collection::vec(
                 (
                     prop_oneof![
-                        Just("a"), Just("b"), Just("quaternions"), Just("matrices"),
-                        Just("rotation_vectors"), Just("axis_angles"), Just("euler"),
-                        Just("sequence"), Just("metrics"), Just("pairing"), Just("degrees"),
-                        Just("summary"), Just("euler_sequence"), Just("scalar_last"),
-                        Just("orthonormalize"), Just("tolerance"), Just("rotations"), Just("to")
+                        Just("a"),
+                        Just("b"),
+                        Just("quaternions"),
+                        Just("matrices"),
+                        Just("rotation_vectors"),
+                        Just("axis_angles"),
+                        Just("euler"),
+                        Just("sequence"),
+                        Just("metrics"),
+                        Just("pairing"),
+                        Just("degrees"),
+                        Just("summary"),
+                        Just("euler_sequence"),
+                        Just("scalar_last"),
+                        Just("orthonormalize"),
+                        Just("tolerance"),
+                        Just("rotations"),
+                        Just("to")
                     ],
                     inner
                 ),

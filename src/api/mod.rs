@@ -3,10 +3,12 @@
 
 pub mod batch;
 pub mod convert;
+pub mod covariance;
 pub mod distances;
 pub mod error;
 pub mod extract;
 pub mod health;
+pub mod iso_error;
 pub mod ops;
 pub mod schema;
 pub mod state;
@@ -39,6 +41,8 @@ the covariance of a fitted rotation after Kanatani (1994). Angles are radians un
     tags(
         (name = "distances", description = "Huynh 2009: Φ1–Φ6 between rotations"),
         (name = "rotations", description = "Conversions between representations"),
+        (name = "covariance", description = "Kanatani 1994 §V: the best-fitting rotation to a noisy frame and its covariance"),
+        (name = "iso-error", description = "Huynh 2009 §5.1: iso-error grids and contour plots of Φ6"),
         (name = "operations", description = "Health and readiness")
     ),
     components(schemas(error::Problem, error::FieldError))
@@ -50,6 +54,8 @@ fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(distances::distances))
         .routes(routes!(distances::metrics_catalog))
         .routes(routes!(convert::convert))
+        .routes(routes!(covariance::covariance))
+        .routes(routes!(iso_error::iso_error))
         .routes(routes!(health::healthz))
         .routes(routes!(health::readyz))
         .routes(routes!(ops::metrics))

@@ -3,8 +3,10 @@
 mod helpers;
 
 mod convert;
+mod covariance;
 mod distances;
 mod errors;
+mod iso_error;
 mod openapi;
 mod operations;
 mod ops;
