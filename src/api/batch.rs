@@ -259,3 +259,15 @@ pub fn map_slice<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Sync + Sen
         items.iter().map(f).collect()
     }
 }
+
+/// Maps `f(index, item)` over a slice, on all cores above the parallel threshold, in order.
+pub fn map_enumerated<T: Sync, U: Send>(
+    items: &[T],
+    f: impl Fn(usize, &T) -> U + Sync + Send,
+) -> Vec<U> {
+    if items.len() >= PARALLEL_THRESHOLD {
+        items.par_iter().enumerate().map(|(i, x)| f(i, x)).collect()
+    } else {
+        items.iter().enumerate().map(|(i, x)| f(i, x)).collect()
+    }
+}

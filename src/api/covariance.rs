@@ -2,7 +2,7 @@
 //! the covariance of its error rotation, one frame or a batch of frames (Kanatani 1994 §V,
 //! eqs 52–64, over [`crate::geometry::covariance`]).
 
-use super::batch::{Mat3, Quat4, Vec3, map_indices};
+use super::batch::{Mat3, Quat4, Vec3, map_enumerated};
 use super::error::{ApiError, ErrorResponses, Problem};
 use super::extract::run_json;
 use super::state::AppState;
@@ -244,7 +244,7 @@ fn frame_result(fit: &FrameCovariance, degrees: bool) -> FrameResult {
         },
         covariance: rows(&fit.covariance),
         rms_angle: angle(fit.rms_angle),
-        principal_axis: [a[0], a[1], a[2]],
+        principal_axis: [a.x, a.y, a.z],
         principal_rms: angle(fit.principal_rms),
         weights: fit.weights,
         discrepancies: fit.discrepancies.map(angle),
@@ -306,8 +306,7 @@ pub fn compute_covariance(
         ));
     }
     let degrees = req.degrees;
-    let results = map_indices(n, |i| {
-        let f = &frames[i];
+    let results = map_enumerated(frames, |i, f| {
         match solve_frame(
             f.vectors.as_deref(),
             f.covariances.as_deref(),

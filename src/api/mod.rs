@@ -73,12 +73,23 @@ pub fn openapi_json() -> String {
     s
 }
 
+/// Answers without reading the request body, so the connection cannot be reused safely: say so
+/// with `Connection: close` (else a client's next request on it can fail).
+fn closing(e: ApiError) -> axum::response::Response {
+    let mut resp = e.into_response();
+    resp.headers_mut().insert(
+        axum::http::header::CONNECTION,
+        axum::http::HeaderValue::from_static("close"),
+    );
+    resp
+}
+
 async fn not_found(uri: Uri) -> impl IntoResponse {
-    ApiError::not_found(uri.path())
+    closing(ApiError::not_found(uri.path()))
 }
 
 async fn method_not_allowed() -> impl IntoResponse {
-    ApiError::method_not_allowed()
+    closing(ApiError::method_not_allowed())
 }
 
 /// The whole service as a router, ready to serve (tests call it with a port-0 listener).
