@@ -1,7 +1,7 @@
 """End-to-end benchmarks of a running rotation-service (started by bench/run).
 
     e2e.py large --port P --pid PID --out bench/out --parse-floor target/release/examples/parse_floor
-    e2e.py small --port P --out bench/out [--seconds 5]
+    e2e.py small --port P --pid PID --out bench/out [--seconds 4] [--rounds 2]
 
 `large`: a 1e6-pair geodesic request (first, on the fresh server, for peak RSS), a 1e6-pair
 "all" request, a 1e5-problem fit batch and a 1e5-matrix essential batch. Each is timed from the
@@ -12,7 +12,7 @@ that both see the same moments of a noisy machine) and scipy/numpy computing the
 already in memory. A section whose endpoint answers 404 is skipped.
 
 `small`: wrk with bench/wrk.lua, one-pair POST /v1/distances and GET /healthz at 1, 16 and 64
-connections.
+connections, alternating, best of --rounds each, with the server's CPU time per request.
 
 Only the standard library talks HTTP (http.client); numpy/scipy make the data and the baselines.
 Prints JSON lines to stdout and to OUT/e2e.jsonl or OUT/small.jsonl.
@@ -73,6 +73,13 @@ def proc_status(pid):
     return out
 
 
+def cpu_seconds(pid):
+    """utime + stime of a whole process (all threads), in seconds (clock-tick resolution)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def parse_floor(exe, kind, path, reps):
     out = subprocess.run([exe, kind, path, str(reps)], check=True, capture_output=True, text=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -130,12 +137,13 @@ def client_floor(body, reply_len, reps):
         sink.close()
 
 
-def time_request(port, path, body, reps, check, floor=None):
+def time_request(port, path, body, reps, check, floor=None, pid=None):
     """Best of `reps` requests (status must be 200 each time); `check` validates the first answer
     and returns the seconds it spent decoding it (or None). With `floor` = (exe, kind, body
     path), the parse floor runs once before each request, so that both are sampled in the same
-    moments of a noisy machine; its best is returned too."""
-    best = best_floor = float("inf")
+    moments of a noisy machine; its best is returned too. With `pid`, the least CPU time the
+    server spent on one request (all its threads, user + system) is returned as well."""
+    best = best_floor = best_floor_cpu = best_server_cpu = float("inf")
     data = None
     floor_type = None
     decode_s = None
@@ -143,15 +151,21 @@ def time_request(port, path, body, reps, check, floor=None):
         if floor:
             f = parse_floor(*floor, 1)
             best_floor = min(best_floor, f["best_s"])
+            best_floor_cpu = min(best_floor_cpu, f.get("best_cpu_s") or float("inf"))
             floor_type = f["type"]
+        cpu0 = cpu_seconds(pid) if pid else 0.0
         status, data, seconds = post(port, path, body)
+        if pid:
+            best_server_cpu = min(best_server_cpu, cpu_seconds(pid) - cpu0)
         if status != 200:
             raise RuntimeError(f"{path}: HTTP {status}: {data[:500]!r}")
         best = min(best, seconds)
         if i == 0:
             decode_s = check(data)
+    finite = lambda x: x if x != float("inf") else None  # noqa: E731
     return {"seconds": best, "response_bytes": len(data), "client_decode_s": decode_s,
-            "parse_floor_s": best_floor if floor else None, "parse_floor_type": floor_type}
+            "parse_floor_s": finite(best_floor), "parse_floor_cpu_s": finite(best_floor_cpu),
+            "parse_floor_type": floor_type, "server_cpu_s": finite(best_server_cpu)}
 
 
 def decoded(data):
@@ -216,7 +230,7 @@ def large(args):
         return seconds
 
     r = time_request(port, "/v1/distances", body_geo, reps, check_geo,
-                     (args.parse_floor, "distances", paths["geodesic"]))
+                     (args.parse_floor, "distances", paths["geodesic"]), pid)
     client = client_floor(body_geo, r["response_bytes"], reps)
     with kernels.threadpool_limits(limits=1):
         scipy_s, _ = kernels.best_of(lambda: kernels.scipy_geodesic(qa_s, qb_s), reps)
@@ -232,7 +246,7 @@ def large(args):
         return None
 
     r = time_request(port, "/v1/distances", body_all, reps, check_all,
-                     (args.parse_floor, "distances", paths["all"]))
+                     (args.parse_floor, "distances", paths["all"]), pid)
     client = client_floor(body_all, r["response_bytes"], reps)
 
     def scipy_all():
@@ -275,7 +289,7 @@ def large(args):
                 assert len(v["results"]) == m and "rotation" in v["results"][0], str(v)[:300]
                 return seconds
 
-            r = time_request(port, "/v1/fit", body, reps, check_fit, (args.parse_floor, "fit", path))
+            r = time_request(port, "/v1/fit", body, reps, check_fit, (args.parse_floor, "fit", path), pid)
             client = client_floor(body, r["response_bytes"], reps)
             with kernels.threadpool_limits(limits=1):
                 numpy_s, _ = kernels.best_of(lambda: kernels.batched_kabsch(src, tgt), reps)
@@ -308,7 +322,7 @@ def large(args):
             return seconds
 
         r = time_request(port, "/v1/essential/decompose", body, reps, check_ess,
-                         (args.parse_floor, "essential", path))
+                         (args.parse_floor, "essential", path), pid)
         client = client_floor(body, r["response_bytes"], reps)
         row = dict(name="e2e_essential_1e5", **r, client_encode_s=ess_encode_s,
                    client_loopback_floor_s=client, body_bytes=len(body), n=e)
@@ -355,10 +369,24 @@ def small(args):
     status, data = status_of(args.port, "/v1/distances", json.dumps(body).encode())
     if status != 200:
         raise RuntimeError(f"one-pair request: HTTP {status}: {data[:300]!r}")
+
+    def run(path, conns, body_file=None):
+        cpu0 = cpu_seconds(args.pid)
+        r = wrk(args.port, path, conns, args.seconds, body_file)
+        r["server_cpu_us_per_request"] = (cpu_seconds(args.pid) - cpu0) / max(r["requests"], 1) * 1e6
+        return r
+
+    def better(a, b):
+        return b if a is None or b["rps"] > a["rps"] else a
+
     for conns in args.conns:
-        h = wrk(args.port, "/healthz", conns, args.seconds)
-        d = wrk(args.port, "/v1/distances", conns, args.seconds, body_file)
-        emit(name=f"small_c{conns}", conns=conns, seconds=args.seconds, healthz=h, distances=d)
+        # healthz and distances alternate, `rounds` times each; the best round of each is kept,
+        # so that both are sampled in the same stretch of a noisy machine.
+        h = d = None
+        for _ in range(args.rounds):
+            h = better(h, run("/healthz", conns))
+            d = better(d, run("/v1/distances", conns, body_file))
+        emit(name=f"small_c{conns}", conns=conns, seconds=args.seconds, rounds=args.rounds, healthz=h, distances=d)
 
 
 def main():
@@ -378,8 +406,10 @@ def main():
     lg.add_argument("--cv2-subset", type=int, default=10_000)
     sm = sub.add_parser("small")
     sm.add_argument("--port", type=int, required=True)
+    sm.add_argument("--pid", type=int, required=True)
     sm.add_argument("--out", required=True)
-    sm.add_argument("--seconds", type=int, default=5)
+    sm.add_argument("--seconds", type=int, default=4)
+    sm.add_argument("--rounds", type=int, default=2)
     sm.add_argument("--conns", type=int, nargs="+", default=[1, 16, 64])
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)

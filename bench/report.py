@@ -170,6 +170,9 @@ def main():
     if g:
         t.ratio_row("e2e geodesic 1e6 pairs: total / parse floor", "total", g["seconds"], "parse floor",
                     g["parse_floor_s"], 1.5, faster=False)
+        if g.get("server_cpu_s") and g.get("parse_floor_cpu_s"):
+            t.ratio_row("e2e geodesic 1e6 pairs: server CPU (all threads) / parse floor CPU", "server cpu",
+                        g["server_cpu_s"], "parse floor cpu", g["parse_floor_cpu_s"], faster=False)
         t.ratio_row("e2e geodesic 1e6 pairs vs scipy on parsed arrays", "total", g["seconds"], "scipy",
                     g["scipy_s"])
     else:
@@ -217,9 +220,12 @@ def main():
         errs = sum(d[x] for x in ("errors_connect", "errors_read", "errors_write", "errors_status", "errors_timeout"))
         err_note = f", {errs} errors" if errs else ""
         target = "≥ 0.5" if conns == 64 else None
-        t.add(f"one-pair @{conns} conns: distances / healthz throughput",
-              f"distances {d['rps']:.0f} req/s{err_note}", f"healthz {h['rps']:.0f} req/s", f"{ratio:.2f}",
-              target, (ratio >= 0.5 and errs == 0) if target else None)
+        dc, hc = d.get("server_cpu_us_per_request"), h.get("server_cpu_us_per_request")
+        cpu_note = (f"; server cpu/request {dc:.0f} µs vs {hc:.0f} µs → {hc / dc:.2f}"
+                    if dc and hc else "")
+        t.add(f"one-pair @{conns} conns: distances / healthz throughput (best of {r.get('rounds', 1)} alternating)",
+              f"distances {d['rps']:.0f} req/s{err_note}", f"healthz {h['rps']:.0f} req/s",
+              f"{ratio:.2f}{cpu_note}", target, (ratio >= 0.5 and errs == 0) if target else None)
         p99 = d["p99_us"] / 1e3
         t.add(f"one-pair @{conns} conns: latency p50 / p99",
               f"distances {d['p50_us'] / 1e3:.2f} / {p99:.2f} ms", f"healthz {h['p50_us'] / 1e3:.2f} / {h['p99_us'] / 1e3:.2f} ms",

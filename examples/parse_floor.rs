@@ -7,7 +7,9 @@
 //! cargo run --release --example parse_floor -- essential bench/out/body_essential.json [reps]
 //! ```
 //!
-//! Prints one JSON line: `{"kind", "path", "bytes", "reps", "best_s", "median_s", "type"}`.
+//! Prints one JSON line: `{"kind", "path", "bytes", "reps", "best_s", "median_s", "best_cpu_s",
+//! "type"}` (`best_cpu_s`: the parsing thread's CPU time, which other tenants of a shared machine
+//! barely move).
 //!
 //! `distances` parses into the service's `DistancesRequest` with `serde_json::from_slice`, as
 //! the handler does (`api::extract::parse_json`, fast path). The fit and essential request types
@@ -61,18 +63,53 @@ struct FitBatchMirror {
     problems: Vec<FitProblemMirror>,
 }
 
-fn time_parse<T: for<'de> Deserialize<'de>>(body: &[u8], reps: usize) -> Vec<f64> {
+/// `struct timespec` on 64-bit Linux.
+#[repr(C)]
+struct Timespec {
+    tv_sec: i64,
+    tv_nsec: i64,
+}
+
+unsafe extern "C" {
+    /// POSIX `clock_gettime` from the C library std already links.
+    fn clock_gettime(clock: i32, tp: *mut Timespec) -> i32;
+}
+
+/// CPU time of the calling thread in seconds (`CLOCK_THREAD_CPUTIME_ID` on Linux), or NaN
+/// where that clock is not available.
+fn thread_cpu_s() -> f64 {
+    if !cfg!(all(target_os = "linux", target_pointer_width = "64")) {
+        return f64::NAN;
+    }
+    let mut ts = Timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable `struct timespec` (two 64-bit fields on 64-bit Linux,
+    // checked above), and 3 is Linux's CLOCK_THREAD_CPUTIME_ID.
+    let rc = unsafe { clock_gettime(3, &mut ts) };
+    if rc == 0 {
+        ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+    } else {
+        f64::NAN
+    }
+}
+
+/// (wall seconds, thread CPU seconds) of each of `reps` parses.
+fn time_parse<T: for<'de> Deserialize<'de>>(body: &[u8], reps: usize) -> Vec<(f64, f64)> {
     (0..reps)
         .map(|_| {
+            let cpu = thread_cpu_s();
             let start = Instant::now();
             let parsed: T = serde_json::from_slice(body).unwrap_or_else(|e| {
                 eprintln!("parse_floor: the body does not parse: {e}");
                 std::process::exit(2)
             });
             let seconds = start.elapsed().as_secs_f64();
+            let cpu = thread_cpu_s() - cpu;
             // Freeing the arrays is not part of parsing.
             drop(black_box(parsed));
-            seconds
+            (seconds, cpu)
         })
         .collect()
 }
@@ -109,14 +146,16 @@ fn main() {
             std::process::exit(2)
         }
     };
-    times.sort_by(f64::total_cmp);
+    let best_cpu = times.iter().map(|t| t.1).fold(f64::INFINITY, f64::min);
+    times.sort_by(|a, b| a.0.total_cmp(&b.0));
     let line = serde_json::json!({
         "kind": kind,
         "path": path,
         "bytes": body.len(),
         "reps": reps,
-        "best_s": times[0],
-        "median_s": times[times.len() / 2],
+        "best_s": times[0].0,
+        "median_s": times[times.len() / 2].0,
+        "best_cpu_s": if best_cpu.is_finite() { Some(best_cpu) } else { None },
         "type": type_name,
     });
     println!("{line}");
