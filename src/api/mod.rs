@@ -7,6 +7,7 @@ pub mod distances;
 pub mod error;
 pub mod extract;
 pub mod health;
+pub mod problems;
 pub mod schema;
 pub mod state;
 
