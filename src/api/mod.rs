@@ -6,6 +6,7 @@ pub mod convert;
 pub mod distances;
 pub mod error;
 pub mod extract;
+pub mod fit;
 pub mod health;
 pub mod problems;
 pub mod schema;
@@ -37,6 +38,7 @@ the covariance of a fitted rotation after Kanatani (1994). Angles are radians un
     tags(
         (name = "distances", description = "Huynh 2009: Φ1–Φ6 between rotations"),
         (name = "rotations", description = "Conversions between representations"),
+        (name = "fitting", description = "Kanatani 1994 §II: weighted rotation fitting (SVD, polar, quaternion), translation, scale, uniqueness and covariance"),
         (name = "operations", description = "Health and readiness")
     ),
     components(schemas(error::Problem, error::FieldError))
@@ -48,6 +50,7 @@ fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(distances::distances))
         .routes(routes!(distances::metrics_catalog))
         .routes(routes!(convert::convert))
+        .routes(routes!(fit::fit))
         .routes(routes!(health::healthz))
         .routes(routes!(health::readyz))
 }

@@ -5,5 +5,6 @@ mod helpers;
 mod convert;
 mod distances;
 mod errors;
+mod fit;
 mod openapi;
 mod operations;
