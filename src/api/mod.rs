@@ -5,6 +5,7 @@ pub mod batch;
 pub mod convert;
 pub mod distances;
 pub mod error;
+pub mod essential;
 pub mod extract;
 pub mod fit;
 pub mod health;
@@ -39,6 +40,7 @@ the covariance of a fitted rotation after Kanatani (1994). Angles are radians un
         (name = "distances", description = "Huynh 2009: Φ1–Φ6 between rotations"),
         (name = "rotations", description = "Conversions between representations"),
         (name = "fitting", description = "Kanatani 1994 §II: weighted rotation fitting (SVD, polar, quaternion), translation, scale, uniqueness and covariance"),
+        (name = "essential", description = "Kanatani 1994 §III–IV: essential-matrix decomposition G = h × R, the twisted pair and the positive-depth choice"),
         (name = "operations", description = "Health and readiness")
     ),
     components(schemas(error::Problem, error::FieldError))
@@ -51,6 +53,7 @@ fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(distances::metrics_catalog))
         .routes(routes!(convert::convert))
         .routes(routes!(fit::fit))
+        .routes(routes!(essential::decompose))
         .routes(routes!(health::healthz))
         .routes(routes!(health::readyz))
 }

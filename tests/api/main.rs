@@ -5,6 +5,7 @@ mod helpers;
 mod convert;
 mod distances;
 mod errors;
+mod essential;
 mod fit;
 mod openapi;
 mod operations;
