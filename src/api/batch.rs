@@ -112,7 +112,8 @@ fn convert_all<T: Sync>(
     Ok(out.into_iter().filter_map(Result::ok).collect())
 }
 
-fn mat3(m: &Mat3) -> Matrix3<f64> {
+/// A row-major wire matrix as a nalgebra matrix.
+pub fn mat3(m: &Mat3) -> Matrix3<f64> {
     Matrix3::new(
         m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
     )

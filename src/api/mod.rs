@@ -6,10 +6,13 @@ pub mod convert;
 pub mod covariance;
 pub mod distances;
 pub mod error;
+pub mod essential;
 pub mod extract;
+pub mod fit;
 pub mod health;
 pub mod iso_error;
 pub mod ops;
+pub mod problems;
 pub mod schema;
 pub mod state;
 
@@ -43,6 +46,8 @@ the covariance of a fitted rotation after Kanatani (1994). Angles are radians un
         (name = "rotations", description = "Conversions between representations"),
         (name = "covariance", description = "Kanatani 1994 §V: the best-fitting rotation to a noisy frame and its covariance"),
         (name = "iso-error", description = "Huynh 2009 §5.1: iso-error grids and contour plots of Φ6"),
+        (name = "fitting", description = "Kanatani 1994 §II: weighted rotation fitting (SVD, polar, quaternion), translation, scale, uniqueness and covariance"),
+        (name = "essential", description = "Kanatani 1994 §III–IV: essential-matrix decomposition G = h × R, the twisted pair and the positive-depth choice"),
         (name = "operations", description = "Health and readiness")
     ),
     components(schemas(error::Problem, error::FieldError))
@@ -56,6 +61,8 @@ fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(convert::convert))
         .routes(routes!(covariance::covariance))
         .routes(routes!(iso_error::iso_error))
+        .routes(routes!(fit::fit))
+        .routes(routes!(essential::decompose))
         .routes(routes!(health::healthz))
         .routes(routes!(health::readyz))
         .routes(routes!(ops::metrics))

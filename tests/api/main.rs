@@ -6,6 +6,8 @@ mod convert;
 mod covariance;
 mod distances;
 mod errors;
+mod essential;
+mod fit;
 mod iso_error;
 mod openapi;
 mod operations;
