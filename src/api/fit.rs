@@ -138,14 +138,14 @@ impl RotationValue {
     }
 }
 
-/// The rows of a 3×3 matrix.
+/// The rows of a 3×3 matrix (−0 written as 0, as in canonical quaternions).
 pub fn rows(m: &Matrix3<f64>) -> Mat3 {
-    std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]))
+    std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)] + 0.0))
 }
 
-/// The components of a vector.
+/// The components of a vector (−0 written as 0: h = (0, −0, 1) would read as a sign).
 pub fn components(v: &Vector3<f64>) -> Vec3 {
-    [v.x, v.y, v.z]
+    [v.x + 0.0, v.y + 0.0, v.z + 0.0]
 }
 
 /// Which rotations are equally optimal when the fit is not unique.

@@ -340,3 +340,17 @@ async fn invalid_requests_are_422_naming_the_element() {
     let resp = app.post_raw(PATH, b"{\"matrix\": [[0, -1, 0]").await;
     assert_eq!(resp.status, 400, "{}", resp.text());
 }
+
+#[tokio::test]
+async fn negative_zeros_are_written_as_zeros() {
+    let app = spawn_app().await;
+    // h = (0, 0, 1), R = I: the decomposition computes some components as −0.
+    let resp = app
+        .post_json(PATH, &json!({"matrix": [[0, -2, 0], [2, 0, 0], [0, 0, 0]]}))
+        .await;
+    assert_eq!(resp.status, 200, "{}", resp.text());
+    assert!(!resp.text().contains("-0.0"), "{}", resp.text());
+    let got = resp.json();
+    assert_eq!(got["solutions"][0]["translation"], json!([0.0, 0.0, 1.0]));
+    assert_eq!(got["solutions"][1]["translation"], json!([0.0, 0.0, -1.0]));
+}
