@@ -76,7 +76,8 @@ impl std::error::Error for RotationError {}
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UnitQuat([f64; 4]);
 
-/// Euclidean norm of a slice, scaled against overflow and underflow.
+/// Euclidean norm of a slice, scaled against overflow and underflow (may still be +inf when the
+/// norm itself exceeds f64::MAX).
 fn scaled_norm(v: &[f64]) -> f64 {
     let m = v.iter().fold(0.0_f64, |m, c| m.max(c.abs()));
     if m == 0.0 || !m.is_finite() {
@@ -84,6 +85,19 @@ fn scaled_norm(v: &[f64]) -> f64 {
     }
     let s: f64 = v.iter().map(|c| (c / m) * (c / m)).sum();
     m * s.sqrt()
+}
+
+/// `v / |v|` for finite `v`, scaling by the largest entry first so that neither entries near
+/// f64::MAX (whose norm overflows) nor subnormal entries (whose norm has few bits) lose the unit
+/// length; `None` for the zero vector.
+fn unit_direction<const N: usize>(v: [f64; N]) -> Option<[f64; N]> {
+    let m = v.iter().fold(0.0_f64, |m, c| m.max(c.abs()));
+    if m == 0.0 || !m.is_finite() {
+        return None;
+    }
+    let scaled = v.map(|c| c / m);
+    let n = scaled.iter().map(|c| c * c).sum::<f64>().sqrt();
+    Some(scaled.map(|c| c / n))
 }
 
 impl UnitQuat {
@@ -98,11 +112,9 @@ impl UnitQuat {
         if q.iter().any(|c| !c.is_finite()) {
             return Err(RotationError::NonFinite);
         }
-        let n = scaled_norm(&q);
-        if n == 0.0 {
-            return Err(RotationError::ZeroQuaternion);
-        }
-        Ok(Self(q.map(|c| c / n)))
+        unit_direction(q)
+            .map(Self)
+            .ok_or(RotationError::ZeroQuaternion)
     }
 
     /// Normalises a quaternion given scalar last, `[x, y, z, w]`.
@@ -310,17 +322,10 @@ impl UnitQuat {
         if axis.iter().any(|c| !c.is_finite()) || !angle.is_finite() {
             return Err(RotationError::NonFinite);
         }
-        let n = scaled_norm(axis.as_slice());
-        if n == 0.0 {
-            return Err(RotationError::ZeroAxis);
-        }
+        let [ux, uy, uz] =
+            unit_direction([axis.x, axis.y, axis.z]).ok_or(RotationError::ZeroAxis)?;
         let (s, c) = (0.5 * angle).sin_cos();
-        Ok(Self::from_unit_components([
-            c,
-            s * axis[0] / n,
-            s * axis[1] / n,
-            s * axis[2] / n,
-        ]))
+        Ok(Self::from_unit_components([c, s * ux, s * uy, s * uz]))
     }
 
     /// The rotation vector θu with θ ∈ [0, π] (the log map, [Huynh09 App. A]).
@@ -475,6 +480,25 @@ mod tests {
         let b = UnitQuat::from_wxyz([1e-300, 1e-300, 0.0, 0.0]).unwrap();
         let h = std::f64::consts::FRAC_1_SQRT_2;
         assert!((a.wxyz()[0] - h).abs() < 2.3e-16 && (b.wxyz()[1] - h).abs() < 2.3e-16);
+    }
+
+    #[test]
+    fn entries_near_f64_max_or_subnormal_still_normalise_to_unit_length() {
+        // Found by the cargo-fuzz geometry target: the norm of this quaternion overflows.
+        let q = UnitQuat::from_wxyz([
+            -5.487463454538024e303,
+            -1.7976931348539364e308,
+            4.556951262222748e-305,
+            -5.486129280331905e303,
+        ])
+        .unwrap();
+        let n: f64 = q.wxyz().iter().map(|c| c * c).sum();
+        assert!((n - 1.0).abs() < 1e-15, "{:?}", q.wxyz());
+        let q = UnitQuat::from_wxyz([0.0, 1.136e-321, 0.0, 3.03554e-319]).unwrap();
+        let n: f64 = q.wxyz().iter().map(|c| c * c).sum();
+        assert!((n - 1.0).abs() < 1e-15, "{:?}", q.wxyz());
+        let r = UnitQuat::from_axis_angle(&Vector3::new(1.7e308, 1.7e308, 0.0), 1.0).unwrap();
+        assert!((r.angle() - 1.0).abs() < 1e-15);
     }
 
     #[test]
