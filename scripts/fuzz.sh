@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs each cargo-fuzz target for a bounded time (FUZZ_SECONDS, default 30) in turn.
-# Exits non-zero as soon as a target finds a crash (the input is left in fuzz/artifacts/<target>/).
+# Runs every target; exits non-zero if any of them found a crash (the input is left in fuzz/artifacts/<target>/).
 # Usage: scripts/fuzz.sh [target ...]    (default: all targets)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,7 +24,6 @@ for t in "${TARGETS[@]}"; do
             -max_total_time="$SECONDS_PER_TARGET" -rss_limit_mb=2048 -print_final_stats=1); then
         echo "!!! $t: crash or failure; see fuzz/artifacts/$t/" >&2
         status=1
-        break
     fi
 done
 exit $status
