@@ -133,10 +133,40 @@ pub fn json_response(body: Vec<u8>) -> Response {
     resp
 }
 
-/// Runs one JSON operation: checks the content type and the body, parses the request into `Req`,
-/// calls `work`, and serialises its answer. Bodies at or above the configured threshold are
-/// parsed, computed and serialised on the blocking pool (carrying the request's span), so the
-/// async workers keep answering `/healthz` while a million-pair request computes.
+/// The plumbing every operation shares: checks the content type and the body limit, then runs
+/// `job` on the body. Bodies at or above the configured threshold (or every body, with
+/// `force_blocking`) run on the blocking pool carrying the request's span, so the async workers
+/// keep answering `/healthz` while a million-pair request computes. `Err` is the response to send.
+pub async fn run_body<T, F>(
+    state: &AppState,
+    headers: &HeaderMap,
+    body: Result<Bytes, BytesRejection>,
+    force_blocking: bool,
+    job: F,
+) -> Result<T, Response>
+where
+    T: Send + 'static,
+    F: FnOnce(Bytes) -> Result<T, ApiError> + Send + 'static,
+{
+    check_json_content_type(headers).map_err(IntoResponse::into_response)?;
+    let bytes = body_bytes(body, state.config.body_limit).map_err(IntoResponse::into_response)?;
+    let result = if force_blocking || bytes.len() >= state.config.blocking_threshold {
+        let span = tracing::Span::current();
+        match tokio::task::spawn_blocking(move || span.in_scope(|| job(bytes))).await {
+            Ok(r) => r,
+            Err(e) => {
+                tracing::error!(error = %e, "request worker failed");
+                return Err((StatusCode::INTERNAL_SERVER_ERROR, "internal error").into_response());
+            }
+        }
+    } else {
+        job(bytes)
+    };
+    result.map_err(IntoResponse::into_response)
+}
+
+/// Runs one JSON operation through [`run_body`]: parses the request into `Req`, calls `work`,
+/// and serialises its answer, recording its item count for the metrics.
 pub async fn run_json<Req, Resp, F>(
     state: &AppState,
     headers: &HeaderMap,
@@ -148,42 +178,20 @@ where
     Resp: Serialize + Counted + Send + 'static,
     F: FnOnce(Req) -> Result<Resp, ApiError> + Send + 'static,
 {
-    if let Err(e) = check_json_content_type(headers) {
-        return e.into_response();
-    }
-    let bytes = match body_bytes(body, state.config.body_limit) {
-        Ok(b) => b,
-        Err(e) => return e.into_response(),
-    };
-    let large = bytes.len() >= state.config.blocking_threshold;
-    let job = move || -> Result<(Vec<u8>, usize), ApiError> {
+    let job = move |bytes: Bytes| -> Result<(Vec<u8>, usize), ApiError> {
         let req: Req = parse_json(&bytes)?;
         drop_early(bytes);
         let resp = work(req)?;
         let items = resp.item_count();
-        serde_json::to_vec(&resp)
-            .map(|body| (body, items))
-            .map_err(|e| ApiError::invalid("", format!("the result could not be serialised: {e}")))
+        Ok((Encoded::json(&resp)?.body, items))
     };
-    let result = if large {
-        let span = tracing::Span::current();
-        match tokio::task::spawn_blocking(move || span.in_scope(job)).await {
-            Ok(r) => r,
-            Err(e) => {
-                tracing::error!(error = %e, "request worker failed");
-                return (StatusCode::INTERNAL_SERVER_ERROR, "internal error").into_response();
-            }
-        }
-    } else {
-        job()
-    };
-    match result {
+    match run_body(state, headers, body, false, job).await {
         Ok((body, items)) => {
             let mut resp = json_response(body);
             resp.extensions_mut().insert(ItemCount(items));
             resp
         }
-        Err(e) => e.into_response(),
+        Err(resp) => resp,
     }
 }
 
@@ -232,32 +240,12 @@ where
     Req: DeserializeOwned + Send + 'static,
     F: FnOnce(Req) -> Result<Encoded, ApiError> + Send + 'static,
 {
-    if let Err(e) = check_json_content_type(headers) {
-        return e.into_response();
-    }
-    let bytes = match body_bytes(body, state.config.body_limit) {
-        Ok(b) => b,
-        Err(e) => return e.into_response(),
-    };
-    let blocking = always_blocking || bytes.len() >= state.config.blocking_threshold;
-    let job = move || -> Result<Encoded, ApiError> {
+    let job = move |bytes: Bytes| -> Result<Encoded, ApiError> {
         let req: Req = parse_json(&bytes)?;
         drop_early(bytes);
         work(req)
     };
-    let result = if blocking {
-        let span = tracing::Span::current();
-        match tokio::task::spawn_blocking(move || span.in_scope(job)).await {
-            Ok(r) => r,
-            Err(e) => {
-                tracing::error!(error = %e, "request worker failed");
-                return (StatusCode::INTERNAL_SERVER_ERROR, "internal error").into_response();
-            }
-        }
-    } else {
-        job()
-    };
-    match result {
+    match run_body(state, headers, body, always_blocking, job).await {
         Ok(encoded) => {
             let mut resp = (StatusCode::OK, encoded.body).into_response();
             resp.headers_mut().insert(
@@ -266,7 +254,7 @@ where
             );
             resp
         }
-        Err(e) => e.into_response(),
+        Err(resp) => resp,
     }
 }
 

@@ -9,12 +9,12 @@
 //! `serde_json::Value` of that one item, so peak memory stays one item's tree, never the batch's.
 
 use super::error::{ApiError, FieldError, Problem};
-use super::extract::{body_bytes, check_json_content_type, json_response, parse_json};
+use super::extract::{Encoded, json_response, parse_json, run_body};
 use super::state::AppState;
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
 use axum::http::{HeaderMap, StatusCode};
-use axum::response::{IntoResponse, Response};
+use axum::response::Response;
 use rayon::prelude::*;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Deserializer, Serialize};
@@ -135,34 +135,10 @@ where
     Resp: Serialize + Send + 'static,
     F: FnOnce(Bytes) -> Result<Resp, ApiError> + Send + 'static,
 {
-    if let Err(e) = check_json_content_type(headers) {
-        return e.into_response();
-    }
-    let bytes = match body_bytes(body, state.config.body_limit) {
-        Ok(b) => b,
-        Err(e) => return e.into_response(),
-    };
-    let large = bytes.len() >= state.config.blocking_threshold;
-    let job = move || -> Result<Vec<u8>, ApiError> {
-        let resp = work(bytes)?;
-        serde_json::to_vec(&resp)
-            .map_err(|e| ApiError::invalid("", format!("the result could not be serialised: {e}")))
-    };
-    let result = if large {
-        let span = tracing::Span::current();
-        match tokio::task::spawn_blocking(move || span.in_scope(job)).await {
-            Ok(r) => r,
-            Err(e) => {
-                tracing::error!(error = %e, "request worker failed");
-                return (StatusCode::INTERNAL_SERVER_ERROR, "internal error").into_response();
-            }
-        }
-    } else {
-        job()
-    };
-    match result {
+    let job = move |bytes: Bytes| Encoded::json(&work(bytes)?).map(|e| e.body);
+    match run_body(state, headers, body, false, job).await {
         Ok(body) => json_response(body),
-        Err(e) => e.into_response(),
+        Err(resp) => resp,
     }
 }
 
