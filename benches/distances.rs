@@ -24,11 +24,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use rotation_service::api::distances::{DistancesRequest, compute_distances};
-use rotation_service::geometry::distance::{Metric, relative_half_angle};
+use rotation_service::geometry::distance::{
+    Metric, Side, chords_into, metric_from_chords_into, metric_into,
+};
 use rotation_service::geometry::essential::{
     EssentialOptions, decompose_essential, essential_from_motion,
 };
-use rotation_service::geometry::euler::{EulerSequence, euler_distance};
+use rotation_service::geometry::euler::{EulerSequence, euler_distances_into};
 use rotation_service::geometry::fit::{PointProblem, fit_points};
 use rotation_service::geometry::rotation::UnitQuat;
 use std::hint::black_box;
@@ -167,9 +169,7 @@ fn quat_metric<M: Measurement + 'static>(
     let mut out = vec![0.0_f64; a.len()];
     c.bench_function(id, |bench| {
         bench.iter(|| {
-            for ((o, qa), qb) in out.iter_mut().zip(a).zip(b) {
-                *o = metric.from_half_angle(relative_half_angle(qa, qb));
-            }
+            metric_into(metric, Side::Each(a), Side::Each(b), 1.0, &mut out);
             black_box(&mut out);
         })
     });
@@ -219,16 +219,19 @@ fn kernels<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
 
     let seq: EulerSequence = "ZYX".parse().expect("sequence");
     let mut out = vec![0.0_f64; a.len()];
+    let mut ea = vec![[0.0_f64; 3]; a.len()];
+    let mut eb = vec![[0.0_f64; 3]; b.len()];
+    // Two conversions per pair and Φ1 of the angles, as the service does it.
     c.bench_function(&format!("{prefix}kernel_euler_1e6"), |bench| {
         bench.iter(|| {
-            for ((o, qa), qb) in out.iter_mut().zip(&a).zip(&b) {
-                *o = euler_distance(&seq.angles(qa), &seq.angles(qb));
-            }
+            seq.angles_into(&a, &mut ea);
+            seq.angles_into(&b, &mut eb);
+            euler_distances_into(Side::Each(&ea), Side::Each(&eb), 1.0, &mut out);
             black_box(&mut out);
         })
     });
 
-    // All six on one core, as compute_distances does it: one half-angle pass, then each metric.
+    // All six on one core, as compute_distances does it: one chord pass, then each metric.
     let quat_metrics = [
         Metric::QuaternionDifference,
         Metric::QuaternionAngle,
@@ -236,21 +239,17 @@ fn kernels<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
         Metric::Frobenius,
         Metric::Geodesic,
     ];
-    let mut h = vec![0.0_f64; a.len()];
+    let mut chords = vec![[0.0_f64; 2]; a.len()];
     let mut outs = vec![vec![0.0_f64; a.len()]; 6];
     c.bench_function(&format!("{prefix}kernel_all_1e6"), |bench| {
         bench.iter(|| {
-            for ((hk, qa), qb) in h.iter_mut().zip(&a).zip(&b) {
-                *hk = relative_half_angle(qa, qb);
-            }
+            chords_into(Side::Each(&a), Side::Each(&b), &mut chords);
             for (m, o) in quat_metrics.iter().zip(outs.iter_mut()) {
-                for (ok, hk) in o.iter_mut().zip(&h) {
-                    *ok = m.from_half_angle(*hk);
-                }
+                metric_from_chords_into(*m, &chords, 1.0, o);
             }
-            for ((o, qa), qb) in outs[5].iter_mut().zip(&a).zip(&b) {
-                *o = euler_distance(&seq.angles(qa), &seq.angles(qb));
-            }
+            seq.angles_into(&a, &mut ea);
+            seq.angles_into(&b, &mut eb);
+            euler_distances_into(Side::Each(&ea), Side::Each(&eb), 1.0, &mut outs[5]);
             black_box(&mut outs);
         })
     });

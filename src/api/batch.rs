@@ -252,6 +252,27 @@ pub fn map_indices<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync + Send) -> V
     }
 }
 
+/// Outputs per task of [`fill_chunked`]: large enough to amortise a task, small enough to stay in
+/// cache and to balance two cores.
+pub const KERNEL_CHUNK: usize = 8 * 1024;
+
+/// A vector of `n` values written by `fill(offset, chunk)` for consecutive chunks, on all cores
+/// above the parallel threshold (one call over everything below it).
+pub fn fill_chunked<T: Copy + Default + Send>(
+    n: usize,
+    fill: impl Fn(usize, &mut [T]) + Sync + Send,
+) -> Vec<T> {
+    let mut out = vec![T::default(); n];
+    if n >= PARALLEL_THRESHOLD {
+        out.par_chunks_mut(KERNEL_CHUNK)
+            .enumerate()
+            .for_each(|(c, chunk)| fill(c * KERNEL_CHUNK, chunk));
+    } else {
+        fill(0, &mut out);
+    }
+    out
+}
+
 /// Maps `f` over a slice, on all cores above the parallel threshold, in order.
 pub fn map_slice<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Sync + Send) -> Vec<U> {
     if items.len() >= PARALLEL_THRESHOLD {

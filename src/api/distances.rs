@@ -1,12 +1,12 @@
 //! `POST /v1/distances` and `GET /v1/distances/metrics`: Huynh's six metrics over rotation
 //! batches, elementwise (with broadcasting) or cross, with summaries.
 
-use super::batch::{RotationBatch, map_indices, map_slice, parse_sequence, to_rotations};
+use super::batch::{RotationBatch, fill_chunked, parse_sequence, to_rotations};
 use super::error::{ApiError, ErrorResponses};
 use super::extract::run_json;
 use super::state::AppState;
-use crate::geometry::distance::{Metric, relative_half_angle};
-use crate::geometry::euler::{EulerSequence, euler_distance};
+use crate::geometry::distance::{Metric, Side, chords_into, metric_from_chords_into, metric_into};
+use crate::geometry::euler::{EulerSequence, euler_distances_into};
 use crate::geometry::rotation::UnitQuat;
 use axum::Json;
 use axum::body::Bytes;
@@ -301,7 +301,6 @@ pub fn compute_distances(
         PairIndex::Cross(lb) => Some(lb),
         _ => None,
     };
-    let pair = |k: usize| pair.indices(k);
     let to_deg = if req.degrees {
         180.0 / std::f64::consts::PI
     } else {
@@ -314,39 +313,45 @@ pub fn compute_distances(
         .filter(|m| *m != Metric::Euler)
         .collect();
     let mut values: Vec<(Metric, Vec<f64>)> = Vec::with_capacity(metrics.len());
-    let (qa, qb) = (&qa, &qb);
+    let (qa, qb) = (qa.as_slice(), qb.as_slice());
     match quat_metrics.as_slice() {
         [] => {}
         [m] => {
             let (m, s) = (*m, scale(*m));
-            let v = map_indices(count, |k| {
-                let (i, j) = pair(k);
-                m.from_half_angle(half_angle(qa, qb, i, j)) * s
+            let v = fill_chunked(count, |k0, out: &mut [f64]| {
+                pair.segments(qa, qb, k0, out, |a, b, out| metric_into(m, a, b, s, out));
             });
             values.push((m, v));
         }
         many => {
-            let h = map_indices(count, |k| {
-                let (i, j) = pair(k);
-                half_angle(qa, qb, i, j)
+            let c = fill_chunked(count, |k0, out: &mut [[f64; 2]]| {
+                pair.segments(qa, qb, k0, out, chords_into);
             });
             for &m in many {
                 let s = scale(m);
-                let v = map_slice(&h, |&h| m.from_half_angle(h) * s);
+                let v = fill_chunked(count, |k0, out: &mut [f64]| {
+                    if let Some(c) = c.get(k0..k0 + out.len()) {
+                        metric_from_chords_into(m, c, s, out);
+                    }
+                });
                 values.push((m, v));
             }
         }
     }
     if let Some(seq) = sequence {
-        let ea = map_slice(qa, |q| seq.angles(q));
-        let eb = map_slice(qb, |q| seq.angles(q));
+        let angles = |q: &[UnitQuat]| {
+            fill_chunked(q.len(), |k0, out: &mut [[f64; 3]]| {
+                if let Some(q) = q.get(k0..k0 + out.len()) {
+                    seq.angles_into(q, out);
+                }
+            })
+        };
+        let (ea, eb) = (angles(qa), angles(qb));
         let s = scale(Metric::Euler);
-        let v = map_indices(count, |k| {
-            let (i, j) = pair(k);
-            match (ea.get(i), eb.get(j)) {
-                (Some(x), Some(y)) => euler_distance(x, y) * s,
-                _ => f64::NAN,
-            }
+        let v = fill_chunked(count, |k0, out: &mut [f64]| {
+            pair.segments(&ea, &eb, k0, out, |a, b, out| {
+                euler_distances_into(a, b, s, out)
+            });
         });
         values.push((Metric::Euler, v));
     }
@@ -382,22 +387,47 @@ enum PairIndex {
 }
 
 impl PairIndex {
-    #[inline]
-    fn indices(self, k: usize) -> (usize, usize) {
+    /// Calls `f(a, b, out)` on the runs of outputs k0 … k0 + len − 1 that share a pairing shape
+    /// (one run, or one per row of a cross product).
+    fn segments<'a, T, R>(
+        self,
+        qa: &'a [T],
+        qb: &'a [T],
+        k0: usize,
+        out: &mut [R],
+        mut f: impl FnMut(Side<'a, T>, Side<'a, T>, &mut [R]),
+    ) {
+        let n = out.len();
+        let run = k0..k0 + n;
         match self {
-            PairIndex::Same => (k, k),
-            PairIndex::FirstOfA => (0, k),
-            PairIndex::FirstOfB => (k, 0),
-            PairIndex::Cross(lb) => (k / lb.max(1), k % lb.max(1)),
+            PairIndex::Same => {
+                if let (Some(a), Some(b)) = (qa.get(run.clone()), qb.get(run)) {
+                    f(Side::Each(a), Side::Each(b), out);
+                }
+            }
+            PairIndex::FirstOfA => {
+                if let (Some(a), Some(b)) = (qa.first(), qb.get(run)) {
+                    f(Side::One(a), Side::Each(b), out);
+                }
+            }
+            PairIndex::FirstOfB => {
+                if let (Some(a), Some(b)) = (qa.get(run), qb.first()) {
+                    f(Side::Each(a), Side::One(b), out);
+                }
+            }
+            PairIndex::Cross(lb) => {
+                let (mut k, mut rest) = (k0, out);
+                while !rest.is_empty() && lb > 0 {
+                    let (i, j) = (k / lb, k % lb);
+                    let len = (lb - j).min(rest.len());
+                    let (row, tail) = rest.split_at_mut(len);
+                    if let (Some(a), Some(b)) = (qa.get(i), qb.get(j..j + len)) {
+                        f(Side::One(a), Side::Each(b), row);
+                    }
+                    (k, rest) = (k + len, tail);
+                }
+            }
         }
-    }
-}
-
-#[inline]
-fn half_angle(qa: &[UnitQuat], qb: &[UnitQuat], i: usize, j: usize) -> f64 {
-    match (qa.get(i), qb.get(j)) {
-        (Some(a), Some(b)) => relative_half_angle(a, b),
-        _ => f64::NAN,
     }
 }
 

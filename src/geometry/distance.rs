@@ -1,24 +1,28 @@
 //! The six distance functions Φ1–Φ6 of Huynh 2009 (eqs 17–23), their catalog (Table 1, §4) and
-//! accurate kernels for them.
+//! accurate batch kernels for them.
 //!
 //! Φ2–Φ6 are all functions of one number, the half-angle h ∈ [0, π/2] of the relative rotation
-//! q₁* q₂ (Φ3 itself, [Huynh09 eq 19]). It is computed as an `atan2` of the vector and scalar parts
-//! of q₁* q₂, which is accurate to the last bit for tiny angles and next to π, and the other
-//! metrics follow from the functional relations of §4.2:
+//! q₁* q₂ (Φ3 itself, [Huynh09 eq 19]), by the functional relations of §4.2. The kernels compute
+//! them from the two chords of a pair, σ = sign(q₁·q₂):
 //!
 //! ```text
-//! q₁* q₂ = (s, v):  s = q₁·q₂,  v = w₁v₂ − w₂v₁ − v₁×v₂
-//! Φ3 = h = atan2(|v|, |s|)             = arccos|q₁·q₂|        [Huynh09 eq 19]
-//! Φ2 = 2 sin(h/2)  = √(2(1 − cos Φ3))  = min ‖q₁ ∓ q₂‖        [Huynh09 eq 31, eq 18]
-//! Φ4 = 2 sin²(h/2) = 1 − cos Φ3        = 1 − |q₁·q₂|          [Huynh09 eq 32, eq 20]
-//! Φ5 = 2√2 sin h   = 2√2 sin Φ3        = ‖I − R₁R₂ᵀ‖_F        [Huynh09 eq 33, eqs 21, 27]
-//! Φ6 = 2h          = 2 Φ3              = ‖log(R₁R₂ᵀ)‖         [Huynh09 eq 34, eq 23]
+//! d = ‖q₁ − σq₂‖ = 2 sin(h/2),   s = ‖q₁ + σq₂‖ = 2 cos(h/2)     (d² + s² = 4)
+//! Φ2 = d                     = min ‖q₁ ∓ q₂‖                [Huynh09 eq 18, eq 31]
+//! Φ3 = h  = 2 atan2(d, s)    = arccos|q₁·q₂|                [Huynh09 eq 19]
+//! Φ4 = d²/2 = 2 sin²(h/2)    = 1 − |q₁·q₂|                  [Huynh09 eq 20, eq 32]
+//! Φ5 = √2 d s = 2√2 sin h    = ‖I − R₁R₂ᵀ‖_F                [Huynh09 eq 21, eqs 27, 33]
+//! Φ6 = 2h = 4 atan2(d, s)    = ‖log(R₁R₂ᵀ)‖                 [Huynh09 eq 23, eq 34]
 //! ```
 //!
-//! The half-angle forms avoid the cancellation of `1 − |q₁·q₂|` and of `acos` near 1: Φ4 of two
-//! rotations 1e-12 rad apart is 1.25e-25, exact, where the direct formula gives 0.
+//! This avoids the cancellation of `1 − |q₁·q₂|` and of `acos` near 1: Φ4 of two rotations
+//! 1e-12 rad apart is 1.25e-25, exact, where the direct formula gives 0. The components of
+//! q₁ − σq₂ are exact differences for nearby rotations (Sterbenz), and a unit-length error of the
+//! inputs enters d only at second order, so the tiny-angle values keep full relative accuracy.
+//! Only Φ3 and Φ6 need a transcendental, the branch-free [`fastmath::atan2_nonneg`], and the batch
+//! kernels ([`metric_into`], [`chords_into`]) are compiled for AVX2 where the CPU has it.
 
 use super::euler::euler_distance;
+use super::fastmath::{self, multiversion};
 use super::rotation::UnitQuat;
 use std::f64::consts::{FRAC_PI_2, PI, SQRT_2};
 use std::fmt;
@@ -177,6 +181,25 @@ impl Metric {
         }
     }
 
+    /// The value of Φ2–Φ6 from the squared chords d² = ‖q₁ − σq₂‖², s² = ‖q₁ + σq₂‖² of a pair
+    /// (see the module documentation). Φ1 gives NaN here: use [`euler_distance`].
+    #[inline(always)]
+    pub fn from_chords(self, d2: f64, s2: f64) -> f64 {
+        match self {
+            Metric::Euler => f64::NAN,
+            // [Huynh09 eq 18]
+            Metric::QuaternionDifference => d2.sqrt(),
+            // [Huynh09 eq 19]: h = 2 atan2(d, s)
+            Metric::QuaternionAngle => 2.0 * fastmath::atan2_nonneg(d2.sqrt(), s2.sqrt()),
+            // [Huynh09 eq 32]: 1 − cos h = 2 sin²(h/2) = d²/2
+            Metric::QuaternionInner => 0.5 * d2,
+            // [Huynh09 eq 33]: 2√2 sin h = 2√2 · 2 sin(h/2) cos(h/2) = √2 d s
+            Metric::Frobenius => SQRT_2 * (d2 * s2).sqrt(),
+            // [Huynh09 eq 34]: 2h
+            Metric::Geodesic => 4.0 * fastmath::atan2_nonneg(d2.sqrt(), s2.sqrt()),
+        }
+    }
+
     /// The catalog entry.
     pub fn info(self) -> MetricInfo {
         let none: &'static [Metric] = &[];
@@ -301,23 +324,168 @@ impl Metric {
     }
 }
 
-/// The half-angle h ∈ [0, π/2] of the relative rotation q₁* q₂: Φ3 [Huynh09 eq 19], computed as
-/// `atan2(|v|, |s|)` of its vector and scalar parts.
-#[inline]
-pub fn relative_half_angle(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
+/// The squared chords (d², s²) = (‖q₁ − σq₂‖², ‖q₁ + σq₂‖²) of a pair, σ = sign(q₁·q₂), so that
+/// d ≤ s [Huynh09 eq 18].
+#[inline(always)]
+pub fn chords(q1: &UnitQuat, q2: &UnitQuat) -> (f64, f64) {
     let [w1, x1, y1, z1] = q1.wxyz();
     let [w2, x2, y2, z2] = q2.wxyz();
-    let s = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2;
-    // v = w₁v₂ − w₂v₁ − v₁ × v₂ (vector part of q₁* ⊗ q₂)
-    let vx = w1 * x2 - w2 * x1 - (y1 * z2 - z1 * y2);
-    let vy = w1 * y2 - w2 * y1 - (z1 * x2 - x1 * z2);
-    let vz = w1 * z2 - w2 * z1 - (x1 * y2 - y1 * x2);
-    (vx * vx + vy * vy + vz * vz).sqrt().atan2(s.abs())
+    let sigma = (w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2).signum();
+    let [w2, x2, y2, z2] = [w2, x2, y2, z2].map(|c| sigma * c);
+    let (dw, dx, dy, dz) = (w1 - w2, x1 - x2, y1 - y2, z1 - z2);
+    let (sw, sx, sy, sz) = (w1 + w2, x1 + x2, y1 + y2, z1 + z2);
+    (
+        dw * dw + dx * dx + dy * dy + dz * dz,
+        sw * sw + sx * sx + sy * sy + sz * sz,
+    )
+}
+
+/// The half-angle h ∈ [0, π/2] of the relative rotation q₁* q₂: Φ3 [Huynh09 eq 19], computed as
+/// 2 atan2(d, s) of the chords.
+#[inline]
+pub fn relative_half_angle(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
+    let (d2, s2) = chords(q1, q2);
+    Metric::QuaternionAngle.from_chords(d2, s2)
+}
+
+/// One side of a batch of pairs: a slice walked along the output, or one item repeated
+/// (broadcast).
+#[derive(Debug, Clone, Copy)]
+pub enum Side<'a, T> {
+    /// The k-th output uses the k-th item.
+    Each(&'a [T]),
+    /// Every output uses this item.
+    One(&'a T),
+}
+
+/// `out[k] = f(a_k, b_k)` for every k of `out` (a slice side shorter than `out` leaves the rest
+/// untouched; callers pass equal lengths).
+#[inline(always)]
+pub(crate) fn pairs_map<T, U, F: Fn(&T, &U) -> f64>(
+    a: Side<'_, T>,
+    b: Side<'_, U>,
+    out: &mut [f64],
+    f: F,
+) {
+    match (a, b) {
+        (Side::Each(a), Side::Each(b)) => {
+            for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
+                *o = f(x, y);
+            }
+        }
+        (Side::One(x), Side::Each(b)) => {
+            for (o, y) in out.iter_mut().zip(b) {
+                *o = f(x, y);
+            }
+        }
+        (Side::Each(a), Side::One(y)) => {
+            for (o, x) in out.iter_mut().zip(a) {
+                *o = f(x, y);
+            }
+        }
+        (Side::One(x), Side::One(y)) => out.fill(f(x, y)),
+    }
+}
+
+#[inline(always)]
+fn metric_into_generic(
+    metric: Metric,
+    a: Side<'_, UnitQuat>,
+    b: Side<'_, UnitQuat>,
+    scale: f64,
+    out: &mut [f64],
+) {
+    macro_rules! arm {
+        ($m:expr) => {
+            pairs_map(a, b, out, |x, y| {
+                let (d2, s2) = chords(x, y);
+                $m.from_chords(d2, s2) * scale
+            })
+        };
+    }
+    match metric {
+        Metric::Euler => out.fill(f64::NAN),
+        Metric::QuaternionDifference => arm!(Metric::QuaternionDifference),
+        Metric::QuaternionAngle => arm!(Metric::QuaternionAngle),
+        Metric::QuaternionInner => arm!(Metric::QuaternionInner),
+        Metric::Frobenius => arm!(Metric::Frobenius),
+        Metric::Geodesic => arm!(Metric::Geodesic),
+    }
+}
+
+multiversion! {
+    /// `out[k] = scale · metric(a_k, b_k)` for Φ2–Φ6 (Φ1 fills NaN: see
+    /// [`super::euler::EulerSequence::angles_into`] and [`super::euler::euler_distances_into`]).
+    pub fn metric_into(
+        metric: Metric,
+        a: Side<'_, UnitQuat>,
+        b: Side<'_, UnitQuat>,
+        scale: f64,
+        out: &mut [f64],
+    ) => metric_into_generic
+}
+
+#[inline(always)]
+fn chords_into_generic(a: Side<'_, UnitQuat>, b: Side<'_, UnitQuat>, out: &mut [[f64; 2]]) {
+    macro_rules! each {
+        ($iter:expr, $f:expr) => {
+            for (o, (x, y)) in out.iter_mut().zip($iter) {
+                let (d2, s2) = $f(x, y);
+                *o = [d2, s2];
+            }
+        };
+    }
+    match (a, b) {
+        (Side::Each(a), Side::Each(b)) => each!(a.iter().zip(b), chords),
+        (Side::One(x), Side::Each(b)) => each!(std::iter::repeat(x).zip(b), chords),
+        (Side::Each(a), Side::One(y)) => each!(a.iter().zip(std::iter::repeat(y)), chords),
+        (Side::One(x), Side::One(y)) => {
+            let (d2, s2) = chords(x, y);
+            out.fill([d2, s2]);
+        }
+    }
+}
+
+multiversion! {
+    /// `out[k] = [d², s²]`, the squared chords of (a_k, b_k), for several metrics of one batch.
+    pub fn chords_into(a: Side<'_, UnitQuat>, b: Side<'_, UnitQuat>, out: &mut [[f64; 2]])
+        => chords_into_generic
+}
+
+#[inline(always)]
+fn metric_from_chords_into_generic(
+    metric: Metric,
+    chords: &[[f64; 2]],
+    scale: f64,
+    out: &mut [f64],
+) {
+    macro_rules! arm {
+        ($m:expr) => {
+            for (o, [d2, s2]) in out.iter_mut().zip(chords) {
+                *o = $m.from_chords(*d2, *s2) * scale;
+            }
+        };
+    }
+    match metric {
+        Metric::Euler => out.fill(f64::NAN),
+        Metric::QuaternionDifference => arm!(Metric::QuaternionDifference),
+        Metric::QuaternionAngle => arm!(Metric::QuaternionAngle),
+        Metric::QuaternionInner => arm!(Metric::QuaternionInner),
+        Metric::Frobenius => arm!(Metric::Frobenius),
+        Metric::Geodesic => arm!(Metric::Geodesic),
+    }
+}
+
+multiversion! {
+    /// `out[k] = scale · metric` from the chords of [`chords_into`].
+    pub fn metric_from_chords_into(metric: Metric, chords: &[[f64; 2]], scale: f64, out: &mut [f64])
+        => metric_from_chords_into_generic
 }
 
 /// Φ2 [Huynh09 eq 18].
 pub fn quaternion_difference(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
-    Metric::QuaternionDifference.from_half_angle(relative_half_angle(q1, q2))
+    let (d2, s2) = chords(q1, q2);
+    Metric::QuaternionDifference.from_chords(d2, s2)
 }
 
 /// Φ3 [Huynh09 eq 19] (radians).
@@ -327,17 +495,20 @@ pub fn quaternion_angle(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
 
 /// Φ4 [Huynh09 eq 20].
 pub fn quaternion_inner(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
-    Metric::QuaternionInner.from_half_angle(relative_half_angle(q1, q2))
+    let (d2, s2) = chords(q1, q2);
+    Metric::QuaternionInner.from_chords(d2, s2)
 }
 
 /// Φ5 [Huynh09 eq 21].
 pub fn frobenius_distance(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
-    Metric::Frobenius.from_half_angle(relative_half_angle(q1, q2))
+    let (d2, s2) = chords(q1, q2);
+    Metric::Frobenius.from_chords(d2, s2)
 }
 
 /// Φ6 [Huynh09 eq 23] (radians).
 pub fn geodesic_distance(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
-    2.0 * relative_half_angle(q1, q2)
+    let (d2, s2) = chords(q1, q2);
+    Metric::Geodesic.from_chords(d2, s2)
 }
 
 /// Φ1 of two rotations through their Euler angles in the canonical domain of `sequence`
@@ -368,16 +539,78 @@ mod tests {
         }
     }
 
+    const QUAT_METRICS: [Metric; 5] = [
+        Metric::QuaternionDifference,
+        Metric::QuaternionAngle,
+        Metric::QuaternionInner,
+        Metric::Frobenius,
+        Metric::Geodesic,
+    ];
+
+    /// Φ2–Φ6 of one pair through the batch kernel (the path the service takes).
     fn all_values(q1: &UnitQuat, q2: &UnitQuat) -> [f64; 5] {
-        let h = relative_half_angle(q1, q2);
-        [
-            Metric::QuaternionDifference,
-            Metric::QuaternionAngle,
-            Metric::QuaternionInner,
-            Metric::Frobenius,
-            Metric::Geodesic,
-        ]
-        .map(|m| m.from_half_angle(h))
+        QUAT_METRICS.map(|m| {
+            let mut out = [0.0];
+            metric_into(
+                m,
+                Side::Each(std::slice::from_ref(q1)),
+                Side::Each(std::slice::from_ref(q2)),
+                1.0,
+                &mut out,
+            );
+            out[0]
+        })
+    }
+
+    #[test]
+    fn batch_kernels_equal_the_per_pair_functions_bit_for_bit_for_every_pairing() {
+        let mut rng = ChaCha8Rng::seed_from_u64(61);
+        for n in [1, 2, 3, 5, 8, 13, 64, 1001] {
+            let a: Vec<UnitQuat> = (0..n).map(|_| random_quat(&mut rng)).collect();
+            let b: Vec<UnitQuat> = (0..n).map(|_| random_quat(&mut rng)).collect();
+            let per_pair = |m: Metric, x: &UnitQuat, y: &UnitQuat| {
+                let (d2, s2) = chords(x, y);
+                m.from_chords(d2, s2) * 3.0
+            };
+            let mut chords_out = vec![[0.0; 2]; n];
+            chords_into(Side::Each(&a), Side::Each(&b), &mut chords_out);
+            for m in QUAT_METRICS {
+                let mut out = vec![0.0; n];
+                metric_into(m, Side::Each(&a), Side::Each(&b), 3.0, &mut out);
+                let mut from_chords = vec![0.0; n];
+                metric_from_chords_into(m, &chords_out, 3.0, &mut from_chords);
+                let mut one_a = vec![0.0; n];
+                metric_into(m, Side::One(&a[0]), Side::Each(&b), 3.0, &mut one_a);
+                let mut one_b = vec![0.0; n];
+                metric_into(m, Side::Each(&a), Side::One(&b[0]), 3.0, &mut one_b);
+                for k in 0..n {
+                    let want = per_pair(m, &a[k], &b[k]);
+                    assert_eq!(out[k].to_bits(), want.to_bits(), "{m:?} {k}/{n}");
+                    assert_eq!(from_chords[k].to_bits(), want.to_bits(), "{m:?} {k}/{n}");
+                    assert_eq!(one_a[k].to_bits(), per_pair(m, &a[0], &b[k]).to_bits());
+                    assert_eq!(one_b[k].to_bits(), per_pair(m, &a[k], &b[0]).to_bits());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn chord_forms_equal_the_half_angle_relations_of_section_4_2() {
+        // [Huynh09 eqs 31–34]: the chord forms are the functional relations h₃ₖ of Φ3.
+        let mut rng = ChaCha8Rng::seed_from_u64(62);
+        for _ in 0..20_000 {
+            let (q1, q2) = (random_quat(&mut rng), random_quat(&mut rng));
+            let (d2, s2) = chords(&q1, &q2);
+            assert!((d2 + s2 - 4.0).abs() < 1e-14);
+            let h = relative_half_angle(&q1, &q2);
+            for m in QUAT_METRICS {
+                let (got, want) = (m.from_chords(d2, s2), m.from_half_angle(h));
+                assert!(
+                    (got - want).abs() <= 2e-15 * want.max(1.0),
+                    "{m:?}: {got} vs {want}"
+                );
+            }
+        }
     }
 
     #[test]

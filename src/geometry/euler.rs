@@ -21,6 +21,8 @@
 // values): the crate-wide `indexing_slicing` lint is relaxed for this module only.
 #![allow(clippy::indexing_slicing)]
 
+use super::distance::{Side, pairs_map};
+use super::fastmath::{atan2, atan2_nonneg, multiversion};
 use super::rotation::UnitQuat;
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::fmt;
@@ -130,8 +132,17 @@ impl EulerSequence {
 
     /// The angles of `q` in the canonical domain of the sequence, as scipy's `as_euler`.
     pub fn angles(&self, q: &UnitQuat) -> [f64; 3] {
-        let [w, x, y, z] = q.wxyz();
-        let v = [x, y, z];
+        angles_with(&self.plan(), q)
+    }
+
+    /// [`angles`](Self::angles) of every quaternion of `qs` into `out` (equal lengths), compiled
+    /// for AVX2 where the CPU has it; bit-identical to the one-by-one conversion.
+    pub fn angles_into(&self, qs: &[UnitQuat], out: &mut [[f64; 3]]) {
+        angles_into_plan(&self.plan(), qs, out);
+    }
+
+    /// What the conversion needs to know about the sequence, decided once per batch.
+    fn plan(&self) -> Plan {
         // The method is written for extrinsic sequences; an intrinsic one is the reversed
         // extrinsic sequence with the angles reversed.
         let seq = if self.extrinsic {
@@ -145,53 +156,146 @@ impl EulerSequence {
         // +1 for an even permutation of (x, y, z), −1 for an odd one.
         let sign =
             ((i as i64 - j as i64) * (j as i64 - k as i64) * (k as i64 - i as i64) / 2) as f64;
-        let (a, b, c, d) = if proper {
-            (w, v[i], v[j], v[k] * sign)
-        } else {
-            (w - v[j], v[i] + v[k] * sign, v[j] + w, v[k] * sign - v[i])
-        };
-        let mut ang = [0.0_f64; 3];
-        ang[1] = 2.0 * c.hypot(d).atan2(a.hypot(b));
-        let locked_at_zero = ang[1].abs() <= GIMBAL_LOCK_EPS;
-        let locked_at_pi = (ang[1] - PI).abs() <= GIMBAL_LOCK_EPS;
-        let half_sum = b.atan2(a);
-        let half_diff = d.atan2(c);
-        if !(locked_at_zero || locked_at_pi) {
-            ang[0] = half_sum - half_diff;
-            ang[2] = half_sum + half_diff;
-        } else if self.extrinsic {
-            // Gimbal lock: scipy sets the third angle to zero.
-            ang[2] = 0.0;
-            ang[0] = if locked_at_zero {
-                2.0 * half_sum
-            } else {
-                -2.0 * half_diff
-            };
-        } else {
-            // Intrinsic: the first angle of the reversed sequence is the third of the result.
-            ang[0] = 0.0;
-            ang[2] = if locked_at_zero {
-                2.0 * half_sum
-            } else {
-                2.0 * half_diff
-            };
+        Plan {
+            i,
+            j,
+            k,
+            sign,
+            proper,
+            extrinsic: self.extrinsic,
         }
-        if !proper {
-            ang[2] *= sign;
-            ang[1] -= FRAC_PI_2;
-        }
-        for a in &mut ang {
-            if *a < -PI {
-                *a += 2.0 * PI;
-            } else if *a > PI {
-                *a -= 2.0 * PI;
-            }
-        }
-        if !self.extrinsic {
-            ang.swap(0, 2);
-        }
-        ang
     }
+}
+
+/// The sequence-dependent constants of the Bernardes–Viollet conversion.
+#[derive(Debug, Clone, Copy)]
+struct Plan {
+    i: usize,
+    j: usize,
+    k: usize,
+    sign: f64,
+    proper: bool,
+    extrinsic: bool,
+}
+
+/// Component `axis` (0, 1, 2) of the vector part, by selects (no indexing), so that a loop over
+/// quaternions vectorises.
+#[inline(always)]
+fn pick(axis: usize, x: f64, y: f64, z: f64) -> f64 {
+    if axis == 0 {
+        x
+    } else if axis == 1 {
+        y
+    } else {
+        z
+    }
+}
+
+/// `a` wrapped once into [−π, π] (enough for the sums and differences of two angles in
+/// [−π, π]).
+#[inline(always)]
+fn wrap(a: f64) -> f64 {
+    if a < -PI {
+        a + 2.0 * PI
+    } else if a > PI {
+        a - 2.0 * PI
+    } else {
+        a
+    }
+}
+
+/// The Bernardes–Viollet conversion, written with selects instead of branches.
+#[inline(always)]
+fn angles_with(p: &Plan, q: &UnitQuat) -> [f64; 3] {
+    let [w, x, y, z] = q.wxyz();
+    let (vi, vj, vk) = (
+        pick(p.i, x, y, z),
+        pick(p.j, x, y, z),
+        pick(p.k, x, y, z) * p.sign,
+    );
+    let (a, b, c, d) = if p.proper {
+        (w, vi, vj, vk)
+    } else {
+        (w - vj, vi + vk, vj + w, vk - vi)
+    };
+    // Unit-quaternion components are at most 2 in size: no overflow without hypot.
+    let middle = 2.0 * atan2_nonneg((c * c + d * d).sqrt(), (a * a + b * b).sqrt());
+    let locked_at_zero = middle.abs() <= GIMBAL_LOCK_EPS;
+    let locked_at_pi = (middle - PI).abs() <= GIMBAL_LOCK_EPS;
+    let locked = locked_at_zero || locked_at_pi;
+    let half_sum = atan2(b, a);
+    let half_diff = atan2(d, c);
+    // Gimbal lock: scipy sets the third angle to zero. For an intrinsic sequence the first
+    // angle of the reversed sequence is the third of the result.
+    let locked_angle = if locked_at_zero {
+        2.0 * half_sum
+    } else if p.extrinsic {
+        -2.0 * half_diff
+    } else {
+        2.0 * half_diff
+    };
+    let (first, third) = if !locked {
+        (half_sum - half_diff, half_sum + half_diff)
+    } else if p.extrinsic {
+        (locked_angle, 0.0)
+    } else {
+        (0.0, locked_angle)
+    };
+    let (third, middle) = if p.proper {
+        (third, middle)
+    } else {
+        (third * p.sign, middle - FRAC_PI_2)
+    };
+    let (first, middle, third) = (wrap(first), wrap(middle), wrap(third));
+    if p.extrinsic {
+        [first, middle, third]
+    } else {
+        [third, middle, first]
+    }
+}
+
+#[inline(always)]
+fn angles_into_generic(p: &Plan, qs: &[UnitQuat], out: &mut [[f64; 3]]) {
+    for (o, q) in out.iter_mut().zip(qs) {
+        *o = angles_with(p, q);
+    }
+}
+
+multiversion! {
+    fn angles_into_plan(p: &Plan, qs: &[UnitQuat], out: &mut [[f64; 3]]) => angles_into_generic
+}
+
+/// `d(a, b)` of [`angle_difference`] for angles already in [−π, π] (no `fmod`).
+#[inline(always)]
+fn canonical_angle_difference(a: f64, b: f64) -> f64 {
+    let d = (a - b).abs();
+    d.min(2.0 * PI - d)
+}
+
+#[inline(always)]
+fn euler_distances_into_generic(
+    a: Side<'_, [f64; 3]>,
+    b: Side<'_, [f64; 3]>,
+    scale: f64,
+    out: &mut [f64],
+) {
+    pairs_map(a, b, out, |x, y| {
+        let d0 = canonical_angle_difference(x[0], y[0]);
+        let d1 = canonical_angle_difference(x[1], y[1]);
+        let d2 = canonical_angle_difference(x[2], y[2]);
+        (d0 * d0 + d1 * d1 + d2 * d2).sqrt() * scale
+    });
+}
+
+multiversion! {
+    /// `out[k] = scale · Φ1(a_k, b_k)` [Huynh09 eq 17] for angles in the canonical domain of
+    /// [`EulerSequence::angles`] (each in [−π, π]); equal to [`euler_distance`] there.
+    pub fn euler_distances_into(
+        a: Side<'_, [f64; 3]>,
+        b: Side<'_, [f64; 3]>,
+        scale: f64,
+        out: &mut [f64],
+    ) => euler_distances_into_generic
 }
 
 /// The normalised difference of two angles, `d(a, b) = min(|a − b|, 2π − |a − b|)` ∈ [0, π]
@@ -346,6 +450,48 @@ mod tests {
         let q = z.to_quat([FRAC_PI_2, 0.0, 0.0]);
         let m = q.to_matrix();
         assert!((m[(0, 1)] + 1.0).abs() < 1e-16 && (m[(1, 0)] - 1.0).abs() < 1e-16);
+    }
+
+    #[test]
+    fn batch_conversion_and_phi1_kernel_equal_the_one_by_one_functions_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for s in ALL_SEQUENCES {
+            let seq: EulerSequence = s.parse().unwrap();
+            let mut qs: Vec<UnitQuat> = (0..203)
+                .filter_map(|_| {
+                    let q: [f64; 4] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+                    UnitQuat::from_wxyz(q).ok()
+                })
+                .collect();
+            // Gimbal-locked rotations of both kinds, and the identity, inside the batch.
+            let locks = if seq.is_proper() {
+                [0.0, PI]
+            } else {
+                [FRAC_PI_2, -FRAC_PI_2]
+            };
+            qs.extend(locks.map(|beta| seq.to_quat([0.3, beta, -0.4])));
+            qs.push(UnitQuat::IDENTITY);
+            let mut batch = vec![[0.0; 3]; qs.len()];
+            seq.angles_into(&qs, &mut batch);
+            for (q, got) in qs.iter().zip(&batch) {
+                let want = seq.angles(q);
+                assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "{s}");
+            }
+            let mut phi1 = vec![0.0; qs.len() - 1];
+            euler_distances_into(
+                Side::Each(&batch[1..]),
+                Side::Each(&batch[..qs.len() - 1]),
+                1.0,
+                &mut phi1,
+            );
+            for (k, got) in phi1.iter().enumerate() {
+                let want = euler_distance(&batch[k + 1], &batch[k]);
+                assert!(
+                    (got - want).abs() <= 4.0 * f64::EPSILON * want.max(1.0),
+                    "{s}"
+                );
+            }
+        }
     }
 
     #[test]

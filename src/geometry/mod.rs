@@ -5,6 +5,7 @@
 //! | [`rotation`] | checked constructors, conversions, log/exp | Huynh 2009 §2, App. A |
 //! | [`euler`] | the twelve axis sequences, canonical domains, Φ1 | Huynh 2009 §3.2, scipy |
 //! | [`distance`] | Φ1–Φ6 and their catalog | Huynh 2009 §3–4, Table 1 |
+//! | [`fastmath`] | branch-free atan2 and AVX2 dispatch for the batch kernels | Cephes |
 //! | [`fit`] | weighted rotation fitting by SVD, polar decomposition, quaternions | Kanatani 1994 §II |
 //! | [`essential`] | essential-matrix decomposition G = h × R, the twisted pair | Kanatani 1994 §III–IV |
 //! | [`covariance`] | covariance of a rotation fitted to three vectors | Kanatani 1994 §V |
@@ -15,5 +16,6 @@ pub mod covariance;
 pub mod distance;
 pub mod essential;
 pub mod euler;
+pub mod fastmath;
 pub mod fit;
 pub mod rotation;
