@@ -25,6 +25,12 @@ ENV RUSTFLAGS="-C target-feature=+crt-static" \
 
 SHELL ["/bin/bash", "-o", "pipefail", "-c"]
 
+# jemalloc (the service's allocator, built from source by tikv-jemalloc-sys) needs make, which
+# the slim image lacks.
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends make=4.3-4.1 \
+    && rm -rf /var/lib/apt/lists/*
+
 WORKDIR /src
 
 # Only what `cargo build --release` reads: the manifest, the lock file and the sources (see

@@ -7,6 +7,59 @@ use rotation_service::{AppState, Config, api, telemetry};
 use std::process::ExitCode;
 use std::time::Duration;
 
+/// jemalloc keeps the pages of freed blocks for reuse for `dirty_decay_ms` (10 s by default),
+/// where glibc unmaps every block above its mmap threshold on `free`: a million-pair request
+/// would otherwise fault in its ~400 MiB of buffers afresh every time.
+#[global_allocator]
+static ALLOCATOR: tikv_jemallocator::Jemalloc = tikv_jemallocator::Jemalloc;
+
+/// jemalloc's options (the `_RJEM_MALLOC_CONF` environment variable adds to them at run time):
+/// freed pages are kept for reuse (`dirty_decay_ms:-1`; [`purge_when_idle`] returns them to the
+/// kernel once the server is idle), also for blocks of 8 MiB and more (`oversize_threshold:0`:
+/// by default they get an arena that unmaps them on `free`), in one arena, so that a request on
+/// any worker thread reuses what the previous one freed (small blocks still come from per-thread
+/// caches).
+#[unsafe(export_name = "_rjem_malloc_conf")]
+pub static MALLOC_CONF: Option<&'static std::ffi::c_char> = Some(
+    // SAFETY: a pointer to the first byte of a NUL-terminated static string, which is what
+    // jemalloc reads this symbol as (`const char *malloc_conf`).
+    unsafe { &*c"dirty_decay_ms:-1,muzzy_decay_ms:-1,oversize_threshold:0,narenas:1".as_ptr() },
+);
+
+/// How often [`purge_when_idle`] looks at the server.
+const IDLE_CHECK: Duration = Duration::from_secs(2);
+
+/// Returns the pages jemalloc keeps to the kernel once no request has started or been in flight
+/// for a whole [`IDLE_CHECK`] period after some activity: a burst of large requests reuses its
+/// buffers without faulting them in again, and an idle server shrinks back to its baseline.
+async fn purge_when_idle(state: AppState) {
+    let mut tick = tokio::time::interval(IDLE_CHECK);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let (mut seen, mut purged) = (0_u64, 0_u64);
+    loop {
+        tick.tick().await;
+        let (in_flight, started) = state.metrics.activity();
+        if in_flight == 0 && started == seen && started != purged {
+            // SAFETY: `arena.4096.purge` (4096 = MALLCTL_ARENAS_ALL) takes no input and gives
+            // no output, so every pointer is null and the length 0, as mallctl(3) requires.
+            let rc = unsafe {
+                tikv_jemalloc_sys::mallctl(
+                    c"arena.4096.purge".as_ptr(),
+                    std::ptr::null_mut(),
+                    std::ptr::null_mut(),
+                    std::ptr::null_mut(),
+                    0,
+                )
+            };
+            if rc != 0 {
+                tracing::warn!(rc, "jemalloc purge failed");
+            }
+            purged = started;
+        }
+        seen = started;
+    }
+}
+
 #[tokio::main]
 async fn main() -> ExitCode {
     let config = Config::parse();
@@ -54,6 +107,7 @@ async fn main() -> ExitCode {
         body_limit = config.body_limit,
         "listening"
     );
+    tokio::spawn(purge_when_idle(state.clone()));
     let router = api::app(state.clone());
     let stopped = serve(
         listener,

@@ -89,27 +89,34 @@ fn convert_all<T: Sync>(
     pointer: &str,
     f: impl Fn(&T) -> Result<UnitQuat, RotationError> + Sync,
 ) -> Result<Vec<UnitQuat>, ApiError> {
-    let out: Vec<Result<UnitQuat, RotationError>> = if items.len() >= PARALLEL_THRESHOLD {
-        items.par_iter().map(&f).collect()
+    // The valid batch (every request that gets an answer) is collected straight into its
+    // vector; only when some element fails are the elements converted again for the errors.
+    let converted: Result<Vec<UnitQuat>, RotationError> = if items.len() >= PARALLEL_THRESHOLD {
+        // Written in place (an indexed walk): collecting a parallel iterator of `Result`s would
+        // gather pieces in a list and copy them together.
+        let mut out = vec![UnitQuat::IDENTITY; items.len()];
+        out.par_iter_mut()
+            .zip(items)
+            .try_for_each(|(o, item)| f(item).map(|q| *o = q))
+            .map(|()| out)
     } else {
         items.iter().map(&f).collect()
     };
-    let mut errors = Vec::new();
-    for (i, r) in out.iter().enumerate() {
-        if let Err(e) = r {
-            errors.push(FieldError {
+    if let Ok(out) = converted {
+        return Ok(out);
+    }
+    let errors: Vec<FieldError> = items
+        .iter()
+        .enumerate()
+        .filter_map(|(i, item)| {
+            f(item).err().map(|e| FieldError {
                 pointer: format!("{pointer}/{i}"),
                 message: e.to_string(),
-            });
-            if errors.len() >= MAX_REPORTED_ERRORS {
-                break;
-            }
-        }
-    }
-    if !errors.is_empty() {
-        return Err(ApiError::invalid_many(errors));
-    }
-    Ok(out.into_iter().filter_map(Result::ok).collect())
+            })
+        })
+        .take(MAX_REPORTED_ERRORS)
+        .collect();
+    Err(ApiError::invalid_many(errors))
 }
 
 /// A row-major wire matrix as a nalgebra matrix.

@@ -2,11 +2,10 @@
 
 use super::batch::{Mat3, Quat4, RotationBatch, Vec3, map_slice, parse_sequence, to_rotations};
 use super::error::{ApiError, ErrorResponses};
+use super::extract::RequestBody;
 use super::extract::run_json;
 use super::state::AppState;
-use axum::body::Bytes;
 use axum::extract::State;
-use axum::extract::rejection::BytesRejection;
 use axum::http::HeaderMap;
 use axum::response::Response;
 use serde::{Deserialize, Serialize};
@@ -198,7 +197,7 @@ pub fn compute_convert(req: ConvertRequest, max_items: usize) -> Result<ConvertR
 pub async fn convert(
     State(state): State<AppState>,
     headers: HeaderMap,
-    body: Result<Bytes, BytesRejection>,
+    body: RequestBody,
 ) -> Response {
     let max_items = state.config.max_items;
     run_json(&state, &headers, body, move |req: ConvertRequest| {

@@ -4,15 +4,14 @@
 
 use super::batch::{Mat3, Quat4, Vec3, map_enumerated};
 use super::error::{ApiError, ErrorResponses, Problem};
+use super::extract::RequestBody;
 use super::extract::run_json;
 use super::state::AppState;
 use crate::geometry::covariance::{
     CovarianceError, FrameCovariance, FrameProblem, rotation_covariance,
 };
 use crate::geometry::rotation::UnitQuat;
-use axum::body::Bytes;
 use axum::extract::State;
-use axum::extract::rejection::BytesRejection;
 use axum::http::HeaderMap;
 use axum::response::Response;
 use nalgebra::{Matrix3, Vector3};
@@ -349,7 +348,7 @@ pub fn compute_covariance(
 pub async fn covariance(
     State(state): State<AppState>,
     headers: HeaderMap,
-    body: Result<Bytes, BytesRejection>,
+    body: RequestBody,
 ) -> Response {
     let max_items = state.config.max_items;
     run_json(&state, &headers, body, move |req: CovarianceRequest| {

@@ -3,15 +3,14 @@
 
 use super::batch::{RotationBatch, fill_chunked, parse_sequence, to_rotations};
 use super::error::{ApiError, ErrorResponses};
+use super::extract::RequestBody;
 use super::extract::run_json;
 use super::state::AppState;
 use crate::geometry::distance::{Metric, Side, chords_into, metric_from_chords_into, metric_into};
 use crate::geometry::euler::{EulerSequence, euler_distances_into};
 use crate::geometry::rotation::UnitQuat;
 use axum::Json;
-use axum::body::Bytes;
 use axum::extract::State;
-use axum::extract::rejection::BytesRejection;
 use axum::http::HeaderMap;
 use axum::response::Response;
 use serde::ser::{SerializeMap, SerializeSeq};
@@ -446,7 +445,7 @@ impl PairIndex {
 pub async fn distances(
     State(state): State<AppState>,
     headers: HeaderMap,
-    body: Result<Bytes, BytesRejection>,
+    body: RequestBody,
 ) -> Response {
     let max_items = state.config.max_items;
     run_json(&state, &headers, body, move |req: DistancesRequest| {

@@ -9,6 +9,7 @@
 
 use super::batch::{Mat3, Vec3};
 use super::error::{ApiError, ErrorResponses};
+use super::extract::RequestBody;
 use super::fit::{RotationValue, components};
 use super::problems::{
     ErrorEntry, Parsed, Recovered, map_work, parse_with_recovery, rebase, run_bytes,
@@ -20,7 +21,6 @@ use crate::geometry::essential::{
 };
 use axum::body::Bytes;
 use axum::extract::State;
-use axum::extract::rejection::BytesRejection;
 use axum::http::HeaderMap;
 use axum::response::Response;
 use serde::{Deserialize, Serialize};
@@ -345,7 +345,7 @@ pub fn compute_essential(
 pub async fn decompose(
     State(state): State<AppState>,
     headers: HeaderMap,
-    body: Result<Bytes, BytesRejection>,
+    body: RequestBody,
 ) -> Response {
     let max_items = state.config.max_items;
     run_bytes(&state, &headers, body, move |bytes: Bytes| {

@@ -5,7 +5,7 @@ use super::error::{ApiError, escape_token};
 use super::ops::{Counted, ItemCount};
 use super::state::AppState;
 use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
+use axum::extract::{FromRequest, Request};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
@@ -32,17 +32,62 @@ pub fn check_json_content_type(headers: &HeaderMap) -> Result<(), ApiError> {
     }
 }
 
-/// Turns the body extractor's result into bytes, answering 413 past the limit.
-pub fn body_bytes(body: Result<Bytes, BytesRejection>, limit: usize) -> Result<Bytes, ApiError> {
-    body.map_err(|rejection| {
-        if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE {
-            ApiError::too_large(limit)
-        } else {
-            ApiError::malformed(
-                format!("could not read the request body: {rejection}"),
-                None,
-            )
+/// The request body, read into one contiguous buffer as it arrives, or why it could not be read
+/// (413 past the configured limit).
+///
+/// axum's `Bytes` extractor keeps every frame of a large body and copies them into one buffer
+/// after the last has arrived; this one copies each frame into a buffer sized from
+/// `Content-Length` while the rest of the body is still on the wire, and frees the frame.
+#[derive(Debug)]
+pub struct RequestBody(pub Result<Bytes, ApiError>);
+
+impl FromRequest<AppState> for RequestBody {
+    type Rejection = std::convert::Infallible;
+
+    async fn from_request(req: Request, state: &AppState) -> Result<Self, Self::Rejection> {
+        Ok(Self(read_body(req, state.config.body_limit).await))
+    }
+}
+
+async fn read_body(req: Request, limit: usize) -> Result<Bytes, ApiError> {
+    use http_body_util::BodyExt;
+    let declared = req
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    if declared.is_some_and(|n| n > limit as u64) {
+        return Err(ApiError::too_large(limit));
+    }
+    let capacity = declared.map_or(0, |n| usize::try_from(n).unwrap_or(limit).min(limit));
+    let mut body = req.into_body();
+    // A body of one frame (every small request) is kept as it came, without a copy.
+    let mut first: Option<Bytes> = None;
+    let mut buf: Vec<u8> = Vec::new();
+    while let Some(frame) = body.frame().await {
+        let frame = frame.map_err(|e| {
+            ApiError::malformed(format!("could not read the request body: {e}"), None)
+        })?;
+        let Ok(data) = frame.into_data() else {
+            continue; // trailers
+        };
+        let so_far = first.as_ref().map_or(0, Bytes::len) + buf.len();
+        if so_far + data.len() > limit {
+            return Err(ApiError::too_large(limit));
         }
+        if first.is_none() && buf.is_empty() {
+            first = Some(data);
+            continue;
+        }
+        if let Some(head) = first.take() {
+            buf.reserve_exact(capacity.max(head.len() + data.len()));
+            buf.extend_from_slice(&head);
+        }
+        buf.extend_from_slice(&data);
+    }
+    Ok(match first {
+        Some(head) => head,
+        None => Bytes::from(buf),
     })
 }
 
@@ -140,7 +185,7 @@ pub fn json_response(body: Vec<u8>) -> Response {
 pub async fn run_body<T, F>(
     state: &AppState,
     headers: &HeaderMap,
-    body: Result<Bytes, BytesRejection>,
+    body: RequestBody,
     force_blocking: bool,
     job: F,
 ) -> Result<T, Response>
@@ -149,7 +194,7 @@ where
     F: FnOnce(Bytes) -> Result<T, ApiError> + Send + 'static,
 {
     check_json_content_type(headers).map_err(IntoResponse::into_response)?;
-    let bytes = body_bytes(body, state.config.body_limit).map_err(IntoResponse::into_response)?;
+    let bytes = body.0.map_err(IntoResponse::into_response)?;
     let result = if force_blocking || bytes.len() >= state.config.blocking_threshold {
         let span = tracing::Span::current();
         match tokio::task::spawn_blocking(move || span.in_scope(|| job(bytes))).await {
@@ -170,7 +215,7 @@ where
 pub async fn run_json<Req, Resp, F>(
     state: &AppState,
     headers: &HeaderMap,
-    body: Result<Bytes, BytesRejection>,
+    body: RequestBody,
     work: F,
 ) -> Response
 where
@@ -183,7 +228,7 @@ where
         drop_early(bytes);
         let resp = work(req)?;
         let items = resp.item_count();
-        Ok((Encoded::json(&resp)?.body, items))
+        Ok((Encoded::json_sized(&resp, items)?.body, items))
     };
     match run_body(state, headers, body, false, job).await {
         Ok((body, items)) => {
@@ -216,8 +261,18 @@ impl Encoded {
     /// # Errors
     /// 422 (never expected) when serialisation fails, as in [`run_json`].
     pub fn json<T: Serialize>(value: &T) -> Result<Self, ApiError> {
-        serde_json::to_vec(value)
-            .map(|body| Self {
+        Self::json_sized(value, 0)
+    }
+
+    /// [`json`](Self::json) into a buffer sized for `items` numbers of up to 24 characters
+    /// each, so that a million-value answer is not copied through a dozen reallocations.
+    ///
+    /// # Errors
+    /// As [`json`](Self::json).
+    pub fn json_sized<T: Serialize>(value: &T, items: usize) -> Result<Self, ApiError> {
+        let mut body = Vec::with_capacity(items.saturating_mul(24).saturating_add(256));
+        serde_json::to_writer(&mut body, value)
+            .map(|()| Self {
                 content_type: "application/json",
                 body,
             })
@@ -232,7 +287,7 @@ impl Encoded {
 pub async fn run_encoded<Req, F>(
     state: &AppState,
     headers: &HeaderMap,
-    body: Result<Bytes, BytesRejection>,
+    body: RequestBody,
     always_blocking: bool,
     work: F,
 ) -> Response

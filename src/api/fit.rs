@@ -6,6 +6,7 @@
 
 use super::batch::{Mat3, Quat4, Vec3};
 use super::error::{ApiError, ErrorResponses};
+use super::extract::RequestBody;
 use super::problems::{
     ErrorEntry, Parsed, Recovered, map_work, parse_with_recovery, rebase, run_bytes,
 };
@@ -17,7 +18,6 @@ use crate::geometry::fit::{
 use crate::geometry::rotation::UnitQuat;
 use axum::body::Bytes;
 use axum::extract::State;
-use axum::extract::rejection::BytesRejection;
 use axum::http::HeaderMap;
 use axum::response::Response;
 use nalgebra::{Matrix3, Vector3};
@@ -560,11 +560,7 @@ pub fn compute_fit(body: impl AsRef<[u8]>, max_items: usize) -> Result<FitRespon
         ErrorResponses
     )
 )]
-pub async fn fit(
-    State(state): State<AppState>,
-    headers: HeaderMap,
-    body: Result<Bytes, BytesRejection>,
-) -> Response {
+pub async fn fit(State(state): State<AppState>, headers: HeaderMap, body: RequestBody) -> Response {
     let max_items = state.config.max_items;
     run_bytes(&state, &headers, body, move |bytes: Bytes| {
         compute_fit(bytes, max_items)

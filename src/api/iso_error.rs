@@ -3,6 +3,7 @@
 //! contour plot, over [`crate::geometry::contour`] and [`crate::render::svg`].
 
 use super::error::{ApiError, ErrorResponses, Problem};
+use super::extract::RequestBody;
 use super::extract::{Encoded, negotiate, run_encoded};
 use super::state::AppState;
 use crate::geometry::contour::{
@@ -10,9 +11,7 @@ use crate::geometry::contour::{
     validate_levels,
 };
 use crate::render::svg::iso_error_svg;
-use axum::body::Bytes;
 use axum::extract::State;
-use axum::extract::rejection::BytesRejection;
 use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
@@ -305,7 +304,7 @@ pub fn compute_iso_error(req: IsoErrorRequest, media_type: &str) -> Result<Encod
 pub async fn iso_error(
     State(state): State<AppState>,
     headers: HeaderMap,
-    body: Result<Bytes, BytesRejection>,
+    body: RequestBody,
 ) -> Response {
     let mut resp = match negotiate(&headers, &OFFERED) {
         Err(e) => e.into_response(),

@@ -78,11 +78,21 @@ struct Tables {
 pub struct Metrics {
     tables: Mutex<Tables>,
     in_flight: AtomicI64,
+    started: AtomicU64,
     shed: AtomicU64,
     timed_out: AtomicU64,
 }
 
 impl Metrics {
+    /// Requests in flight now, and requests started since the server started: together they tell
+    /// whether the server has been idle since an earlier look.
+    pub fn activity(&self) -> (i64, u64) {
+        (
+            self.in_flight.load(Ordering::Relaxed),
+            self.started.load(Ordering::Relaxed),
+        )
+    }
+
     fn record(&self, method: &str, route: &str, status: u16, seconds: f64, items: Option<usize>) {
         let mut t = match self.tables.lock() {
             Ok(t) => t,
@@ -195,6 +205,7 @@ pub async fn record_metrics(State(state): State<AppState>, req: Request, next: N
     let method = req.method().as_str().to_owned();
     let metrics = state.metrics.clone();
     metrics.in_flight.fetch_add(1, Ordering::Relaxed);
+    metrics.started.fetch_add(1, Ordering::Relaxed);
     let start = Instant::now();
     let resp = next.run(req).await;
     metrics.in_flight.fetch_sub(1, Ordering::Relaxed);

@@ -9,10 +9,10 @@
 //! `serde_json::Value` of that one item, so peak memory stays one item's tree, never the batch's.
 
 use super::error::{ApiError, FieldError, Problem};
+use super::extract::RequestBody;
 use super::extract::{Encoded, json_response, parse_json, run_body};
 use super::state::AppState;
 use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::Response;
 use rayon::prelude::*;
@@ -128,7 +128,7 @@ pub fn map_work<T: Send>(n: usize, work: usize, f: impl Fn(usize) -> T + Sync + 
 pub async fn run_bytes<Resp, F>(
     state: &AppState,
     headers: &HeaderMap,
-    body: Result<Bytes, BytesRejection>,
+    body: RequestBody,
     work: F,
 ) -> Response
 where
