@@ -11,13 +11,14 @@
 //! "type"}` (`best_cpu_s`: the parsing thread's CPU time, which other tenants of a shared machine
 //! barely move).
 //!
-//! `distances` parses into the service's `DistancesRequest` with `serde_json::from_slice`, as
-//! the handler does (`api::extract::parse_json`, fast path). The fit and essential request types
-//! are not in `src/api` yet (their handlers are on another branch), so `fit` and `essential`
-//! parse into mirrors of the api.md contract with the same array types (`Vec<[f64; 3]>`,
-//! `Vec<[[f64; 3]; 3]>`); replace them with the service's own types once they land.
+//! Each kind parses with `serde_json::from_slice` into the type the handler reads on its fast
+//! path (`api::extract::parse_json` for distances, the strict reading of
+//! `api::problems::parse_with_recovery` for fit and essential batches), with the server's
+//! allocator and its options.
 
 use rotation_service::api::distances::DistancesRequest;
+use rotation_service::api::essential::EssentialRequest;
+use rotation_service::api::fit::FitBatch;
 use serde::Deserialize;
 use std::hint::black_box;
 use std::time::Instant;
@@ -32,47 +33,6 @@ pub static MALLOC_CONF: Option<&'static std::ffi::c_char> = Some(
     // SAFETY: a NUL-terminated static string, read by jemalloc as `const char *malloc_conf`.
     unsafe { &*c"dirty_decay_ms:-1,muzzy_decay_ms:-1,oversize_threshold:0,narenas:1".as_ptr() },
 );
-
-/// One fitting problem as api.md describes it (mirror; see the module doc).
-#[allow(dead_code)]
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct FitProblemMirror {
-    source: Option<Vec<[f64; 3]>>,
-    target: Option<Vec<[f64; 3]>>,
-    weights: Option<Vec<f64>>,
-    correlation: Option<[[f64; 3]; 3]>,
-    method: Option<String>,
-    translation: Option<bool>,
-    scale: Option<bool>,
-    covariances: Option<Vec<[[f64; 3]; 3]>>,
-    noise_sigma: Option<f64>,
-}
-
-/// An essential-matrix batch as api.md describes it (mirror; see the module doc).
-#[allow(dead_code)]
-#[derive(Deserialize)]
-struct EssentialBatchMirror {
-    matrices: Vec<[[f64; 3]; 3]>,
-    normalize: Option<bool>,
-    tolerance: Option<f64>,
-    correspondences: Option<CorrespondencesMirror>,
-}
-
-/// Point correspondences (mirror).
-#[allow(dead_code)]
-#[derive(Deserialize)]
-struct CorrespondencesMirror {
-    points: Vec<[f64; 2]>,
-    points_prime: Vec<[f64; 2]>,
-}
-
-/// A batch of fitting problems (mirror).
-#[allow(dead_code)]
-#[derive(Deserialize)]
-struct FitBatchMirror {
-    problems: Vec<FitProblemMirror>,
-}
 
 /// `struct timespec` on 64-bit Linux.
 #[repr(C)]
@@ -145,12 +105,12 @@ fn main() {
             "rotation_service::api::distances::DistancesRequest",
         ),
         "fit" => (
-            time_parse::<FitBatchMirror>(&body, reps),
-            "contract mirror of the fit batch (no fit request type in src/api yet)",
+            time_parse::<FitBatch>(&body, reps),
+            "rotation_service::api::fit::FitBatch",
         ),
         "essential" => (
-            time_parse::<EssentialBatchMirror>(&body, reps),
-            "contract mirror of the essential batch (no essential request type in src/api yet)",
+            time_parse::<EssentialRequest>(&body, reps),
+            "rotation_service::api::essential::EssentialRequest",
         ),
         other => {
             eprintln!("parse_floor: unknown kind {other:?} (distances, fit or essential)");

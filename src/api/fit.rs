@@ -280,7 +280,10 @@ fn parse_request(body: &[u8]) -> Result<Input, ApiError> {
     if let Ok(problem) = serde_json::from_slice::<FitProblem>(body) {
         return Ok(Input::One(problem));
     }
-    let is_batch = serde_json::from_slice::<Probe>(body).is_ok_and(|p| p.problems.is_some());
+    // A list starts with its only key, `problems` (found without reading the rest); anything
+    // else is told apart by a full (but value-ignoring) reading.
+    let is_batch = super::problems::first_key(body) == Some("problems")
+        || serde_json::from_slice::<Probe>(body).is_ok_and(|p| p.problems.is_some());
     if !is_batch {
         return super::extract::parse_json::<FitProblem>(body).map(Input::One);
     }

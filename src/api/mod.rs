@@ -116,7 +116,10 @@ pub fn app(state: AppState) -> Router {
         .fallback(not_found)
         .method_not_allowed_fallback(method_not_allowed)
         .layer(DefaultBodyLimit::max(body_limit))
-        .layer(axum::middleware::from_fn_with_state(state.clone(), ops::guard))
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            ops::guard,
+        ))
         .layer(axum::middleware::from_fn_with_state(
             state.clone(),
             ops::record_metrics,
@@ -127,15 +130,18 @@ pub fn app(state: AppState) -> Router {
                 let path = req
                     .extensions()
                     .get::<axum::extract::MatchedPath>()
-                    .map(|p| p.as_str().to_owned())
-                    .unwrap_or_else(|| req.uri().path().to_owned());
+                    .map_or_else(|| req.uri().path(), |p| p.as_str());
                 let id = req
                     .headers()
                     .get("x-request-id")
                     .and_then(|v| v.to_str().ok())
-                    .unwrap_or("")
-                    .to_owned();
-                tracing::info_span!("request", method = %req.method(), path = %path, request_id = %id)
+                    .unwrap_or("");
+                tracing::info_span!(
+                    "request",
+                    method = req.method().as_str(),
+                    path,
+                    request_id = id
+                )
             }),
         )
         .layer(SetRequestIdLayer::x_request_id(ops::MakeId::default()));

@@ -66,9 +66,19 @@ impl Histogram {
     }
 }
 
+/// The value under `key`, inserted as the default when it is missing (always `Some`; an
+/// `Option` only because the borrow checker cannot return the first lookup's borrow).
+fn entry<'m, V: Default>(map: &'m mut BTreeMap<String, V>, key: &str) -> Option<&'m mut V> {
+    if !map.contains_key(key) {
+        map.insert(key.to_owned(), V::default());
+    }
+    map.get_mut(key)
+}
+
 #[derive(Debug, Default)]
 struct Tables {
-    requests: BTreeMap<(String, String, u16), u64>,
+    /// route → method → status → count
+    requests: BTreeMap<String, BTreeMap<String, BTreeMap<u16, u64>>>,
     latency: BTreeMap<String, Histogram>,
     items: BTreeMap<String, Histogram>,
 }
@@ -98,18 +108,17 @@ impl Metrics {
             Ok(t) => t,
             Err(poisoned) => poisoned.into_inner(),
         };
-        *t.requests
-            .entry((route.to_owned(), method.to_owned(), status))
-            .or_default() += 1;
-        t.latency
-            .entry(route.to_owned())
-            .or_default()
-            .observe(&LATENCY_BUCKETS, seconds);
-        if let Some(n) = items {
-            t.items
-                .entry(route.to_owned())
-                .or_default()
-                .observe(&ITEM_BUCKETS, n as f64);
+        // Looked up by the borrowed names; a String is allocated only for a new label value.
+        if let Some(by_status) = entry(&mut t.requests, route).and_then(|m| entry(m, method)) {
+            *by_status.entry(status).or_default() += 1;
+        }
+        if let Some(h) = entry(&mut t.latency, route) {
+            h.observe(&LATENCY_BUCKETS, seconds);
+        }
+        if let Some(n) = items
+            && let Some(h) = entry(&mut t.items, route)
+        {
+            h.observe(&ITEM_BUCKETS, n as f64);
         }
     }
 
@@ -121,11 +130,15 @@ impl Metrics {
         };
         let mut out = String::new();
         out.push_str("# HELP rotsvc_requests_total Requests answered, by route, method and status.\n# TYPE rotsvc_requests_total counter\n");
-        for ((route, method, status), n) in &t.requests {
-            let _ = writeln!(
-                out,
-                "rotsvc_requests_total{{route=\"{route}\",method=\"{method}\",status=\"{status}\"}} {n}"
-            );
+        for (route, by_method) in &t.requests {
+            for (method, by_status) in by_method {
+                for (status, n) in by_status {
+                    let _ = writeln!(
+                        out,
+                        "rotsvc_requests_total{{route=\"{route}\",method=\"{method}\",status=\"{status}\"}} {n}"
+                    );
+                }
+            }
         }
         out.push_str("# HELP rotsvc_request_duration_seconds Request latency, by route.\n# TYPE rotsvc_request_duration_seconds histogram\n");
         for (route, h) in &t.latency {
@@ -197,12 +210,8 @@ impl MakeRequestId for MakeId {
 /// Records every request in the metrics: route (the matched pattern, never the raw path, so
 /// label cardinality stays bounded), method, status, latency, items.
 pub async fn record_metrics(State(state): State<AppState>, req: Request, next: Next) -> Response {
-    let route = req
-        .extensions()
-        .get::<MatchedPath>()
-        .map(|p| p.as_str().to_owned())
-        .unwrap_or_else(|| "unmatched".to_owned());
-    let method = req.method().as_str().to_owned();
+    let route = req.extensions().get::<MatchedPath>().cloned();
+    let method = req.method().clone();
     let metrics = state.metrics.clone();
     metrics.in_flight.fetch_add(1, Ordering::Relaxed);
     metrics.started.fetch_add(1, Ordering::Relaxed);
@@ -211,8 +220,8 @@ pub async fn record_metrics(State(state): State<AppState>, req: Request, next: N
     metrics.in_flight.fetch_sub(1, Ordering::Relaxed);
     let items = resp.extensions().get::<ItemCount>().map(|c| c.0);
     metrics.record(
-        &method,
-        &route,
+        method.as_str(),
+        route.as_ref().map_or("unmatched", MatchedPath::as_str),
         resp.status().as_u16(),
         start.elapsed().as_secs_f64(),
         items,

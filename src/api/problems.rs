@@ -50,6 +50,21 @@ impl<'de, T: DeserializeOwned> Deserialize<'de> for Parsed<T> {
     }
 }
 
+/// The first key of a JSON object, read without parsing the rest, when it is plain (no escape);
+/// `None` for anything else.
+pub fn first_key(body: &[u8]) -> Option<&str> {
+    let is_ws = |b: &u8| matches!(b, b' ' | b'\t' | b'\n' | b'\r');
+    let rest = body.get(body.iter().position(|b| !is_ws(b))?..)?;
+    let rest = rest.strip_prefix(b"{")?;
+    let rest = rest.get(rest.iter().position(|b| !is_ws(b))?..)?;
+    let rest = rest.strip_prefix(b"\"")?;
+    let end = rest.iter().position(|&b| b == b'"' || b == b'\\')?;
+    match rest.get(end) {
+        Some(b'"') => std::str::from_utf8(rest.get(..end)?).ok(),
+        _ => None,
+    }
+}
+
 /// The result of [`parse_with_recovery`].
 #[derive(Debug)]
 pub enum Recovered<S, L> {
@@ -145,6 +160,17 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn first_key_reads_only_a_plain_first_key() {
+        assert_eq!(first_key(br#" {"problems": [1, 2]}"#), Some("problems"));
+        assert_eq!(first_key(b"{\n\t\"source\" : []}"), Some("source"));
+        assert_eq!(first_key(br#"{"a\u0062": 1}"#), None);
+        assert_eq!(first_key(br#"{}"#), None);
+        assert_eq!(first_key(br#"[{"problems": 1}]"#), None);
+        assert_eq!(first_key(br#"{"unterminated"#), None);
+        assert_eq!(first_key(b""), None);
+    }
 
     #[derive(Debug, Deserialize)]
     #[serde(deny_unknown_fields)]

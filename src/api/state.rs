@@ -7,9 +7,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use tokio::sync::Semaphore;
 
 /// What every handler can see: the configuration, the readiness flag, the metrics, the API keys
-/// and the concurrency limiter.
+/// and the concurrency limiter. One shared allocation: cloning it (every layer and extractor
+/// does, on every request) is one reference-count increment.
 #[derive(Debug, Clone)]
-pub struct AppState {
+pub struct AppState(Arc<Shared>);
+
+/// The contents of [`AppState`] (reached through `Deref`: `state.config`, `state.metrics`, …).
+#[derive(Debug)]
+pub struct Shared {
     /// The configuration the service was started with.
     pub config: Arc<Config>,
     /// The Prometheus metrics.
@@ -18,7 +23,7 @@ pub struct AppState {
     pub api_keys: Arc<Vec<String>>,
     /// Permits for concurrent `/v1` requests.
     pub limiter: Arc<Semaphore>,
-    ready: Arc<AtomicBool>,
+    ready: AtomicBool,
 }
 
 impl AppState {
@@ -46,15 +51,25 @@ impl AppState {
 
     fn with_keys(config: Config, keys: Vec<String>) -> Self {
         let permits = config.concurrency_limit.max(1);
-        Self {
+        Self(Arc::new(Shared {
             config: Arc::new(config),
             metrics: Arc::new(Metrics::default()),
             api_keys: Arc::new(keys),
             limiter: Arc::new(Semaphore::new(permits)),
-            ready: Arc::new(AtomicBool::new(true)),
-        }
+            ready: AtomicBool::new(true),
+        }))
     }
+}
 
+impl std::ops::Deref for AppState {
+    type Target = Shared;
+
+    fn deref(&self) -> &Shared {
+        &self.0
+    }
+}
+
+impl AppState {
     /// Whether `/readyz` reports ready.
     pub fn is_ready(&self) -> bool {
         self.ready.load(Ordering::SeqCst)
