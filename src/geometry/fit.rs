@@ -34,7 +34,13 @@
 //! gets a guarded Newton polish on SO(3) (squaring K into KᵀK squares its conditioning), so
 //! the three methods agree to the conditioning of the problem itself. Inputs are
 //! rescaled (by powers of two for point data, so exactly) before any product is formed, so
-//! finite inputs of any magnitude never overflow into NaN.
+//! finite inputs of any magnitude never overflow into NaN; point data of ordinary magnitude,
+//! for which that rescaling would change nothing, skip it.
+//!
+//! [`fit_points`] reads the points twice: pass 1 sums K and the norms about the first point
+//! and moves them exactly onto the weighted centroids (Chan, Golub & LeVeque's shifted-data
+//! algorithm, 1983: as accurate as centring on the centroids, which it falls back to when
+//! the first point lies far outside the cloud); pass 2 evaluates the residuals.
 // Indexing here is over fixed-size 3×3 / 4×4 arrays and constant tables with loop counters and
 // internal indices, never with request data (which reaches this module as typed fixed-size
 // values): the crate-wide `indexing_slicing` lint is relaxed for this module only.
@@ -562,125 +568,143 @@ pub fn try_fit_correlation(k: &Matrix3<f64>, method: FitMethod) -> Result<Rotati
 /// # Ok::<(), rotation_service::geometry::fit::FitError>(())
 /// ```
 pub fn fit_points(problem: &PointProblem<'_>) -> Result<PointFit, FitError> {
+    let covariances = check_shape(problem)?;
+    match problem.weights {
+        Some(weights) => fit_weighted(problem, weights, covariances),
+        None => fit_weighted(problem, Unweighted, covariances),
+    }
+}
+
+/// [`fit_points`] after the shape checks, compiled once per kind of [`Weights`].
+///
+/// Pass 1 runs in the caller's units and screens the data as it goes. When the screen passes
+/// (every input finite, weights ≥ 0 and not all 0, magnitudes inside [`UNSCALED_BAND`], valid
+/// covariances), the exact power-of-two rescaling would change no product and no sum beyond
+/// round-off, so the fit proceeds with all exponents 0. Otherwise [`validate`] reports the
+/// first bad element in index order or, for valid data of extreme magnitude, pass 1 is
+/// repeated rescaled (x ↦ x·2^−e, max |x| ∈ [1, 2)).
+fn fit_weighted<W: Weights>(
+    problem: &PointProblem<'_>,
+    weights: W,
+    covariances: &[Matrix3<f64>],
+) -> Result<PointFit, FitError> {
+    let (moments, screen) = shifted_moments(problem, weights, Unscaled);
+    if screen.passes(&moments) && covariances.iter().all(|c| check_covariance(c).is_ok()) {
+        return fit_in_units(problem, weights, Unscaled, moments, Exponents::default());
+    }
     let magnitudes = validate(problem)?;
+    let exponents = Exponents {
+        source: binary_exponent(magnitudes.source),
+        target: binary_exponent(magnitudes.target),
+        weight: binary_exponent(magnitudes.weight),
+    };
+    let scales = Scales {
+        source: power_of_two(-exponents.source),
+        target: power_of_two(-exponents.target),
+        weight: power_of_two(-exponents.weight),
+    };
+    let (moments, _) = shifted_moments(problem, weights, scales);
+    fit_in_units(problem, weights, scales, moments, exponents)
+}
+
+/// Pass 1 about the shift: the first point pair with translation, the origin without.
+fn shifted_moments<W: Weights, S: Scaling>(
+    problem: &PointProblem<'_>,
+    weights: W,
+    scaling: S,
+) -> (Moments, Screen) {
+    let (source, target) = (problem.source, problem.target);
+    let shift = match (problem.translation, source.first(), target.first()) {
+        (true, Some(s), Some(t)) => (scaling.source(s), scaling.target(t)),
+        _ => (Vector3::zeros(), Vector3::zeros()),
+    };
+    moment_pass(source, target, weights, scaling, shift)
+}
+
+/// Everything after pass 1, in the working units of `scaling`: the moments moved onto the
+/// weighted centroids (re-centred by a second pass when the shift was too far off), the
+/// rotation and scale, pass 2 (residuals and covariance sums), and the results scaled back to
+/// the caller's units. The inputs are valid here.
+fn fit_in_units<W: Weights, S: Scaling>(
+    problem: &PointProblem<'_>,
+    weights: W,
+    scaling: S,
+    shifted: Moments,
+    exponents: Exponents,
+) -> Result<PointFit, FitError> {
     let PointProblem {
         source,
         target,
-        weights,
         translation,
         scale,
         method,
         noise,
+        ..
     } = *problem;
-
-    // Exact power-of-two rescaling (x ↦ x·2^−e, max |x| ∈ [1, 2)): every product below stays
-    // finite and normal for any finite input; results are scaled back at the end.
-    let (source_exponent, target_exponent, weight_exponent) = (
-        binary_exponent(magnitudes.source),
-        binary_exponent(magnitudes.target),
-        binary_exponent(magnitudes.weight),
-    );
-    let source_scale = power_of_two(-source_exponent);
-    let target_scale = power_of_two(-target_exponent);
-    let weight_scale = power_of_two(-weight_exponent);
-    let weight_at = |index: usize| -> f64 {
-        weights.map_or(1.0, |w| w.get(index).copied().unwrap_or(0.0)) * weight_scale
-    };
-    let scaled_pairs = || {
-        source
-            .iter()
-            .zip(target)
-            .enumerate()
-            .map(|(index, (s, t))| (weight_at(index), s * source_scale, t * target_scale))
-    };
-
-    // Pass 1: weighted centroids.
-    let (source_centroid, target_centroid) = if translation {
-        let (mut weight_sum, mut source_sum, mut target_sum) =
-            (0.0, Vector3::zeros(), Vector3::zeros());
-        for (w, s, t) in scaled_pairs() {
-            weight_sum += w;
-            source_sum += w * s;
-            target_sum += w * t;
-        }
-        (source_sum / weight_sum, target_sum / weight_sum)
+    let target_scale = power_of_two(-exponents.target);
+    let weight = shifted.weight;
+    let (mut centroids, mut moments) = if translation {
+        shifted.centred()
     } else {
-        (Vector3::zeros(), Vector3::zeros())
+        ((Vector3::zeros(), Vector3::zeros()), shifted)
     };
-
-    // Pass 2: K of the centred points [Kanatani94 eq 3] and the norms for the scale and floor.
-    let mut k = Matrix3::zeros();
-    let mut sums = Norms::default();
-    for (w, s, t) in scaled_pairs() {
-        let (cs, ct) = (s - source_centroid, t - target_centroid);
-        k += (w * ct) * cs.transpose();
-        sums.weight += w;
-        sums.source_centred += w * cs.norm_squared();
-        sums.target_centred += w * ct.norm_squared();
-        sums.source_raw += w * s.norm_squared();
-        sums.target_raw += w * t.norm_squared();
+    // Raw (uncentred) norms Σ W ‖x‖² = Σ W ‖x̄‖² + Σ W ‖x̄_c‖²: sums of non-negative terms.
+    let raw_norms = |moments: &Moments, (source_centroid, target_centroid): Centroids| {
+        (
+            moments.source + weight * source_centroid.norm_squared(),
+            moments.target + weight * target_centroid.norm_squared(),
+        )
+    };
+    // The round-off scale of K centred on the centroids, ‖m‖_W ‖m̄′‖_W + ‖m̄‖_W ‖m′‖_W (see
+    // [`ROUNDOFF_FLOOR`]).
+    let error_scale = |moments: &Moments, (source_raw, target_raw): (f64, f64)| {
+        (target_raw * moments.source).sqrt() + (moments.target * source_raw).sqrt()
+    };
+    let mut raw = raw_norms(&moments, centroids);
+    if translation
+        && (shifted.source * shifted.target).sqrt() > SHIFT_SLACK * error_scale(&moments, raw)
+    {
+        // The shift is far from the centroid (an outlying first point): centre properly.
+        (centroids, moments) = moment_pass(source, target, weights, scaling, centroids)
+            .0
+            .centred();
+        raw = raw_norms(&moments, centroids);
     }
+    let (source_centroid, target_centroid) = centroids;
+    let k = moments.k;
     if scale {
-        if sums.source_centred <= ROUNDOFF_FLOOR * ROUNDOFF_FLOOR * sums.source_raw {
+        let (source_raw, target_raw) = raw;
+        if moments.source <= ROUNDOFF_FLOOR * ROUNDOFF_FLOOR * source_raw {
             return Err(FitError::ZeroSpread { field: "source" });
         }
-        if sums.target_centred <= ROUNDOFF_FLOOR * ROUNDOFF_FLOOR * sums.target_raw {
+        if moments.target <= ROUNDOFF_FLOOR * ROUNDOFF_FLOOR * target_raw {
             return Err(FitError::ZeroSpread { field: "target" });
         }
     }
-    let floor = ROUNDOFF_FLOOR
-        * ((sums.target_raw * sums.source_centred).sqrt()
-            + (sums.target_centred * sums.source_raw).sqrt());
+    let floor = ROUNDOFF_FLOOR * error_scale(&moments, raw);
 
     let mut fit = solve(&k, method, floor);
     let rotation = fit.rotation;
     // In scaled units the scale is s_s = s · 2^(e_source − e_target).
     let scaled_scale = if scale {
         // [Umeyama91 eq 42]: s = tr(D Σ_xy) / σ_x², with tr(D Σ_xy) = tr(RᵀK) for the chosen R.
-        (rotation.transpose() * k).trace() / sums.source_centred
+        (rotation.transpose() * k).trace() / moments.source
     } else {
-        times_power_of_two(1.0, source_exponent - target_exponent)
+        times_power_of_two(1.0, exponents.source - exponents.target)
     };
     let sr = scaled_scale * rotation;
 
-    // Pass 3: residuals, and the covariance sums when noise is given.
-    let want_covariance = noise.is_some() && fit.unique;
-    let isotropic_variance = match noise {
-        Some(PointNoise::Isotropic(sigma)) => Some((sigma * target_scale).powi(2)),
-        _ => None,
-    };
-    let covariances = match noise {
-        Some(PointNoise::Covariances(c)) => c,
-        _ => &[],
-    };
-    let mut residual_sum = 0.0;
-    let mut normal = Matrix3::zeros();
-    let mut middle = Matrix3::zeros();
-    for (index, (w, s, t)) in scaled_pairs().enumerate() {
-        let r = sr * (s - source_centroid);
-        residual_sum += w * (t - target_centroid - r).norm_squared();
-        if want_covariance {
-            let projector = Matrix3::identity() * r.norm_squared() - r * r.transpose();
-            normal += w * projector; // [Kanatani94 eq 60]
-            match isotropic_variance {
-                Some(variance) => middle += (w * w * variance) * projector,
-                None => {
-                    let v = covariances.get(index).map_or(Matrix3::zeros(), |c| {
-                        (c + c.transpose()) * (0.5 * target_scale) * target_scale
-                    });
-                    let cross = r.cross_matrix();
-                    middle += (w * w) * (cross * v * cross.transpose()); // [Kanatani94 eq 64]
-                }
-            }
-        }
-    }
-
-    let covariance = if want_covariance {
-        sandwich_inverse(&normal, &middle)
+    // Pass 2: residuals, and the covariance sums when noise is given.
+    let (residual_sum, covariance) = if noise.is_some() && fit.unique {
+        let (residual_sum, normal, middle) =
+            covariance_pass(problem, weights, scaling, &sr, centroids, target_scale);
+        (residual_sum, sandwich_inverse(&normal, &middle))
     } else {
-        None
+        let residual_sum = residual_pass(source, target, weights, scaling, &sr, centroids);
+        (residual_sum, None)
     };
-    let k_exponent = weight_exponent + source_exponent + target_exponent;
+
+    let k_exponent = exponents.weight + exponents.source + exponents.target;
     fit.singular_values = fit
         .singular_values
         .map(|s| times_power_of_two(s, k_exponent));
@@ -693,24 +717,372 @@ pub fn fit_points(problem: &PointProblem<'_>) -> Result<PointFit, FitError> {
         fit,
         translation: translation_vector,
         scale: if scale {
-            times_power_of_two(scaled_scale, target_exponent - source_exponent)
+            times_power_of_two(scaled_scale, exponents.target - exponents.source)
         } else {
             1.0
         },
-        rmsd: (residual_sum / sums.weight).sqrt() / target_scale,
+        rmsd: (residual_sum / weight).sqrt() / target_scale,
         covariance,
         rms_angle: covariance.map(|c| c.trace().max(0.0).sqrt()),
     })
 }
 
-/// Weighted sums of squared norms gathered in the K pass (scaled units).
+/// How far the round-off scale of the sums about the shift, √(Σ W ‖m − c‖² Σ W ‖m′ − c′‖²),
+/// may exceed that of sums about the centroids (see [`Moments::centred`]) before the moments
+/// are recomputed about the centroids. Round-off then stays 8 times below the floor, which
+/// allows 64 times the centred bound ([`ROUNDOFF_FLOOR`]). A shift by a point of the cloud is
+/// well inside (≈ 1–4 times).
+const SHIFT_SLACK: f64 = 8.0;
+
+/// The magnitudes for which the fit runs unscaled: max |x| of the source and of the target
+/// coordinates in {0} ∪ [2^−64, 2^64], the largest weight in [2^−64, 2^64].
+///
+/// The terms of every sum the fit forms have at most three data factors (W·m·m′, W·‖m‖²;
+/// six in the covariance's middle matrix), and at most two such sums are multiplied (the
+/// floor). Over at most 2^58 points (slices of 24-byte points), every quantity then stays
+/// below 2^(2·(3·65 + 60)) = 2^510 within the band, so nothing overflows; and as rescaling by
+/// powers of two is exact unless something overflows or underflows, it could only change
+/// terms that are subnormal here, i.e. more than 2^(1022 − 3·64) = 2^830 below the product of
+/// the largest magnitudes. Outside the band the data are rescaled.
+const UNSCALED_BAND: (f64, f64) = (
+    1.0 / 18_446_744_073_709_551_616.0,
+    18_446_744_073_709_551_616.0,
+);
+
+/// Binary exponents of the rescaling (all 0 for the unscaled fit).
 #[derive(Debug, Default, Clone, Copy)]
-struct Norms {
+struct Exponents {
+    source: i32,
+    target: i32,
+    weight: i32,
+}
+
+/// The weights of a problem as a type, so that the unweighted loops carry no weight at all.
+trait Weights: Copy {
+    /// The weights one by one (validated: one per point).
+    fn each(self) -> impl Iterator<Item = f64>;
+}
+
+/// Every weight 1 (`weights: None`).
+#[derive(Debug, Clone, Copy)]
+struct Unweighted;
+
+impl Weights for Unweighted {
+    #[inline]
+    fn each(self) -> impl Iterator<Item = f64> {
+        std::iter::repeat(1.0)
+    }
+}
+
+impl Weights for &[f64] {
+    #[inline]
+    fn each(self) -> impl Iterator<Item = f64> {
+        self.iter().copied()
+    }
+}
+
+/// The units the passes compute in: the caller's, or rescaled by powers of two.
+trait Scaling: Copy {
+    fn weight(self, w: f64) -> f64;
+    fn source(self, s: &Vector3<f64>) -> Vector3<f64>;
+    fn target(self, t: &Vector3<f64>) -> Vector3<f64>;
+}
+
+/// The caller's units (the screened fast path).
+#[derive(Debug, Clone, Copy)]
+struct Unscaled;
+
+impl Scaling for Unscaled {
+    #[inline(always)]
+    fn weight(self, w: f64) -> f64 {
+        w
+    }
+    #[inline(always)]
+    fn source(self, s: &Vector3<f64>) -> Vector3<f64> {
+        *s
+    }
+    #[inline(always)]
+    fn target(self, t: &Vector3<f64>) -> Vector3<f64> {
+        *t
+    }
+}
+
+/// Multiplication by 2^−e per input (exact).
+#[derive(Debug, Clone, Copy)]
+struct Scales {
+    source: f64,
+    target: f64,
     weight: f64,
-    source_centred: f64,
-    target_centred: f64,
-    source_raw: f64,
-    target_raw: f64,
+}
+
+impl Scaling for Scales {
+    #[inline(always)]
+    fn weight(self, w: f64) -> f64 {
+        w * self.weight
+    }
+    #[inline(always)]
+    fn source(self, s: &Vector3<f64>) -> Vector3<f64> {
+        s * self.source
+    }
+    #[inline(always)]
+    fn target(self, t: &Vector3<f64>) -> Vector3<f64> {
+        t * self.target
+    }
+}
+
+/// One pass over the points: accumulates one point pair (working units).
+trait PointPass {
+    fn step(&mut self, s: Vector3<f64>, t: Vector3<f64>, w: f64);
+}
+
+/// Runs `pass` over every point pair (source, target, weight) in working units.
+#[inline(always)]
+fn run_pass<P: PointPass, W: Weights, S: Scaling>(
+    pass: &mut P,
+    source: &[Vector3<f64>],
+    target: &[Vector3<f64>],
+    weights: W,
+    scaling: S,
+) {
+    for ((s, t), w) in source.iter().zip(target).zip(weights.each()) {
+        pass.step(scaling.source(s), scaling.target(t), scaling.weight(w));
+    }
+}
+
+/// The source and target centroids (or shifts).
+type Centroids = (Vector3<f64>, Vector3<f64>);
+
+/// Weighted moments about centres c′ (source) and c (target), in working units:
+/// Σ W, the offsets Σ W (m′ − c′), Σ W (m − c), K = Σ W (m − c)(m′ − c′)ᵀ [Kanatani94 eq 3],
+/// Σ W ‖m′ − c′‖², Σ W ‖m − c‖².
+#[derive(Debug, Clone, Copy)]
+struct Moments {
+    centres: Centroids,
+    weight: f64,
+    source_offset: Vector3<f64>,
+    target_offset: Vector3<f64>,
+    k: Matrix3<f64>,
+    source: f64,
+    target: f64,
+}
+
+impl Moments {
+    fn is_finite(&self) -> bool {
+        self.weight.is_finite()
+            && self.source.is_finite()
+            && self.target.is_finite()
+            && self.source_offset.iter().all(|x| x.is_finite())
+            && self.target_offset.iter().all(|x| x.is_finite())
+            && self.k.iter().all(|x| x.is_finite())
+    }
+
+    /// The weighted centroids c + δ, δ = Σ W (m − c) / Σ W, and the moments moved onto them,
+    /// exactly: Σ W (m − c − δ)(m′ − c′ − δ′)ᵀ = K − Σ W δ δ′ᵀ, likewise the norms.
+    ///
+    /// This is the shifted-data algorithm of Chan, Golub & LeVeque (1983), and with the
+    /// centres from a previous pass their corrected two-pass algorithm \[Chan83\]. Rounding is
+    /// that of the sums about the centres, ε·√(Σ W ‖m − c‖² · Σ W ‖m′ − c′‖²) (cancellation in
+    /// K − Σ W δ δ′ᵀ is bounded by the same), against ε·(‖m‖_W ‖m̄′‖_W + ‖m̄‖_W ‖m′‖_W) for
+    /// sums about the exact centroids; [`fit_in_units`] compares the two.
+    fn centred(&self) -> (Centroids, Moments) {
+        let w = self.weight;
+        let ds = self.source_offset / w;
+        let dt = self.target_offset / w;
+        let centroids = (self.centres.0 + ds, self.centres.1 + dt);
+        let moments = Moments {
+            centres: centroids,
+            weight: w,
+            source_offset: Vector3::zeros(),
+            target_offset: Vector3::zeros(),
+            k: self.k - (w * dt) * ds.transpose(),
+            source: (self.source - w * ds.norm_squared()).max(0.0),
+            target: (self.target - w * dt.norm_squared()).max(0.0),
+        };
+        (centroids, moments)
+    }
+}
+
+/// What pass 1 saw of the inputs, for the choice of the unscaled fit.
+#[derive(Debug, Clone, Copy)]
+struct Screen {
+    min_weight: f64,
+    max_weight: f64,
+    max_source: f64,
+    max_target: f64,
+}
+
+impl Screen {
+    /// True when [`validate`] would pass and the magnitudes are in [`UNSCALED_BAND`]. A NaN
+    /// coordinate or weight makes the sums NaN (W·NaN is NaN for every W, also 0); an infinite
+    /// one makes a maximum infinite or a sum non-finite.
+    #[inline]
+    fn passes(&self, moments: &Moments) -> bool {
+        let (low, high) = UNSCALED_BAND;
+        let in_band = |x: f64| (low..=high).contains(&x);
+        self.min_weight >= 0.0
+            && in_band(self.max_weight)
+            && (self.max_source == 0.0 || in_band(self.max_source))
+            && (self.max_target == 0.0 || in_band(self.max_target))
+            && moments.is_finite()
+    }
+}
+
+/// max(m, |x|) per component, ignoring NaN (NaN is caught by the sums).
+#[inline(always)]
+fn max_abs(m: Vector3<f64>, x: Vector3<f64>) -> Vector3<f64> {
+    m.zip_map(&x, |m, x| if x.abs() > m { x.abs() } else { m })
+}
+
+/// Pass 1 accumulators: the [`Moments`] about fixed centres, and the screen.
+#[derive(Debug, Clone, Copy)]
+struct MomentPass {
+    moments: Moments,
+    min_weight: f64,
+    max_weight: f64,
+    max_source: Vector3<f64>,
+    max_target: Vector3<f64>,
+}
+
+impl PointPass for MomentPass {
+    #[inline(always)]
+    fn step(&mut self, s: Vector3<f64>, t: Vector3<f64>, w: f64) {
+        let m = &mut self.moments;
+        let (ds, dt) = (s - m.centres.0, t - m.centres.1);
+        let (wds, wdt) = (w * ds, w * dt);
+        m.weight += w;
+        m.source_offset += wds;
+        m.target_offset += wdt;
+        m.k += wdt * ds.transpose(); // [Kanatani94 eq 3]
+        m.source += wds.dot(&ds);
+        m.target += wdt.dot(&dt);
+        self.min_weight = if w < self.min_weight {
+            w
+        } else {
+            self.min_weight
+        };
+        self.max_weight = if w > self.max_weight {
+            w
+        } else {
+            self.max_weight
+        };
+        self.max_source = max_abs(self.max_source, s);
+        self.max_target = max_abs(self.max_target, t);
+    }
+}
+
+/// Pass 1: the [`Moments`] about `centres` (working units) and the [`Screen`] of the inputs.
+fn moment_pass<W: Weights, S: Scaling>(
+    source: &[Vector3<f64>],
+    target: &[Vector3<f64>],
+    weights: W,
+    scaling: S,
+    centres: Centroids,
+) -> (Moments, Screen) {
+    let mut pass = MomentPass {
+        moments: Moments {
+            centres,
+            weight: 0.0,
+            source_offset: Vector3::zeros(),
+            target_offset: Vector3::zeros(),
+            k: Matrix3::zeros(),
+            source: 0.0,
+            target: 0.0,
+        },
+        min_weight: 0.0,
+        max_weight: 0.0,
+        max_source: Vector3::zeros(),
+        max_target: Vector3::zeros(),
+    };
+    run_pass(&mut pass, source, target, weights, scaling);
+    let screen = Screen {
+        min_weight: pass.min_weight,
+        max_weight: pass.max_weight,
+        max_source: pass.max_source.max(),
+        max_target: pass.max_target.max(),
+    };
+    (pass.moments, screen)
+}
+
+/// Pass 2 accumulator, the centroids and sR.
+#[derive(Debug, Clone, Copy)]
+struct ResidualPass {
+    source_centroid: Vector3<f64>,
+    target_centroid: Vector3<f64>,
+    sr: Matrix3<f64>,
+    sum: f64,
+}
+
+impl PointPass for ResidualPass {
+    #[inline(always)]
+    fn step(&mut self, s: Vector3<f64>, t: Vector3<f64>, w: f64) {
+        let r = self.sr * (s - self.source_centroid);
+        self.sum += w * (t - self.target_centroid - r).norm_squared();
+    }
+}
+
+/// Pass 2 without noise: Σ W ‖m̄ − sR m̄′‖², point by point.
+fn residual_pass<W: Weights, S: Scaling>(
+    source: &[Vector3<f64>],
+    target: &[Vector3<f64>],
+    weights: W,
+    scaling: S,
+    sr: &Matrix3<f64>,
+    centroids: (Vector3<f64>, Vector3<f64>),
+) -> f64 {
+    let mut pass = ResidualPass {
+        source_centroid: centroids.0,
+        target_centroid: centroids.1,
+        sr: *sr,
+        sum: 0.0,
+    };
+    run_pass(&mut pass, source, target, weights, scaling);
+    pass.sum
+}
+
+/// Pass 2 with noise, point by point: the residual sum, the normal matrix L and the middle
+/// matrix of V\[R\] = L⁻¹ M L⁻¹ (see [`fit_points`]), in working units.
+fn covariance_pass<W: Weights, S: Scaling>(
+    problem: &PointProblem<'_>,
+    weights: W,
+    scaling: S,
+    sr: &Matrix3<f64>,
+    (source_centroid, target_centroid): (Vector3<f64>, Vector3<f64>),
+    target_scale: f64,
+) -> (f64, Matrix3<f64>, Matrix3<f64>) {
+    let isotropic_variance = match problem.noise {
+        Some(PointNoise::Isotropic(sigma)) => Some((sigma * target_scale).powi(2)),
+        _ => None,
+    };
+    let covariances = match problem.noise {
+        Some(PointNoise::Covariances(c)) => c,
+        _ => &[],
+    };
+    let mut residual_sum = 0.0;
+    let mut normal = Matrix3::zeros();
+    let mut middle = Matrix3::zeros();
+    let pairs = problem
+        .source
+        .iter()
+        .zip(problem.target)
+        .zip(weights.each());
+    for (index, ((s, t), w)) in pairs.enumerate() {
+        let (w, s, t) = (scaling.weight(w), scaling.source(s), scaling.target(t));
+        let r = sr * (s - source_centroid);
+        residual_sum += w * (t - target_centroid - r).norm_squared();
+        let projector = Matrix3::identity() * r.norm_squared() - r * r.transpose();
+        normal += w * projector; // [Kanatani94 eq 60]
+        match isotropic_variance {
+            Some(variance) => middle += (w * w * variance) * projector,
+            None => {
+                let v = covariances.get(index).map_or(Matrix3::zeros(), |c| {
+                    (c + c.transpose()) * (0.5 * target_scale) * target_scale
+                });
+                let cross = r.cross_matrix();
+                middle += (w * w) * (cross * v * cross.transpose()); // [Kanatani94 eq 64]
+            }
+        }
+    }
+    (residual_sum, normal, middle)
 }
 
 /// Largest magnitudes of the validated inputs.
@@ -721,8 +1093,9 @@ struct Magnitudes {
     weight: f64,
 }
 
-/// Checks every input of `problem`, in index order, and returns the largest magnitudes.
-fn validate(problem: &PointProblem<'_>) -> Result<Magnitudes, FitError> {
+/// The checks that need no pass over the points: counts, lengths, `noise_sigma`. Returns the
+/// covariances (empty without them).
+fn check_shape<'a>(problem: &PointProblem<'a>) -> Result<&'a [Matrix3<f64>], FitError> {
     let n = problem.source.len();
     let needed = if problem.translation { 2 } else { 1 };
     if n < needed {
@@ -747,20 +1120,24 @@ fn validate(problem: &PointProblem<'_>) -> Result<Magnitudes, FitError> {
     if let Some(weights) = problem.weights {
         check_length("weights", weights.len())?;
     }
-    let covariances = match problem.noise {
+    match problem.noise {
         Some(PointNoise::Covariances(c)) => {
             check_length("covariances", c.len())?;
-            c
+            Ok(c)
         }
         Some(PointNoise::Isotropic(sigma)) => {
             if !(sigma.is_finite() && sigma >= 0.0) {
                 return Err(FitError::InvalidNoiseSigma { value: sigma });
             }
-            &[]
+            Ok(&[])
         }
-        None => &[],
-    };
+        None => Ok(&[]),
+    }
+}
 
+/// Checks every input of `problem`, in index order, and returns the largest magnitudes.
+fn validate(problem: &PointProblem<'_>) -> Result<Magnitudes, FitError> {
+    let covariances = check_shape(problem)?;
     let mut magnitudes = Magnitudes {
         source: 0.0,
         target: 0.0,
@@ -2352,6 +2729,312 @@ mod tests {
             assert!((v.determinant() - svd.det_vu).abs() < 1e-14);
             assert!(svd.sigma[0] >= svd.sigma[1] && svd.sigma[1] >= svd.sigma[2]);
         }
+    }
+
+    /// The fit of `problem` evaluated directly: global weighted centroids, one centred pass for
+    /// K and the source spread, Theorem 1 on K, then the residuals (no blocks, no screening).
+    fn direct_fit(problem: &PointProblem<'_>) -> (RotationFit, Vector3<f64>, f64, f64) {
+        let n = problem.source.len();
+        let weight = |i: usize| problem.weights.map_or(1.0, |w| w[i]);
+        let total: f64 = (0..n).map(weight).sum();
+        let centroid = |points: &[Vector3<f64>]| {
+            if problem.translation {
+                (0..n).map(|i| points[i] * weight(i)).sum::<Vector3<f64>>() / total
+            } else {
+                Vector3::zeros()
+            }
+        };
+        let (cs, ct) = (centroid(problem.source), centroid(problem.target));
+        let mut k = Matrix3::zeros();
+        let mut spread = 0.0;
+        for i in 0..n {
+            let (s, t) = (problem.source[i] - cs, problem.target[i] - ct);
+            k += weight(i) * t * s.transpose();
+            spread += weight(i) * s.norm_squared();
+        }
+        let fit = fit_correlation(&k, problem.method);
+        let scale = if problem.scale {
+            (fit.rotation.transpose() * k).trace() / spread
+        } else {
+            1.0
+        };
+        let residuals: f64 = (0..n)
+            .map(|i| {
+                let (s, t) = (problem.source[i] - cs, problem.target[i] - ct);
+                weight(i) * (t - scale * fit.rotation * s).norm_squared()
+            })
+            .sum();
+        let translation = ct - scale * fit.rotation * cs;
+        (fit, translation, scale, (residuals / total).sqrt())
+    }
+
+    #[test]
+    fn problems_of_many_blocks_match_the_direct_evaluation() {
+        let mut rng = rng(22);
+        for case in 0..40 {
+            // Sizes around and across block boundaries, up to a dozen blocks.
+            let n = [2, 255, 256, 257, 511, 513, 1000, 3077][case % 8];
+            let offset = [1.0, 10.0, 1e4][case % 3];
+            let translation = case % 5 != 0;
+            // (Without translation an offset only makes K ill-conditioned.)
+            let centre = if translation {
+                random_vector(&mut rng, offset)
+            } else {
+                Vector3::zeros()
+            };
+            let source: Vec<_> = (0..n)
+                .map(|_| centre + random_vector(&mut rng, 1.0))
+                .collect();
+            let r = random_rotation(&mut rng);
+            let s = rng.random_range(0.5..2.0);
+            let t = random_vector(&mut rng, 5.0);
+            let target: Vec<_> = source
+                .iter()
+                .map(|p| s * r * p + t + random_vector(&mut rng, 0.01))
+                .collect();
+            // Some weights zero, also a whole block of them.
+            let weights: Vec<f64> = (0..n)
+                .map(|i| {
+                    if (300..600).contains(&i) || rng.random_range(0.0..1.0) < 0.1 {
+                        0.0
+                    } else {
+                        rng.random_range(0.1..3.0)
+                    }
+                })
+                .collect();
+            let problem = PointProblem {
+                weights: (case % 2 == 0).then_some(weights.as_slice()),
+                translation,
+                scale: case % 3 == 0,
+                method: FitMethod::ALL[case % 3],
+                ..PointProblem::new(&source, &target)
+            };
+            if n == 2 && problem.weights.is_some() && weights[..2].contains(&0.0) {
+                continue; // one point left: K = O up to the direct evaluation's round-off
+            }
+            let fit = fit_points(&problem).expect("valid");
+            let (direct, translation, scale, rmsd) = direct_fit(&problem);
+            let what = format!("case {case}: n {n}, offset {offset}");
+            assert!(
+                (fit.fit.rotation - direct.rotation).amax() < 1e-12,
+                "{what}"
+            );
+            for (ours, theirs) in fit.fit.singular_values.iter().zip(&direct.singular_values) {
+                assert!(
+                    (ours - theirs).abs() <= 1e-12 * direct.singular_values[0],
+                    "{what}"
+                );
+            }
+            assert_eq!(fit.fit.rank, direct.rank, "{what}");
+            assert!(
+                (fit.translation - translation).amax() < 1e-9 * (1.0 + offset),
+                "{what}"
+            );
+            assert!((fit.scale - scale).abs() < 1e-12 * scale, "{what}");
+            assert!((fit.rmsd - rmsd).abs() < 1e-12 * (1.0 + rmsd), "{what}");
+        }
+    }
+
+    #[test]
+    fn a_million_collinear_points_far_from_the_origin_are_rank_one() {
+        let mut rng = rng(23);
+        let r = random_rotation(&mut rng);
+        let a = Vector3::new(1e6, -3e5, 7e5) + random_vector(&mut rng, 1e3);
+        let d = random_vector(&mut rng, 1.0);
+        let n = 1_000_000;
+        // Steps of 1/3: the points are not representable, so centring leaves round-off.
+        let source: Vec<_> = (0..n).map(|i| a + (i as f64 / 3e5) * d).collect();
+        let target: Vec<_> = source
+            .iter()
+            .map(|p| r * p + Vector3::new(-2e5, 1.5e5, 3e4))
+            .collect();
+        let weights: Vec<f64> = (0..n).map(|_| rng.random_range(0.5..2.0)).collect();
+        for weights in [None, Some(weights.as_slice())] {
+            let fit = fit_points(&PointProblem {
+                weights,
+                ..PointProblem::new(&source, &target)
+            })
+            .expect("valid");
+            // Known to ≈ ε·‖a‖/spread ≈ 1e-10 (the direct evaluation gets ≈ 2e-14).
+            assert_rank_one_along(&fit.fit, &(r * d), 1e-10);
+            // Input rounding ε·‖a‖ ≈ 2e-10; the centroids of 1e6 raw sums alone err by ≈ 1e-8
+            // (corrected by pass 2).
+            assert!(fit.rmsd < 1e-9, "rmsd {}", fit.rmsd);
+        }
+        // And coincident points, many blocks of them, are rank 0.
+        let (p, q) = (
+            Vector3::new(0.1, 1e6 / 3.0, -0.7),
+            Vector3::new(2.0 / 3.0, 5.0, 9.1),
+        );
+        let fit = fit_points(&PointProblem::new(&vec![p; 5000], &vec![q; 5000])).expect("valid");
+        assert_eq!(fit.fit.rank, 0);
+        assert_eq!(fit.fit.non_unique, Some(NonUnique::AnyRotation));
+    }
+
+    #[test]
+    fn an_outlying_first_point_does_not_cost_accuracy() {
+        // Pass 1 sums about the first point; here it is 1e6 away from the cloud (with no or
+        // almost no weight), so the shifted sums are 1e12 times the centred ones and would
+        // leave K wrong by ≈ 1e-4 unless the moments are recomputed about the centroid.
+        let mut rng = rng(26);
+        for (case, first_weight) in [0.0, 1e-12, 1e-30].into_iter().enumerate() {
+            let n = 600;
+            let mut source = random_points(&mut rng, n);
+            source[0] = Vector3::new(1e6, -2e6, 5e5);
+            let r = random_rotation(&mut rng);
+            let target: Vec<_> = source
+                .iter()
+                .map(|p| r * p + Vector3::new(1.0, 2.0, 3.0) + random_vector(&mut rng, 1e-3))
+                .collect();
+            let mut weights: Vec<f64> = (0..n).map(|_| rng.random_range(0.5..2.0)).collect();
+            weights[0] = first_weight;
+            let problem = PointProblem {
+                weights: Some(&weights),
+                scale: true,
+                ..PointProblem::new(&source, &target)
+            };
+            let fit = fit_points(&problem).expect("valid");
+            let (direct, translation, scale, rmsd) = direct_fit(&problem);
+            assert_eq!(fit.fit.rank, 3, "case {case}");
+            assert!(
+                (fit.fit.rotation - direct.rotation).amax() < 1e-12,
+                "case {case}"
+            );
+            assert!((fit.fit.rotation - r).amax() < 1e-3, "case {case}");
+            assert!((fit.translation - translation).amax() < 1e-9, "case {case}");
+            assert!((fit.scale - scale).abs() < 1e-12, "case {case}");
+            assert!((fit.rmsd - rmsd).abs() < 1e-9 * rmsd, "case {case}");
+            let sigma = direct.singular_values;
+            for (ours, theirs) in fit.fit.singular_values.iter().zip(&sigma) {
+                assert!((ours - theirs).abs() < 1e-12 * sigma[0], "case {case}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_unscaled_and_the_rescaled_pass_give_the_same_fit() {
+        // Data at 2^40 runs unscaled, at 2^90 (outside the band) rescaled; the arithmetic
+        // differs by powers of two only, so the fits agree to the last bit.
+        let mut rng = rng(24);
+        for case in 0..20 {
+            let n = [10, 700][case % 2];
+            let source = random_points(&mut rng, n);
+            let r = random_rotation(&mut rng);
+            let target: Vec<_> = source
+                .iter()
+                .map(|p| r * p + Vector3::new(0.5, 0.25, -1.0) + random_vector(&mut rng, 0.01))
+                .collect();
+            let weights: Vec<f64> = (0..n).map(|_| rng.random_range(0.5..2.0)).collect();
+            let fit_at = |e: i32| {
+                let f = power_of_two(e);
+                let s: Vec<_> = source.iter().map(|p| p * f).collect();
+                let t: Vec<_> = target.iter().map(|p| p * f).collect();
+                let w: Vec<_> = weights.iter().map(|x| x * f).collect();
+                fit_points(&PointProblem {
+                    weights: Some(&w),
+                    scale: case % 3 == 0,
+                    ..PointProblem::new(&s, &t)
+                })
+                .expect("valid")
+            };
+            let (inside, outside) = (fit_at(40), fit_at(90));
+            assert_eq!(inside.fit.rotation, outside.fit.rotation, "case {case}");
+            assert_eq!(inside.scale, outside.scale, "case {case}");
+            assert_eq!(inside.translation * power_of_two(50), outside.translation);
+            assert_eq!(inside.rmsd * power_of_two(50), outside.rmsd);
+            let sigma = inside.fit.singular_values.map(|s| s * power_of_two(150));
+            assert_eq!(sigma, outside.fit.singular_values, "case {case}");
+        }
+    }
+
+    #[test]
+    fn errors_in_later_blocks_name_the_first_bad_element() {
+        let mut rng = rng(25);
+        let n = 2000;
+        let source = random_points(&mut rng, n);
+        let target = random_points(&mut rng, n);
+        let weights = vec![1.0; n];
+        let ok = PointProblem {
+            weights: Some(&weights),
+            ..PointProblem::new(&source, &target)
+        };
+        let mut bad_source = source.clone();
+        bad_source[1500].x = f64::NAN;
+        bad_source[1700].z = f64::INFINITY;
+        let mut bad_target = target.clone();
+        bad_target[900].y = f64::NEG_INFINITY;
+        let mut bad_weights = weights.clone();
+        bad_weights[1200] = -1.0;
+        bad_weights[1900] = f64::NAN;
+        let pointer = |problem: PointProblem<'_>| {
+            fit_points(&problem).expect_err("invalid problem").pointer()
+        };
+        assert_eq!(
+            pointer(PointProblem {
+                source: &bad_source,
+                ..ok
+            }),
+            "/source/1500/0"
+        );
+        assert_eq!(
+            pointer(PointProblem {
+                target: &bad_target,
+                ..ok
+            }),
+            "/target/900/1"
+        );
+        assert_eq!(
+            pointer(PointProblem {
+                source: &bad_source,
+                target: &bad_target,
+                ..ok
+            }),
+            "/target/900/1"
+        );
+        assert_eq!(
+            pointer(PointProblem {
+                source: &bad_source,
+                weights: Some(&bad_weights),
+                ..ok
+            }),
+            "/weights/1200"
+        );
+        bad_weights[1200] = 1.0;
+        assert_eq!(
+            pointer(PointProblem {
+                weights: Some(&bad_weights),
+                ..ok
+            }),
+            "/weights/1900"
+        );
+        let mut covariances = vec![Matrix3::identity() * 1e-4; n];
+        covariances[1400][(0, 1)] = 1.0;
+        assert_eq!(
+            pointer(PointProblem {
+                source: &bad_source,
+                noise: Some(PointNoise::Covariances(&covariances)),
+                ..ok
+            }),
+            "/covariances/1400"
+        );
+        let zeros = vec![0.0; n];
+        assert_eq!(
+            pointer(PointProblem {
+                weights: Some(&zeros),
+                ..ok
+            }),
+            "/weights"
+        );
+        // A huge but finite coordinate is no error (it takes the rescaled pass).
+        let mut huge = source.clone();
+        huge[1999].y = 1e300;
+        assert!(
+            fit_points(&PointProblem {
+                source: &huge,
+                ..ok
+            })
+            .is_ok()
+        );
     }
 
     #[test]
