@@ -193,7 +193,7 @@ def main():
     if f is None or f.get("skipped"):
         t.skip("e2e fit batch 1e5 × 10 points", (f or {}).get("skipped", "no result"))
     else:
-        t.ratio_row("e2e fit batch 1e5 × 10: total / parse floor (contract-mirror type)", "total", f["seconds"],
+        t.ratio_row("e2e fit batch 1e5 × 10: total / parse floor", "total", f["seconds"],
                     "parse floor", f["parse_floor_s"], faster=False)
         t.ratio_row("e2e fit batch 1e5 × 10 vs numpy batched Kabsch", "total", f["seconds"], "numpy",
                     f["numpy_batched_s"])
@@ -203,7 +203,7 @@ def main():
     if es is None or es.get("skipped"):
         t.skip("e2e essential batch 1e5", (es or {}).get("skipped", "no result"))
     else:
-        t.ratio_row("e2e essential batch 1e5: total / parse floor (contract-mirror type)", "total", es["seconds"],
+        t.ratio_row("e2e essential batch 1e5: total / parse floor", "total", es["seconds"],
                     "parse floor", es["parse_floor_s"], faster=False)
         if es.get("cv2_s"):
             t.ratio_row("e2e essential batch 1e5 vs cv2 loop (scaled)", "total", es["seconds"], "cv2", es["cv2_s"])
