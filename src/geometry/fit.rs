@@ -85,6 +85,13 @@ const JACOBI_ORTH_TOL: f64 = 4.0 * f64::EPSILON;
 /// Above this |ζ| the Jacobi tangent is 1/(2ζ) to full precision, and ζ² would overflow.
 const JACOBI_LARGE_ZETA: f64 = 1e150;
 
+/// [`column_rotation`]: from |ζ| = 2^13 on (|u| ≤ 2^−14) the small-rotation series is exact.
+const SMALL_ROTATION_ZETA: f64 = 8192.0;
+
+/// [`column_rotation`]: d² + g² is formed only inside [2^−970, 2^970], far from subnormals
+/// and overflow (in [`solve`]'s scaled units it is at most ≈ 2^11).
+const COLUMN_ROTATION_RANGE: (f64, f64) = (1.0e-292, 1.0e292);
+
 /// [`newton_polish`]: iterations (quadratic convergence: from the ε·σ₁²/σ₂² error of the
 /// eigen route, 1–3 steps reach round-off while σ₂/σ₁ ≳ 1e-7).
 const NEWTON_MAX_ITERATIONS: usize = 6;
@@ -1244,8 +1251,24 @@ fn power_of_two(e: i32) -> f64 {
 /// x·2^e for any |e| ≤ 2046, in two exact steps, so that the result is right whenever it is
 /// representable although 2^e itself may not be.
 fn times_power_of_two(x: f64, e: i32) -> f64 {
-    let half = e / 2;
-    x * power_of_two(half) * power_of_two(e - half)
+    PowerOfTwo::new(e).times(x)
+}
+
+/// 2^e as two normal factors 2^⌊e/2⌋·2^(e − ⌊e/2⌋), for [`times_power_of_two`] on many values.
+#[derive(Debug, Clone, Copy)]
+struct PowerOfTwo(f64, f64);
+
+impl PowerOfTwo {
+    #[inline]
+    fn new(e: i32) -> Self {
+        let half = e / 2;
+        PowerOfTwo(power_of_two(half), power_of_two(e - half))
+    }
+
+    #[inline]
+    fn times(self, x: f64) -> f64 {
+        x * self.0 * self.1
+    }
 }
 
 /// Problem 2 with an absolute round-off floor for the rank (0 when K is all there is).
@@ -1264,14 +1287,28 @@ fn solve(k: &Matrix3<f64>, method: FitMethod, floor: f64) -> RotationFit {
     if magnitude == 0.0 {
         return solve_scaled(k, method, floor);
     }
-    // Rotations do not see the scale of K; dividing by max |Kᵢⱼ| keeps every product of the
-    // decompositions far from overflow and underflow. The singular values are scaled back.
-    let mut fit = solve_scaled(&(k / magnitude), method, floor / magnitude);
-    fit.singular_values = fit.singular_values.map(|s| s * magnitude);
+    // Rotations do not see the scale of K; scaling by 2^−e, max |Kᵢⱼ| ∈ [1, 2), keeps every
+    // product of the decompositions far from overflow and underflow, and is exact. The
+    // singular values are scaled back.
+    let e = floor_log2(magnitude);
+    let (down, up) = (PowerOfTwo::new(-e), PowerOfTwo::new(e));
+    let scaled = k.map(|x| down.times(x));
+    let mut fit = solve_scaled(&scaled, method, down.times(floor));
+    let [s1, s2, s3] = fit.singular_values;
+    fit.singular_values = [up.times(s1), up.times(s2), up.times(s3)];
     fit
 }
 
-/// Problem 2 for a finite K with max |Kᵢⱼ| = 1 (or K = O), `floor` in the same units.
+/// ⌊log₂ x⌋ for finite x > 0, subnormal x included.
+fn floor_log2(x: f64) -> i32 {
+    let biased_exponent = |x: f64| ((x.to_bits() >> 52) & 0x7ff) as i32;
+    match biased_exponent(x) {
+        0 => biased_exponent(x * power_of_two(64)) - 1023 - 64,
+        biased => biased - 1023,
+    }
+}
+
+/// Problem 2 for a finite K with max |Kᵢⱼ| ∈ [1, 2) (or K = O), `floor` in the same units.
 fn solve_scaled(k: &Matrix3<f64>, method: FitMethod, floor: f64) -> RotationFit {
     let svd = svd3(k);
     let sigma = svd.sigma;
@@ -1284,11 +1321,13 @@ fn solve_scaled(k: &Matrix3<f64>, method: FitMethod, floor: f64) -> RotationFit 
     // det(VUᵀ) = −1: the orthogonal optimum VUᵀ is improper [Kanatani94 Thm 1].
     let reflection_corrected = rank == 3 && svd.det_vu < 0.0;
     let smallest_is_simple = sigma[1] - sigma[2] > RANK_RTOL * sigma[0];
-    let axis = canonical_sign(svd.v[0]);
+    let axis = || canonical_sign(svd.v[0]);
     let non_unique = match rank {
         0 => Some(NonUnique::AnyRotation),
-        1 => Some(NonUnique::AnyRotationAbout(axis)),
-        _ if reflection_corrected && !smallest_is_simple => Some(NonUnique::ReflectionAbout(axis)),
+        1 => Some(NonUnique::AnyRotationAbout(axis())),
+        _ if reflection_corrected && !smallest_is_simple => {
+            Some(NonUnique::ReflectionAbout(axis()))
+        }
         _ => None,
     };
     let rotation = match (rank, method) {
@@ -1329,41 +1368,45 @@ struct Svd3 {
 /// b₃/σ₃: equal in exact arithmetic, but accurate when σ₃ ≪ σ₁ and defined when σ₃ = 0
 /// (V is then completed to an orthogonal matrix, as eq 12 requires).
 fn svd3(k: &Matrix3<f64>) -> Svd3 {
-    let mut b: [Vector3<f64>; 3] = [k.column(0).into(), k.column(1).into(), k.column(2).into()];
-    let mut u = [Vector3::x(), Vector3::y(), Vector3::z()];
+    let (mut b0, mut b1, mut b2) = (k.column(0).into(), k.column(1).into(), k.column(2).into());
+    let (mut u0, mut u1, mut u2) = (Vector3::x(), Vector3::y(), Vector3::z());
     for _ in 0..JACOBI_MAX_SWEEPS {
-        let mut rotated = false;
-        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
-            let (alpha, beta, gamma) = (b[p].norm_squared(), b[q].norm_squared(), b[p].dot(&b[q]));
-            if gamma * gamma <= JACOBI_ORTH_TOL * JACOBI_ORTH_TOL * (alpha * beta) {
-                continue;
-            }
-            let (c, s) = jacobi_rotation((beta - alpha) / (2.0 * gamma));
-            rotate_pair(&mut b, p, q, c, s);
-            rotate_pair(&mut u, p, q, c, s);
-            rotated = true;
-        }
-        if !rotated {
+        // The pairs (0, 1), (0, 2), (1, 2) written out, so that the columns stay in registers.
+        let rotated_01 = orthogonalise_pair((&mut b0, &mut b1), (&mut u0, &mut u1));
+        let rotated_02 = orthogonalise_pair((&mut b0, &mut b2), (&mut u0, &mut u2));
+        let rotated_12 = orthogonalise_pair((&mut b1, &mut b2), (&mut u1, &mut u2));
+        if !(rotated_01 || rotated_02 || rotated_12) {
             break;
         }
     }
-    let mut sigma = [b[0].norm(), b[1].norm(), b[2].norm()];
+    let (mut b, mut u) = ([b0, b1, b2], [u0, u1, u2]);
+    let mut norms = [
+        b[0].norm_squared(),
+        b[1].norm_squared(),
+        b[2].norm_squared(),
+    ];
     // Sort descending; each swap negates one column of B and U so that K U = B and det U = +1.
     for (p, q) in [(0, 1), (0, 2), (1, 2)] {
-        if sigma[p] < sigma[q] {
-            sigma.swap(p, q);
+        if norms[p] < norms[q] {
+            norms.swap(p, q);
             b.swap(p, q);
             u.swap(p, q);
             b[q] = -b[q];
             u[q] = -u[q];
         }
     }
+    let sigma = [norms[0].sqrt(), norms[1].sqrt(), norms[2].sqrt()];
     let v1 = if sigma[0] > 0.0 {
         b[0] / sigma[0]
     } else {
         Vector3::x()
     };
-    let v2 = unit_orthogonal_part(&b[1], &v1);
+    // The part of b₂ orthogonal to v₁, formed as b₂ − b₁ (b₁·b₂)/‖b₁‖² so as not to wait for v₁.
+    let v2 = if norms[0] > 0.0 {
+        unit_or_perpendicular(&(b[1] - b[0] * (b[0].dot(&b[1]) / norms[0])), &v1)
+    } else {
+        any_perpendicular(&v1)
+    };
     let w = v1.cross(&v2);
     // sign(b₃ · (v₁ × v₂)) = sign det K = det V · det U = det(VUᵀ).
     let det_vu = if b[2].dot(&w) < 0.0 { -1.0 } else { 1.0 };
@@ -1387,17 +1430,59 @@ fn jacobi_rotation(zeta: f64) -> (f64, f64) {
     (c, c * t)
 }
 
-/// Columns (p, q) ← (c·p − s·q, s·p + c·q).
-fn rotate_pair(columns: &mut [Vector3<f64>; 3], p: usize, q: usize, c: f64, s: f64) {
-    let (x, y) = (columns[p], columns[q]);
-    columns[p] = c * x - s * y;
-    columns[q] = s * x + c * y;
+/// The Jacobi rotation (c, s) of [`jacobi_rotation`] for ζ = (β − α)/(2γ), from the Gram
+/// entries α = ‖b_p‖², β = ‖b_q‖², γ = b_p·b_q of two columns, without forming ζ.
+///
+/// With d = β − α, g = 2γ and h = √(d² + g²), the tangent is t = sgn(d)·g/(|d| + h), and
+/// c = 1/√(1 + t²) = (h + |d|)/r, s = t·c = sgn(d)·g/r with r = √(2h(h + |d|)): two square
+/// roots and one division in sequence (the ζ form takes three divisions and two roots). For
+/// |ζ| ≥ [`SMALL_ROTATION_ZETA`] the series t = u − u³, u = γ/d = 1/(2ζ), and c = 1 − t²/2 are
+/// exact to within ε/2 (the next terms are 2u⁵ and 3t⁴/8), and need one division.
+fn column_rotation(alpha: f64, beta: f64, gamma: f64) -> (f64, f64) {
+    let d = beta - alpha;
+    let g = 2.0 * gamma;
+    if d.abs() >= SMALL_ROTATION_ZETA * g.abs() {
+        let u = gamma / d;
+        let t = u * (1.0 - u * u);
+        let c = 1.0 - 0.5 * t * t;
+        return (c, c * t);
+    }
+    let h2 = d * d + g * g;
+    if !(COLUMN_ROTATION_RANGE.0..=COLUMN_ROTATION_RANGE.1).contains(&h2) {
+        return jacobi_rotation(d / g); // d² + g² would under- or overflow: the ratio form
+    }
+    let h = h2.sqrt();
+    let e = h + d.abs();
+    let r = (2.0 * h * e).sqrt();
+    (e / r, 1.0_f64.copysign(d) * g / r)
+}
+
+/// One Jacobi step on the columns (b_p, b_q) of B = K U: unless they are orthogonal within
+/// [`JACOBI_ORTH_TOL`], rotates them, and the same columns of U, by [`column_rotation`],
+/// (p, q) ← (c·p − s·q, s·p + c·q). Returns whether it rotated.
+#[inline(always)]
+fn orthogonalise_pair(
+    (bp, bq): (&mut Vector3<f64>, &mut Vector3<f64>),
+    (up, uq): (&mut Vector3<f64>, &mut Vector3<f64>),
+) -> bool {
+    let (alpha, beta, gamma) = (bp.norm_squared(), bq.norm_squared(), bp.dot(bq));
+    if gamma * gamma <= JACOBI_ORTH_TOL * JACOBI_ORTH_TOL * (alpha * beta) {
+        return false;
+    }
+    let (c, s) = column_rotation(alpha, beta, gamma);
+    (*bp, *bq) = (c * *bp - s * *bq, s * *bp + c * *bq);
+    (*up, *uq) = (c * *up - s * *uq, s * *up + c * *uq);
+    true
 }
 
 /// The unit vector along the part of `x` orthogonal to unit `a`; any unit vector orthogonal
 /// to `a` when that part vanishes.
 fn unit_orthogonal_part(x: &Vector3<f64>, a: &Vector3<f64>) -> Vector3<f64> {
-    let w = x - a * a.dot(x);
+    unit_or_perpendicular(&(x - a * a.dot(x)), a)
+}
+
+/// `w` normalised, or any unit vector orthogonal to unit `a` when `w` vanishes.
+fn unit_or_perpendicular(w: &Vector3<f64>, a: &Vector3<f64>) -> Vector3<f64> {
     let norm = w.norm();
     if norm > 0.0 && norm.is_finite() {
         w / norm
