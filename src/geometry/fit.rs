@@ -590,6 +590,7 @@ pub fn fit_points(problem: &PointProblem<'_>) -> Result<PointFit, FitError> {
 /// round-off, so the fit proceeds with all exponents 0. Otherwise [`validate`] reports the
 /// first bad element in index order or, for valid data of extreme magnitude, pass 1 is
 /// repeated rescaled (x ↦ x·2^−e, max |x| ∈ [1, 2)).
+#[inline]
 fn fit_weighted<W: Weights>(
     problem: &PointProblem<'_>,
     weights: W,
@@ -632,6 +633,7 @@ fn shifted_moments<W: Weights, S: Scaling>(
 /// weighted centroids (re-centred by a second pass when the shift was too far off), the
 /// rotation and scale, pass 2 (residuals and covariance sums), and the results scaled back to
 /// the caller's units. The inputs are valid here.
+#[inline]
 fn fit_in_units<W: Weights, S: Scaling>(
     problem: &PointProblem<'_>,
     weights: W,
@@ -648,7 +650,11 @@ fn fit_in_units<W: Weights, S: Scaling>(
         noise,
         ..
     } = *problem;
-    let target_scale = power_of_two(-exponents.target);
+    // 2^−e_target and its (exact) inverse.
+    let (target_scale, target_unscale) = (
+        power_of_two(-exponents.target),
+        power_of_two(exponents.target),
+    );
     let weight = shifted.weight;
     let (mut centroids, mut moments) = if translation {
         shifted.centred()
@@ -668,14 +674,14 @@ fn fit_in_units<W: Weights, S: Scaling>(
         (target_raw * moments.source).sqrt() + (moments.target * source_raw).sqrt()
     };
     let mut raw = raw_norms(&moments, centroids);
-    if translation
-        && (shifted.source * shifted.target).sqrt() > SHIFT_SLACK * error_scale(&moments, raw)
-    {
+    let mut scale_of_errors = error_scale(&moments, raw);
+    if translation && (shifted.source * shifted.target).sqrt() > SHIFT_SLACK * scale_of_errors {
         // The shift is far from the centroid (an outlying first point): centre properly.
         (centroids, moments) = moment_pass(source, target, weights, scaling, centroids)
             .0
             .centred();
         raw = raw_norms(&moments, centroids);
+        scale_of_errors = error_scale(&moments, raw);
     }
     let (source_centroid, target_centroid) = centroids;
     let k = moments.k;
@@ -688,7 +694,7 @@ fn fit_in_units<W: Weights, S: Scaling>(
             return Err(FitError::ZeroSpread { field: "target" });
         }
     }
-    let floor = ROUNDOFF_FLOOR * error_scale(&moments, raw);
+    let floor = ROUNDOFF_FLOOR * scale_of_errors;
 
     let mut fit = solve(&k, method, floor);
     let rotation = fit.rotation;
@@ -712,11 +718,10 @@ fn fit_in_units<W: Weights, S: Scaling>(
     };
 
     let k_exponent = exponents.weight + exponents.source + exponents.target;
-    fit.singular_values = fit
-        .singular_values
-        .map(|s| times_power_of_two(s, k_exponent));
+    let (up, [s1, s2, s3]) = (PowerOfTwo::new(k_exponent), fit.singular_values);
+    fit.singular_values = [up.times(s1), up.times(s2), up.times(s3)];
     let translation_vector = if translation {
-        (target_centroid - sr * source_centroid) / target_scale // [Umeyama91 eq 41]
+        (target_centroid - sr * source_centroid) * target_unscale // [Umeyama91 eq 41]
     } else {
         Vector3::zeros()
     };
@@ -728,7 +733,7 @@ fn fit_in_units<W: Weights, S: Scaling>(
         } else {
             1.0
         },
-        rmsd: (residual_sum / weight).sqrt() / target_scale,
+        rmsd: (residual_sum / weight).sqrt() * target_unscale,
         covariance,
         rms_angle: covariance.map(|c| c.trace().max(0.0).sqrt()),
     })
@@ -766,6 +771,8 @@ struct Exponents {
 
 /// The weights of a problem as a type, so that the unweighted loops carry no weight at all.
 trait Weights: Copy {
+    /// Every weight is 1.
+    const UNIT: bool;
     /// The weights one by one (validated: one per point).
     fn each(self) -> impl Iterator<Item = f64>;
 }
@@ -775,6 +782,7 @@ trait Weights: Copy {
 struct Unweighted;
 
 impl Weights for Unweighted {
+    const UNIT: bool = true;
     #[inline]
     fn each(self) -> impl Iterator<Item = f64> {
         std::iter::repeat(1.0)
@@ -782,6 +790,7 @@ impl Weights for Unweighted {
 }
 
 impl Weights for &[f64] {
+    const UNIT: bool = false;
     #[inline]
     fn each(self) -> impl Iterator<Item = f64> {
         self.iter().copied()
@@ -893,8 +902,9 @@ impl Moments {
     /// sums about the exact centroids; [`fit_in_units`] compares the two.
     fn centred(&self) -> (Centroids, Moments) {
         let w = self.weight;
-        let ds = self.source_offset / w;
-        let dt = self.target_offset / w;
+        let inverse = 1.0 / w;
+        let ds = self.source_offset * inverse;
+        let dt = self.target_offset * inverse;
         let centroids = (self.centres.0 + ds, self.centres.1 + dt);
         let moments = Moments {
             centres: centroids,
@@ -914,40 +924,49 @@ impl Moments {
 struct Screen {
     min_weight: f64,
     max_weight: f64,
-    max_source: f64,
-    max_target: f64,
+    /// An upper bound of every |coordinate|, source and target.
+    largest: f64,
 }
 
 impl Screen {
     /// True when [`validate`] would pass and the magnitudes are in [`UNSCALED_BAND`]. A NaN
     /// coordinate or weight makes the sums NaN (W·NaN is NaN for every W, also 0); an infinite
-    /// one makes a maximum infinite or a sum non-finite.
-    #[inline]
+    /// one makes the bound infinite or a sum non-finite.
+    ///
+    /// The band's lower end is checked per point set on max |x| ≥ max(|x₀|, √(Σ W ‖x‖² / 3 Σ W))
+    /// (x₀ the shift, the first point with translation; weights ≥ 0), so a point set that is
+    /// all 0 takes the rescaled route too.
+    #[inline(always)]
     fn passes(&self, moments: &Moments) -> bool {
         let (low, high) = UNSCALED_BAND;
-        let in_band = |x: f64| (low..=high).contains(&x);
-        self.min_weight >= 0.0
-            && in_band(self.max_weight)
-            && (self.max_source == 0.0 || in_band(self.max_source))
-            && (self.max_target == 0.0 || in_band(self.max_target))
-            && moments.is_finite()
+        let w = moments.weight;
+        // max |x| ≥ low, from Σ W ‖x‖² = Σ W ‖x − x₀‖² + 2 x₀·Σ W (x − x₀) + Σ W ‖x₀‖² (a bound
+        // only: the band leaves ample slack for its rounding).
+        let large_enough = |shift: &Vector3<f64>, offset: &Vector3<f64>, shifted: f64| {
+            let raw = shifted + 2.0 * shift.dot(offset) + w * shift.norm_squared();
+            shift.amax() >= low || raw >= 3.0 * w * (low * low)
+        };
+        let (source_shift, target_shift) = &moments.centres;
+        moments.is_finite()
+            && self.min_weight >= 0.0
+            && (low..=high).contains(&self.max_weight)
+            && self.largest <= high
+            && large_enough(source_shift, &moments.source_offset, moments.source)
+            && large_enough(target_shift, &moments.target_offset, moments.target)
     }
 }
 
-/// max(m, |x|) per component, ignoring NaN (NaN is caught by the sums).
-#[inline(always)]
-fn max_abs(m: Vector3<f64>, x: Vector3<f64>) -> Vector3<f64> {
-    m.zip_map(&x, |m, x| if x.abs() > m { x.abs() } else { m })
-}
-
-/// Pass 1 accumulators: the [`Moments`] about fixed centres, and the screen.
+/// Pass 1 accumulators: the [`Moments`] about fixed centres, and, with weights, their range
+/// and the largest |coordinate| (the screen).
 #[derive(Debug, Clone, Copy)]
 struct MomentPass {
     moments: Moments,
+    /// Track the weights and coordinates (not needed when every weight is 1).
+    track: bool,
     min_weight: f64,
     max_weight: f64,
-    max_source: Vector3<f64>,
-    max_target: Vector3<f64>,
+    /// Per axis, max |x| over source and target points.
+    max_abs: Vector3<f64>,
 }
 
 impl PointPass for MomentPass {
@@ -962,18 +981,22 @@ impl PointPass for MomentPass {
         m.k += wdt * ds.transpose(); // [Kanatani94 eq 3]
         m.source += wds.dot(&ds);
         m.target += wdt.dot(&dt);
-        self.min_weight = if w < self.min_weight {
-            w
-        } else {
-            self.min_weight
-        };
-        self.max_weight = if w > self.max_weight {
-            w
-        } else {
-            self.max_weight
-        };
-        self.max_source = max_abs(self.max_source, s);
-        self.max_target = max_abs(self.max_target, t);
+        if self.track {
+            // Comparisons that ignore NaN (the sums catch it).
+            self.min_weight = if w < self.min_weight {
+                w
+            } else {
+                self.min_weight
+            };
+            self.max_weight = if w > self.max_weight {
+                w
+            } else {
+                self.max_weight
+            };
+            let larger = |m: f64, x: f64| if x.abs() > m { x.abs() } else { m };
+            let point_max = s.zip_map(&t, |a, b| larger(a.abs(), b));
+            self.max_abs = self.max_abs.zip_map(&point_max, larger);
+        }
     }
 }
 
@@ -995,17 +1018,27 @@ fn moment_pass<W: Weights, S: Scaling>(
             source: 0.0,
             target: 0.0,
         },
+        track: !W::UNIT,
         min_weight: 0.0,
         max_weight: 0.0,
-        max_source: Vector3::zeros(),
-        max_target: Vector3::zeros(),
+        max_abs: Vector3::zeros(),
     };
     run_pass(&mut pass, source, target, weights, scaling);
-    let screen = Screen {
-        min_weight: pass.min_weight,
-        max_weight: pass.max_weight,
-        max_source: pass.max_source.max(),
-        max_target: pass.max_target.max(),
+    let m = &pass.moments;
+    let screen = if W::UNIT {
+        // Every weight 1: each ‖x − x₀‖² is at most Σ ‖x − x₀‖², so |x| ≤ ‖x₀‖ + √Σ ‖x − x₀‖².
+        let bound = |shift: &Vector3<f64>, shifted: f64| shift.norm() + shifted.sqrt();
+        Screen {
+            min_weight: 1.0,
+            max_weight: 1.0,
+            largest: bound(&m.centres.0, m.source).max(bound(&m.centres.1, m.target)),
+        }
+    } else {
+        Screen {
+            min_weight: pass.min_weight,
+            max_weight: pass.max_weight,
+            largest: pass.max_abs.max(),
+        }
     };
     (pass.moments, screen)
 }
@@ -2998,8 +3031,9 @@ mod tests {
 
     #[test]
     fn the_unscaled_and_the_rescaled_pass_give_the_same_fit() {
-        // Data at 2^40 runs unscaled, at 2^90 (outside the band) rescaled; the arithmetic
-        // differs by powers of two only, so the fits agree to the last bit.
+        // Data at 2^40 run unscaled, at 2^90 (outside the band) rescaled; the arithmetic
+        // differs by powers of two only, so the fits agree to the last bit, with and without
+        // weights (whose screens differ).
         let mut rng = rng(24);
         for case in 0..20 {
             let n = [10, 700][case % 2];
@@ -3016,7 +3050,7 @@ mod tests {
                 let t: Vec<_> = target.iter().map(|p| p * f).collect();
                 let w: Vec<_> = weights.iter().map(|x| x * f).collect();
                 fit_points(&PointProblem {
-                    weights: Some(&w),
+                    weights: (case % 4 < 2).then_some(w.as_slice()),
                     scale: case % 3 == 0,
                     ..PointProblem::new(&s, &t)
                 })
@@ -3027,7 +3061,9 @@ mod tests {
             assert_eq!(inside.scale, outside.scale, "case {case}");
             assert_eq!(inside.translation * power_of_two(50), outside.translation);
             assert_eq!(inside.rmsd * power_of_two(50), outside.rmsd);
-            let sigma = inside.fit.singular_values.map(|s| s * power_of_two(150));
+            // K scales with the weights too (2^50 each, when given).
+            let k_scale = power_of_two(if case % 4 < 2 { 150 } else { 100 });
+            let sigma = inside.fit.singular_values.map(|s| s * k_scale);
             assert_eq!(sigma, outside.fit.singular_values, "case {case}");
         }
     }
