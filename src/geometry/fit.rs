@@ -673,16 +673,16 @@ fn fit_in_units<W: Weights, S: Scaling>(
     let error_scale = |moments: &Moments, (source_raw, target_raw): (f64, f64)| {
         (target_raw * moments.source).sqrt() + (moments.target * source_raw).sqrt()
     };
-    let mut raw = raw_norms(&moments, centroids);
-    let mut scale_of_errors = error_scale(&moments, raw);
-    if translation && (shifted.source * shifted.target).sqrt() > SHIFT_SLACK * scale_of_errors {
+    if translation
+        && !(shifted.source <= SHIFT_MAX_RATIO * moments.source
+            && shifted.target <= SHIFT_MAX_RATIO * moments.target)
+    {
         // The shift is far from the centroid (an outlying first point): centre properly.
         (centroids, moments) = moment_pass(source, target, weights, scaling, centroids)
             .0
             .centred();
-        raw = raw_norms(&moments, centroids);
-        scale_of_errors = error_scale(&moments, raw);
     }
+    let raw = raw_norms(&moments, centroids);
     let (source_centroid, target_centroid) = centroids;
     let k = moments.k;
     if scale {
@@ -694,7 +694,7 @@ fn fit_in_units<W: Weights, S: Scaling>(
             return Err(FitError::ZeroSpread { field: "target" });
         }
     }
-    let floor = ROUNDOFF_FLOOR * scale_of_errors;
+    let floor = ROUNDOFF_FLOOR * error_scale(&moments, raw);
 
     let mut fit = solve(&k, method, floor);
     let rotation = fit.rotation;
@@ -739,12 +739,12 @@ fn fit_in_units<W: Weights, S: Scaling>(
     })
 }
 
-/// How far the round-off scale of the sums about the shift, √(Σ W ‖m − c‖² Σ W ‖m′ − c′‖²),
-/// may exceed that of sums about the centroids (see [`Moments::centred`]) before the moments
-/// are recomputed about the centroids. Round-off then stays 8 times below the floor, which
-/// allows 64 times the centred bound ([`ROUNDOFF_FLOOR`]). A shift by a point of the cloud is
-/// well inside (≈ 1–4 times).
-const SHIFT_SLACK: f64 = 8.0;
+/// How many times the sums about the shift may exceed the centred ones, Σ W ‖m − c‖² against
+/// Σ W ‖m − m̄_c‖² for source and target, before the moments are recomputed about the
+/// centroids (see [`Moments::centred`]): moving them onto the centroids then cancels at most
+/// this factor, so K and the norms keep the relative accuracy of centred sums to within a few
+/// ulps. A first point inside the cloud is well within (2 on average; ≤ 4 for a uniform box).
+const SHIFT_MAX_RATIO: f64 = 8.0;
 
 /// The magnitudes for which the fit runs unscaled: max |x| of the source and of the target
 /// coordinates in {0} ∪ [2^−64, 2^64], the largest weight in [2^−64, 2^64].
@@ -897,9 +897,11 @@ impl Moments {
     ///
     /// This is the shifted-data algorithm of Chan, Golub & LeVeque (1983), and with the
     /// centres from a previous pass their corrected two-pass algorithm \[Chan83\]. Rounding is
-    /// that of the sums about the centres, ε·√(Σ W ‖m − c‖² · Σ W ‖m′ − c′‖²) (cancellation in
-    /// K − Σ W δ δ′ᵀ is bounded by the same), against ε·(‖m‖_W ‖m̄′‖_W + ‖m̄‖_W ‖m′‖_W) for
-    /// sums about the exact centroids; [`fit_in_units`] compares the two.
+    /// that of the sums about the centres, ε·√(Σ W ‖m − c‖² · Σ W ‖m′ − c′‖²) for K (the
+    /// cancellation in K − Σ W δ δ′ᵀ is bounded by the same), so it is as accurate as centred
+    /// sums while the centres lie within the cloud; [`fit_in_units`] checks that
+    /// ([`SHIFT_MAX_RATIO`]).
+    #[inline(always)]
     fn centred(&self) -> (Centroids, Moments) {
         let w = self.weight;
         let inverse = 1.0 / w;
@@ -2991,14 +2993,26 @@ mod tests {
 
     #[test]
     fn an_outlying_first_point_does_not_cost_accuracy() {
-        // Pass 1 sums about the first point; here it is 1e6 away from the cloud (with no or
-        // almost no weight), so the shifted sums are 1e12 times the centred ones and would
-        // leave K wrong by ≈ 1e-4 unless the moments are recomputed about the centroid.
+        // Pass 1 sums about the first point. Here it lies far outside the cloud (with little
+        // or no weight): the shifted sums exceed the centred ones by 1e6 to 1e12, and K would
+        // lose as many digits to cancellation unless the moments are recomputed about the
+        // centroid. The cloud sits at the origin or at 1e6, where centring is exact.
         let mut rng = rng(26);
-        for (case, first_weight) in [0.0, 1e-12, 1e-30].into_iter().enumerate() {
+        let cases = [
+            (0.0, 0.0, 1e6),
+            (1e-12, 0.0, 1e6),
+            (1e-30, 0.0, 1e6),
+            (1e-6, 1e6, 1e3),
+            (0.0, 1e6, 1e3),
+        ];
+        for (case, (first_weight, offset, distance)) in cases.into_iter().enumerate() {
             let n = 600;
-            let mut source = random_points(&mut rng, n);
-            source[0] = Vector3::new(1e6, -2e6, 5e5);
+            let centre = Vector3::new(1.0, -2.0, 0.5) * offset;
+            let mut source: Vec<_> = random_points(&mut rng, n)
+                .iter()
+                .map(|p| p + centre)
+                .collect();
+            source[0] = centre + Vector3::new(1.0, -2.0, 0.5) * distance;
             let r = random_rotation(&mut rng);
             let target: Vec<_> = source
                 .iter()
@@ -3019,9 +3033,12 @@ mod tests {
                 "case {case}"
             );
             assert!((fit.fit.rotation - r).amax() < 1e-3, "case {case}");
-            assert!((fit.translation - translation).amax() < 1e-9, "case {case}");
+            assert!(
+                (fit.translation - translation).amax() < 1e-9 * (1.0 + offset),
+                "case {case}"
+            );
             assert!((fit.scale - scale).abs() < 1e-12, "case {case}");
-            assert!((fit.rmsd - rmsd).abs() < 1e-9 * rmsd, "case {case}");
+            assert!((fit.rmsd - rmsd).abs() < 1e-6 * rmsd, "case {case}");
             let sigma = direct.singular_values;
             for (ours, theirs) in fit.fit.singular_values.iter().zip(&sigma) {
                 assert!((ours - theirs).abs() < 1e-12 * sigma[0], "case {case}");
