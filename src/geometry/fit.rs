@@ -747,7 +747,8 @@ fn fit_in_units<W: Weights, S: Scaling>(
 const SHIFT_MAX_RATIO: f64 = 8.0;
 
 /// The magnitudes for which the fit runs unscaled: max |x| of the source and of the target
-/// coordinates in {0} ∪ [2^−64, 2^64], the largest weight in [2^−64, 2^64].
+/// coordinates, and the largest weight, in [2^−64, 2^64] ([`Screen::passes`] checks sufficient
+/// conditions; everything else, including a point set that is all 0, is rescaled).
 ///
 /// The terms of every sum the fit forms have at most three data factors (W·m·m′, W·‖m‖²;
 /// six in the covariance's middle matrix), and at most two such sums are multiplied (the
@@ -2977,8 +2978,8 @@ mod tests {
             .expect("valid");
             // Known to ≈ ε·‖a‖/spread ≈ 1e-10 (the direct evaluation gets ≈ 2e-14).
             assert_rank_one_along(&fit.fit, &(r * d), 1e-10);
-            // Input rounding ε·‖a‖ ≈ 2e-10; the centroids of 1e6 raw sums alone err by ≈ 1e-8
-            // (corrected by pass 2).
+            // Input rounding ε·‖a‖ ≈ 2e-10; centroids from 1e6 raw sums alone would err by
+            // ≈ 1e-8 (pass 1 sums about the first point instead).
             assert!(fit.rmsd < 1e-9, "rmsd {}", fit.rmsd);
         }
         // And coincident points, many blocks of them, are rank 0.
