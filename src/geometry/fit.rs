@@ -2853,7 +2853,7 @@ mod tests {
     }
 
     /// The fit of `problem` evaluated directly: global weighted centroids, one centred pass for
-    /// K and the source spread, Theorem 1 on K, then the residuals (no blocks, no screening).
+    /// K and the source spread, Theorem 1 on K, then the residuals (no shift, no screening).
     fn direct_fit(problem: &PointProblem<'_>) -> (RotationFit, Vector3<f64>, f64, f64) {
         let n = problem.source.len();
         let weight = |i: usize| problem.weights.map_or(1.0, |w| w[i]);
@@ -2890,10 +2890,10 @@ mod tests {
     }
 
     #[test]
-    fn problems_of_many_blocks_match_the_direct_evaluation() {
+    fn problems_of_all_sizes_match_the_direct_evaluation() {
         let mut rng = rng(22);
         for case in 0..40 {
-            // Sizes around and across block boundaries, up to a dozen blocks.
+            // From 2 points (odd and even counts) to a few thousand.
             let n = [2, 255, 256, 257, 511, 513, 1000, 3077][case % 8];
             let offset = [1.0, 10.0, 1e4][case % 3];
             let translation = case % 5 != 0;
@@ -2913,7 +2913,7 @@ mod tests {
                 .iter()
                 .map(|p| s * r * p + t + random_vector(&mut rng, 0.01))
                 .collect();
-            // Some weights zero, also a whole block of them.
+            // Some weights zero, also a long run of them.
             let weights: Vec<f64> = (0..n)
                 .map(|i| {
                     if (300..600).contains(&i) || rng.random_range(0.0..1.0) < 0.1 {
@@ -2982,7 +2982,7 @@ mod tests {
             // ≈ 1e-8 (pass 1 sums about the first point instead).
             assert!(fit.rmsd < 1e-9, "rmsd {}", fit.rmsd);
         }
-        // And coincident points, many blocks of them, are rank 0.
+        // And many coincident points are rank 0.
         let (p, q) = (
             Vector3::new(0.1, 1e6 / 3.0, -0.7),
             Vector3::new(2.0 / 3.0, 5.0, 9.1),
@@ -3087,7 +3087,7 @@ mod tests {
     }
 
     #[test]
-    fn errors_in_later_blocks_name_the_first_bad_element() {
+    fn errors_among_many_points_name_the_first_bad_element() {
         let mut rng = rng(25);
         let n = 2000;
         let source = random_points(&mut rng, n);
