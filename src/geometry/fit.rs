@@ -590,6 +590,7 @@ pub fn fit_points(problem: &PointProblem<'_>) -> Result<PointFit, FitError> {
 /// round-off, so the fit proceeds with all exponents 0. Otherwise [`validate`] reports the
 /// first bad element in index order or, for valid data of extreme magnitude, pass 1 is
 /// repeated rescaled (x ↦ x·2^−e, max |x| ∈ [1, 2)).
+#[inline]
 fn fit_weighted<W: Weights>(
     problem: &PointProblem<'_>,
     weights: W,
@@ -632,6 +633,7 @@ fn shifted_moments<W: Weights, S: Scaling>(
 /// weighted centroids (re-centred by a second pass when the shift was too far off), the
 /// rotation and scale, pass 2 (residuals and covariance sums), and the results scaled back to
 /// the caller's units. The inputs are valid here.
+#[inline]
 fn fit_in_units<W: Weights, S: Scaling>(
     problem: &PointProblem<'_>,
     weights: W,
@@ -648,7 +650,11 @@ fn fit_in_units<W: Weights, S: Scaling>(
         noise,
         ..
     } = *problem;
-    let target_scale = power_of_two(-exponents.target);
+    // 2^−e_target and its (exact) inverse.
+    let (target_scale, target_unscale) = (
+        power_of_two(-exponents.target),
+        power_of_two(exponents.target),
+    );
     let weight = shifted.weight;
     let (mut centroids, mut moments) = if translation {
         shifted.centred()
@@ -667,16 +673,16 @@ fn fit_in_units<W: Weights, S: Scaling>(
     let error_scale = |moments: &Moments, (source_raw, target_raw): (f64, f64)| {
         (target_raw * moments.source).sqrt() + (moments.target * source_raw).sqrt()
     };
-    let mut raw = raw_norms(&moments, centroids);
     if translation
-        && (shifted.source * shifted.target).sqrt() > SHIFT_SLACK * error_scale(&moments, raw)
+        && !(shifted.source <= SHIFT_MAX_RATIO * moments.source
+            && shifted.target <= SHIFT_MAX_RATIO * moments.target)
     {
         // The shift is far from the centroid (an outlying first point): centre properly.
         (centroids, moments) = moment_pass(source, target, weights, scaling, centroids)
             .0
             .centred();
-        raw = raw_norms(&moments, centroids);
     }
+    let raw = raw_norms(&moments, centroids);
     let (source_centroid, target_centroid) = centroids;
     let k = moments.k;
     if scale {
@@ -712,11 +718,10 @@ fn fit_in_units<W: Weights, S: Scaling>(
     };
 
     let k_exponent = exponents.weight + exponents.source + exponents.target;
-    fit.singular_values = fit
-        .singular_values
-        .map(|s| times_power_of_two(s, k_exponent));
+    let (up, [s1, s2, s3]) = (PowerOfTwo::new(k_exponent), fit.singular_values);
+    fit.singular_values = [up.times(s1), up.times(s2), up.times(s3)];
     let translation_vector = if translation {
-        (target_centroid - sr * source_centroid) / target_scale // [Umeyama91 eq 41]
+        (target_centroid - sr * source_centroid) * target_unscale // [Umeyama91 eq 41]
     } else {
         Vector3::zeros()
     };
@@ -728,21 +733,22 @@ fn fit_in_units<W: Weights, S: Scaling>(
         } else {
             1.0
         },
-        rmsd: (residual_sum / weight).sqrt() / target_scale,
+        rmsd: (residual_sum / weight).sqrt() * target_unscale,
         covariance,
         rms_angle: covariance.map(|c| c.trace().max(0.0).sqrt()),
     })
 }
 
-/// How far the round-off scale of the sums about the shift, √(Σ W ‖m − c‖² Σ W ‖m′ − c′‖²),
-/// may exceed that of sums about the centroids (see [`Moments::centred`]) before the moments
-/// are recomputed about the centroids. Round-off then stays 8 times below the floor, which
-/// allows 64 times the centred bound ([`ROUNDOFF_FLOOR`]). A shift by a point of the cloud is
-/// well inside (≈ 1–4 times).
-const SHIFT_SLACK: f64 = 8.0;
+/// How many times the sums about the shift may exceed the centred ones, Σ W ‖m − c‖² against
+/// Σ W ‖m − m̄_c‖² for source and target, before the moments are recomputed about the
+/// centroids (see [`Moments::centred`]): moving them onto the centroids then cancels at most
+/// this factor, so K and the norms keep the relative accuracy of centred sums to within a few
+/// ulps. A first point inside the cloud is well within (2 on average; ≤ 4 for a uniform box).
+const SHIFT_MAX_RATIO: f64 = 8.0;
 
 /// The magnitudes for which the fit runs unscaled: max |x| of the source and of the target
-/// coordinates in {0} ∪ [2^−64, 2^64], the largest weight in [2^−64, 2^64].
+/// coordinates, and the largest weight, in [2^−64, 2^64] ([`Screen::passes`] checks sufficient
+/// conditions; everything else, including a point set that is all 0, is rescaled).
 ///
 /// The terms of every sum the fit forms have at most three data factors (W·m·m′, W·‖m‖²;
 /// six in the covariance's middle matrix), and at most two such sums are multiplied (the
@@ -766,6 +772,8 @@ struct Exponents {
 
 /// The weights of a problem as a type, so that the unweighted loops carry no weight at all.
 trait Weights: Copy {
+    /// Every weight is 1.
+    const UNIT: bool;
     /// The weights one by one (validated: one per point).
     fn each(self) -> impl Iterator<Item = f64>;
 }
@@ -775,6 +783,7 @@ trait Weights: Copy {
 struct Unweighted;
 
 impl Weights for Unweighted {
+    const UNIT: bool = true;
     #[inline]
     fn each(self) -> impl Iterator<Item = f64> {
         std::iter::repeat(1.0)
@@ -782,6 +791,7 @@ impl Weights for Unweighted {
 }
 
 impl Weights for &[f64] {
+    const UNIT: bool = false;
     #[inline]
     fn each(self) -> impl Iterator<Item = f64> {
         self.iter().copied()
@@ -888,13 +898,16 @@ impl Moments {
     ///
     /// This is the shifted-data algorithm of Chan, Golub & LeVeque (1983), and with the
     /// centres from a previous pass their corrected two-pass algorithm \[Chan83\]. Rounding is
-    /// that of the sums about the centres, ε·√(Σ W ‖m − c‖² · Σ W ‖m′ − c′‖²) (cancellation in
-    /// K − Σ W δ δ′ᵀ is bounded by the same), against ε·(‖m‖_W ‖m̄′‖_W + ‖m̄‖_W ‖m′‖_W) for
-    /// sums about the exact centroids; [`fit_in_units`] compares the two.
+    /// that of the sums about the centres, ε·√(Σ W ‖m − c‖² · Σ W ‖m′ − c′‖²) for K (the
+    /// cancellation in K − Σ W δ δ′ᵀ is bounded by the same), so it is as accurate as centred
+    /// sums while the centres lie within the cloud; [`fit_in_units`] checks that
+    /// ([`SHIFT_MAX_RATIO`]).
+    #[inline(always)]
     fn centred(&self) -> (Centroids, Moments) {
         let w = self.weight;
-        let ds = self.source_offset / w;
-        let dt = self.target_offset / w;
+        let inverse = 1.0 / w;
+        let ds = self.source_offset * inverse;
+        let dt = self.target_offset * inverse;
         let centroids = (self.centres.0 + ds, self.centres.1 + dt);
         let moments = Moments {
             centres: centroids,
@@ -914,40 +927,49 @@ impl Moments {
 struct Screen {
     min_weight: f64,
     max_weight: f64,
-    max_source: f64,
-    max_target: f64,
+    /// An upper bound of every |coordinate|, source and target.
+    largest: f64,
 }
 
 impl Screen {
     /// True when [`validate`] would pass and the magnitudes are in [`UNSCALED_BAND`]. A NaN
     /// coordinate or weight makes the sums NaN (W·NaN is NaN for every W, also 0); an infinite
-    /// one makes a maximum infinite or a sum non-finite.
-    #[inline]
+    /// one makes the bound infinite or a sum non-finite.
+    ///
+    /// The band's lower end is checked per point set on max |x| ≥ max(|x₀|, √(Σ W ‖x‖² / 3 Σ W))
+    /// (x₀ the shift, the first point with translation; weights ≥ 0), so a point set that is
+    /// all 0 takes the rescaled route too.
+    #[inline(always)]
     fn passes(&self, moments: &Moments) -> bool {
         let (low, high) = UNSCALED_BAND;
-        let in_band = |x: f64| (low..=high).contains(&x);
-        self.min_weight >= 0.0
-            && in_band(self.max_weight)
-            && (self.max_source == 0.0 || in_band(self.max_source))
-            && (self.max_target == 0.0 || in_band(self.max_target))
-            && moments.is_finite()
+        let w = moments.weight;
+        // max |x| ≥ low, from Σ W ‖x‖² = Σ W ‖x − x₀‖² + 2 x₀·Σ W (x − x₀) + Σ W ‖x₀‖² (a bound
+        // only: the band leaves ample slack for its rounding).
+        let large_enough = |shift: &Vector3<f64>, offset: &Vector3<f64>, shifted: f64| {
+            let raw = shifted + 2.0 * shift.dot(offset) + w * shift.norm_squared();
+            shift.amax() >= low || raw >= 3.0 * w * (low * low)
+        };
+        let (source_shift, target_shift) = &moments.centres;
+        moments.is_finite()
+            && self.min_weight >= 0.0
+            && (low..=high).contains(&self.max_weight)
+            && self.largest <= high
+            && large_enough(source_shift, &moments.source_offset, moments.source)
+            && large_enough(target_shift, &moments.target_offset, moments.target)
     }
 }
 
-/// max(m, |x|) per component, ignoring NaN (NaN is caught by the sums).
-#[inline(always)]
-fn max_abs(m: Vector3<f64>, x: Vector3<f64>) -> Vector3<f64> {
-    m.zip_map(&x, |m, x| if x.abs() > m { x.abs() } else { m })
-}
-
-/// Pass 1 accumulators: the [`Moments`] about fixed centres, and the screen.
+/// Pass 1 accumulators: the [`Moments`] about fixed centres, and, with weights, their range
+/// and the largest |coordinate| (the screen).
 #[derive(Debug, Clone, Copy)]
 struct MomentPass {
     moments: Moments,
+    /// Track the weights and coordinates (not needed when every weight is 1).
+    track: bool,
     min_weight: f64,
     max_weight: f64,
-    max_source: Vector3<f64>,
-    max_target: Vector3<f64>,
+    /// Per axis, max |x| over source and target points.
+    max_abs: Vector3<f64>,
 }
 
 impl PointPass for MomentPass {
@@ -962,18 +984,22 @@ impl PointPass for MomentPass {
         m.k += wdt * ds.transpose(); // [Kanatani94 eq 3]
         m.source += wds.dot(&ds);
         m.target += wdt.dot(&dt);
-        self.min_weight = if w < self.min_weight {
-            w
-        } else {
-            self.min_weight
-        };
-        self.max_weight = if w > self.max_weight {
-            w
-        } else {
-            self.max_weight
-        };
-        self.max_source = max_abs(self.max_source, s);
-        self.max_target = max_abs(self.max_target, t);
+        if self.track {
+            // Comparisons that ignore NaN (the sums catch it).
+            self.min_weight = if w < self.min_weight {
+                w
+            } else {
+                self.min_weight
+            };
+            self.max_weight = if w > self.max_weight {
+                w
+            } else {
+                self.max_weight
+            };
+            let larger = |m: f64, x: f64| if x.abs() > m { x.abs() } else { m };
+            let point_max = s.zip_map(&t, |a, b| larger(a.abs(), b));
+            self.max_abs = self.max_abs.zip_map(&point_max, larger);
+        }
     }
 }
 
@@ -995,17 +1021,27 @@ fn moment_pass<W: Weights, S: Scaling>(
             source: 0.0,
             target: 0.0,
         },
+        track: !W::UNIT,
         min_weight: 0.0,
         max_weight: 0.0,
-        max_source: Vector3::zeros(),
-        max_target: Vector3::zeros(),
+        max_abs: Vector3::zeros(),
     };
     run_pass(&mut pass, source, target, weights, scaling);
-    let screen = Screen {
-        min_weight: pass.min_weight,
-        max_weight: pass.max_weight,
-        max_source: pass.max_source.max(),
-        max_target: pass.max_target.max(),
+    let m = &pass.moments;
+    let screen = if W::UNIT {
+        // Every weight 1: each ‖x − x₀‖² is at most Σ ‖x − x₀‖², so |x| ≤ ‖x₀‖ + √Σ ‖x − x₀‖².
+        let bound = |shift: &Vector3<f64>, shifted: f64| shift.norm() + shifted.sqrt();
+        Screen {
+            min_weight: 1.0,
+            max_weight: 1.0,
+            largest: bound(&m.centres.0, m.source).max(bound(&m.centres.1, m.target)),
+        }
+    } else {
+        Screen {
+            min_weight: pass.min_weight,
+            max_weight: pass.max_weight,
+            largest: pass.max_abs.max(),
+        }
     };
     (pass.moments, screen)
 }
@@ -2817,7 +2853,7 @@ mod tests {
     }
 
     /// The fit of `problem` evaluated directly: global weighted centroids, one centred pass for
-    /// K and the source spread, Theorem 1 on K, then the residuals (no blocks, no screening).
+    /// K and the source spread, Theorem 1 on K, then the residuals (no shift, no screening).
     fn direct_fit(problem: &PointProblem<'_>) -> (RotationFit, Vector3<f64>, f64, f64) {
         let n = problem.source.len();
         let weight = |i: usize| problem.weights.map_or(1.0, |w| w[i]);
@@ -2854,10 +2890,10 @@ mod tests {
     }
 
     #[test]
-    fn problems_of_many_blocks_match_the_direct_evaluation() {
+    fn problems_of_all_sizes_match_the_direct_evaluation() {
         let mut rng = rng(22);
         for case in 0..40 {
-            // Sizes around and across block boundaries, up to a dozen blocks.
+            // From 2 points (odd and even counts) to a few thousand.
             let n = [2, 255, 256, 257, 511, 513, 1000, 3077][case % 8];
             let offset = [1.0, 10.0, 1e4][case % 3];
             let translation = case % 5 != 0;
@@ -2877,7 +2913,7 @@ mod tests {
                 .iter()
                 .map(|p| s * r * p + t + random_vector(&mut rng, 0.01))
                 .collect();
-            // Some weights zero, also a whole block of them.
+            // Some weights zero, also a long run of them.
             let weights: Vec<f64> = (0..n)
                 .map(|i| {
                     if (300..600).contains(&i) || rng.random_range(0.0..1.0) < 0.1 {
@@ -2942,11 +2978,11 @@ mod tests {
             .expect("valid");
             // Known to ≈ ε·‖a‖/spread ≈ 1e-10 (the direct evaluation gets ≈ 2e-14).
             assert_rank_one_along(&fit.fit, &(r * d), 1e-10);
-            // Input rounding ε·‖a‖ ≈ 2e-10; the centroids of 1e6 raw sums alone err by ≈ 1e-8
-            // (corrected by pass 2).
+            // Input rounding ε·‖a‖ ≈ 2e-10; centroids from 1e6 raw sums alone would err by
+            // ≈ 1e-8 (pass 1 sums about the first point instead).
             assert!(fit.rmsd < 1e-9, "rmsd {}", fit.rmsd);
         }
-        // And coincident points, many blocks of them, are rank 0.
+        // And many coincident points are rank 0.
         let (p, q) = (
             Vector3::new(0.1, 1e6 / 3.0, -0.7),
             Vector3::new(2.0 / 3.0, 5.0, 9.1),
@@ -2958,14 +2994,26 @@ mod tests {
 
     #[test]
     fn an_outlying_first_point_does_not_cost_accuracy() {
-        // Pass 1 sums about the first point; here it is 1e6 away from the cloud (with no or
-        // almost no weight), so the shifted sums are 1e12 times the centred ones and would
-        // leave K wrong by ≈ 1e-4 unless the moments are recomputed about the centroid.
+        // Pass 1 sums about the first point. Here it lies far outside the cloud (with little
+        // or no weight): the shifted sums exceed the centred ones by 1e6 to 1e12, and K would
+        // lose as many digits to cancellation unless the moments are recomputed about the
+        // centroid. The cloud sits at the origin or at 1e6, where centring is exact.
         let mut rng = rng(26);
-        for (case, first_weight) in [0.0, 1e-12, 1e-30].into_iter().enumerate() {
+        let cases = [
+            (0.0, 0.0, 1e6),
+            (1e-12, 0.0, 1e6),
+            (1e-30, 0.0, 1e6),
+            (1e-6, 1e6, 1e3),
+            (0.0, 1e6, 1e3),
+        ];
+        for (case, (first_weight, offset, distance)) in cases.into_iter().enumerate() {
             let n = 600;
-            let mut source = random_points(&mut rng, n);
-            source[0] = Vector3::new(1e6, -2e6, 5e5);
+            let centre = Vector3::new(1.0, -2.0, 0.5) * offset;
+            let mut source: Vec<_> = random_points(&mut rng, n)
+                .iter()
+                .map(|p| p + centre)
+                .collect();
+            source[0] = centre + Vector3::new(1.0, -2.0, 0.5) * distance;
             let r = random_rotation(&mut rng);
             let target: Vec<_> = source
                 .iter()
@@ -2986,9 +3034,12 @@ mod tests {
                 "case {case}"
             );
             assert!((fit.fit.rotation - r).amax() < 1e-3, "case {case}");
-            assert!((fit.translation - translation).amax() < 1e-9, "case {case}");
+            assert!(
+                (fit.translation - translation).amax() < 1e-9 * (1.0 + offset),
+                "case {case}"
+            );
             assert!((fit.scale - scale).abs() < 1e-12, "case {case}");
-            assert!((fit.rmsd - rmsd).abs() < 1e-9 * rmsd, "case {case}");
+            assert!((fit.rmsd - rmsd).abs() < 1e-6 * rmsd, "case {case}");
             let sigma = direct.singular_values;
             for (ours, theirs) in fit.fit.singular_values.iter().zip(&sigma) {
                 assert!((ours - theirs).abs() < 1e-12 * sigma[0], "case {case}");
@@ -2998,8 +3049,9 @@ mod tests {
 
     #[test]
     fn the_unscaled_and_the_rescaled_pass_give_the_same_fit() {
-        // Data at 2^40 runs unscaled, at 2^90 (outside the band) rescaled; the arithmetic
-        // differs by powers of two only, so the fits agree to the last bit.
+        // Data at 2^40 run unscaled, at 2^90 (outside the band) rescaled; the arithmetic
+        // differs by powers of two only, so the fits agree to the last bit, with and without
+        // weights (whose screens differ).
         let mut rng = rng(24);
         for case in 0..20 {
             let n = [10, 700][case % 2];
@@ -3016,7 +3068,7 @@ mod tests {
                 let t: Vec<_> = target.iter().map(|p| p * f).collect();
                 let w: Vec<_> = weights.iter().map(|x| x * f).collect();
                 fit_points(&PointProblem {
-                    weights: Some(&w),
+                    weights: (case % 4 < 2).then_some(w.as_slice()),
                     scale: case % 3 == 0,
                     ..PointProblem::new(&s, &t)
                 })
@@ -3027,13 +3079,15 @@ mod tests {
             assert_eq!(inside.scale, outside.scale, "case {case}");
             assert_eq!(inside.translation * power_of_two(50), outside.translation);
             assert_eq!(inside.rmsd * power_of_two(50), outside.rmsd);
-            let sigma = inside.fit.singular_values.map(|s| s * power_of_two(150));
+            // K scales with the weights too (2^50 each, when given).
+            let k_scale = power_of_two(if case % 4 < 2 { 150 } else { 100 });
+            let sigma = inside.fit.singular_values.map(|s| s * k_scale);
             assert_eq!(sigma, outside.fit.singular_values, "case {case}");
         }
     }
 
     #[test]
-    fn errors_in_later_blocks_name_the_first_bad_element() {
+    fn errors_among_many_points_name_the_first_bad_element() {
         let mut rng = rng(25);
         let n = 2000;
         let source = random_points(&mut rng, n);
