@@ -23,16 +23,8 @@ use serde::Deserialize;
 use std::hint::black_box;
 use std::time::Instant;
 
-/// The server's allocator (see src/main.rs), so that the floor parses as the server does.
-#[global_allocator]
-static ALLOCATOR: tikv_jemallocator::Jemalloc = tikv_jemallocator::Jemalloc;
-
-/// The server's jemalloc options (see src/main.rs).
-#[unsafe(export_name = "_rjem_malloc_conf")]
-pub static MALLOC_CONF: Option<&'static std::ffi::c_char> = Some(
-    // SAFETY: a NUL-terminated static string, read by jemalloc as `const char *malloc_conf`.
-    unsafe { &*c"dirty_decay_ms:-1,muzzy_decay_ms:-1,oversize_threshold:0,narenas:1".as_ptr() },
-);
+// The server's allocator and its options, so that the floor parses as the server does.
+rotation_service::use_service_allocator!();
 
 /// `struct timespec` on 64-bit Linux.
 #[repr(C)]

@@ -7,24 +7,8 @@ use rotation_service::{AppState, Config, api, telemetry};
 use std::process::ExitCode;
 use std::time::Duration;
 
-/// jemalloc keeps the pages of freed blocks for reuse for `dirty_decay_ms` (10 s by default),
-/// where glibc unmaps every block above its mmap threshold on `free`: a million-pair request
-/// would otherwise fault in its ~400 MiB of buffers afresh every time.
-#[global_allocator]
-static ALLOCATOR: tikv_jemallocator::Jemalloc = tikv_jemallocator::Jemalloc;
-
-/// jemalloc's options (the `_RJEM_MALLOC_CONF` environment variable adds to them at run time):
-/// freed pages are kept for reuse (`dirty_decay_ms:-1`; [`purge_when_idle`] returns them to the
-/// kernel once the server is idle), also for blocks of 8 MiB and more (`oversize_threshold:0`:
-/// by default they get an arena that unmaps them on `free`), in one arena, so that a request on
-/// any worker thread reuses what the previous one freed (small blocks still come from per-thread
-/// caches).
-#[unsafe(export_name = "_rjem_malloc_conf")]
-pub static MALLOC_CONF: Option<&'static std::ffi::c_char> = Some(
-    // SAFETY: a pointer to the first byte of a NUL-terminated static string, which is what
-    // jemalloc reads this symbol as (`const char *malloc_conf`).
-    unsafe { &*c"dirty_decay_ms:-1,muzzy_decay_ms:-1,oversize_threshold:0,narenas:1".as_ptr() },
-);
+// jemalloc with the service's options (see `rotation_service::server::JEMALLOC_CONF`).
+rotation_service::use_service_allocator!();
 
 /// How often [`purge_when_idle`] looks at the server.
 const IDLE_CHECK: Duration = Duration::from_secs(2);

@@ -129,3 +129,35 @@ pub async fn probe_health(bind: std::net::SocketAddr) -> bool {
         Ok(Some(true))
     )
 }
+
+/// jemalloc's options for the service binary, installed by [`use_service_allocator!`] (the
+/// `_RJEM_MALLOC_CONF` environment variable adds to them at run time): freed pages are kept for
+/// reuse (`dirty_decay_ms:-1`; the binary returns them to the kernel once the server is idle),
+/// also for blocks of 8 MiB and more (`oversize_threshold:0`: by default they get an arena that
+/// unmaps them on `free`), in one arena, so that a request on any worker thread reuses what the
+/// previous one freed (small blocks still come from per-thread caches). Without this a
+/// million-pair request faults in its ~400 MiB of buffers afresh every time.
+pub const JEMALLOC_CONF: &std::ffi::CStr =
+    c"dirty_decay_ms:-1,muzzy_decay_ms:-1,oversize_threshold:0,narenas:1";
+
+#[doc(hidden)]
+pub use tikv_jemallocator as __jemallocator;
+
+/// Makes jemalloc with [`JEMALLOC_CONF`] the global allocator of the binary that invokes it (the
+/// service, and the parse-floor benchmark that must allocate as the service does).
+#[macro_export]
+macro_rules! use_service_allocator {
+    () => {
+        #[global_allocator]
+        static ALLOCATOR: $crate::server::__jemallocator::Jemalloc =
+            $crate::server::__jemallocator::Jemalloc;
+
+        /// jemalloc reads its options from this symbol (`const char *malloc_conf`).
+        #[unsafe(export_name = "_rjem_malloc_conf")]
+        pub static MALLOC_CONF: Option<&'static std::ffi::c_char> = Some(
+            // SAFETY: a pointer to the first byte of a NUL-terminated static string, which is
+            // what jemalloc reads this symbol as.
+            unsafe { &*$crate::server::JEMALLOC_CONF.as_ptr() },
+        );
+    };
+}

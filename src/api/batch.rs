@@ -250,14 +250,6 @@ pub fn parse_sequence(s: Option<&str>, pointer: &str) -> Result<EulerSequence, A
     }
 }
 
-/// Runs `f` over `0..n` on all cores above the parallel threshold, in order.
-pub fn map_indices<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {
-    if n >= PARALLEL_THRESHOLD {
-        (0..n).into_par_iter().map(f).collect()
-    } else {
-        (0..n).map(f).collect()
-    }
-}
 
 /// Outputs per task of [`fill_chunked`]: large enough to amortise a task, small enough to stay in
 /// cache and to balance two cores.
@@ -278,6 +270,19 @@ pub fn fill_chunked<T: Copy + Default + Send>(
         fill(0, &mut out);
     }
     out
+}
+
+/// `f(chunk of items, chunk of outputs)` over equal-length chunks of `items` and of a new vector
+/// of `items.len()` values, as [`fill_chunked`] does it.
+pub fn map_chunked<S: Sync, T: Copy + Default + Send>(
+    items: &[S],
+    f: impl Fn(&[S], &mut [T]) + Sync + Send,
+) -> Vec<T> {
+    fill_chunked(items.len(), |k0, out: &mut [T]| {
+        if let Some(chunk) = items.get(k0..k0 + out.len()) {
+            f(chunk, out);
+        }
+    })
 }
 
 /// Maps `f` over a slice, on all cores above the parallel threshold, in order.

@@ -1,7 +1,7 @@
 //! `POST /v1/distances` and `GET /v1/distances/metrics`: Huynh's six metrics over rotation
 //! batches, elementwise (with broadcasting) or cross, with summaries.
 
-use super::batch::{RotationBatch, fill_chunked, parse_sequence, to_rotations};
+use super::batch::{RotationBatch, fill_chunked, map_chunked, parse_sequence, to_rotations};
 use super::error::{ApiError, ErrorResponses};
 use super::extract::RequestBody;
 use super::extract::run_json;
@@ -328,23 +328,15 @@ pub fn compute_distances(
             });
             for &m in many {
                 let s = scale(m);
-                let v = fill_chunked(count, |k0, out: &mut [f64]| {
-                    if let Some(c) = c.get(k0..k0 + out.len()) {
-                        metric_from_chords_into(m, c, s, out);
-                    }
+                let v = map_chunked(&c, |c, out: &mut [f64]| {
+                    metric_from_chords_into(m, c, s, out)
                 });
                 values.push((m, v));
             }
         }
     }
     if let Some(seq) = sequence {
-        let angles = |q: &[UnitQuat]| {
-            fill_chunked(q.len(), |k0, out: &mut [[f64; 3]]| {
-                if let Some(q) = q.get(k0..k0 + out.len()) {
-                    seq.angles_into(q, out);
-                }
-            })
-        };
+        let angles = |q: &[UnitQuat]| map_chunked(q, |q, out| seq.angles_into(q, out));
         let (ea, eb) = (angles(qa), angles(qb));
         let s = scale(Metric::Euler);
         let v = fill_chunked(count, |k0, out: &mut [f64]| {

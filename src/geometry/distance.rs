@@ -361,10 +361,10 @@ pub enum Side<'a, T> {
 /// `out[k] = f(a_k, b_k)` for every k of `out` (a slice side shorter than `out` leaves the rest
 /// untouched; callers pass equal lengths).
 #[inline(always)]
-pub(crate) fn pairs_map<T, U, F: Fn(&T, &U) -> f64>(
+pub(crate) fn pairs_map<T, U, R: Copy, F: Fn(&T, &U) -> R>(
     a: Side<'_, T>,
     b: Side<'_, U>,
-    out: &mut [f64],
+    out: &mut [R],
     f: F,
 ) {
     match (a, b) {
@@ -387,6 +387,36 @@ pub(crate) fn pairs_map<T, U, F: Fn(&T, &U) -> f64>(
     }
 }
 
+/// Runs `$body` with `$m` bound to `$metric` as a constant, one copy per Φ2–Φ6, so that each
+/// kernel loop is compiled for one metric (no per-item `match`); Φ1 fills `$out` with NaN.
+macro_rules! for_quaternion_metric {
+    ($metric:expr, $out:expr, |$m:ident| $body:expr) => {
+        match $metric {
+            Metric::Euler => $out.fill(f64::NAN),
+            Metric::QuaternionDifference => {
+                let $m = Metric::QuaternionDifference;
+                $body
+            }
+            Metric::QuaternionAngle => {
+                let $m = Metric::QuaternionAngle;
+                $body
+            }
+            Metric::QuaternionInner => {
+                let $m = Metric::QuaternionInner;
+                $body
+            }
+            Metric::Frobenius => {
+                let $m = Metric::Frobenius;
+                $body
+            }
+            Metric::Geodesic => {
+                let $m = Metric::Geodesic;
+                $body
+            }
+        }
+    };
+}
+
 #[inline(always)]
 fn metric_into_generic(
     metric: Metric,
@@ -395,22 +425,10 @@ fn metric_into_generic(
     scale: f64,
     out: &mut [f64],
 ) {
-    macro_rules! arm {
-        ($m:expr) => {
-            pairs_map(a, b, out, |x, y| {
-                let (d2, s2) = chords(x, y);
-                $m.from_chords(d2, s2) * scale
-            })
-        };
-    }
-    match metric {
-        Metric::Euler => out.fill(f64::NAN),
-        Metric::QuaternionDifference => arm!(Metric::QuaternionDifference),
-        Metric::QuaternionAngle => arm!(Metric::QuaternionAngle),
-        Metric::QuaternionInner => arm!(Metric::QuaternionInner),
-        Metric::Frobenius => arm!(Metric::Frobenius),
-        Metric::Geodesic => arm!(Metric::Geodesic),
-    }
+    for_quaternion_metric!(metric, out, |m| pairs_map(a, b, out, |x, y| {
+        let (d2, s2) = chords(x, y);
+        m.from_chords(d2, s2) * scale
+    }));
 }
 
 multiversion! {
@@ -427,23 +445,10 @@ multiversion! {
 
 #[inline(always)]
 fn chords_into_generic(a: Side<'_, UnitQuat>, b: Side<'_, UnitQuat>, out: &mut [[f64; 2]]) {
-    macro_rules! each {
-        ($iter:expr, $f:expr) => {
-            for (o, (x, y)) in out.iter_mut().zip($iter) {
-                let (d2, s2) = $f(x, y);
-                *o = [d2, s2];
-            }
-        };
-    }
-    match (a, b) {
-        (Side::Each(a), Side::Each(b)) => each!(a.iter().zip(b), chords),
-        (Side::One(x), Side::Each(b)) => each!(std::iter::repeat(x).zip(b), chords),
-        (Side::Each(a), Side::One(y)) => each!(a.iter().zip(std::iter::repeat(y)), chords),
-        (Side::One(x), Side::One(y)) => {
-            let (d2, s2) = chords(x, y);
-            out.fill([d2, s2]);
-        }
-    }
+    pairs_map(a, b, out, |x, y| {
+        let (d2, s2) = chords(x, y);
+        [d2, s2]
+    });
 }
 
 multiversion! {
@@ -459,21 +464,9 @@ fn metric_from_chords_into_generic(
     scale: f64,
     out: &mut [f64],
 ) {
-    macro_rules! arm {
-        ($m:expr) => {
-            for (o, [d2, s2]) in out.iter_mut().zip(chords) {
-                *o = $m.from_chords(*d2, *s2) * scale;
-            }
-        };
-    }
-    match metric {
-        Metric::Euler => out.fill(f64::NAN),
-        Metric::QuaternionDifference => arm!(Metric::QuaternionDifference),
-        Metric::QuaternionAngle => arm!(Metric::QuaternionAngle),
-        Metric::QuaternionInner => arm!(Metric::QuaternionInner),
-        Metric::Frobenius => arm!(Metric::Frobenius),
-        Metric::Geodesic => arm!(Metric::Geodesic),
-    }
+    for_quaternion_metric!(metric, out, |m| for (o, [d2, s2]) in out.iter_mut().zip(chords) {
+        *o = m.from_chords(*d2, *s2) * scale;
+    });
 }
 
 multiversion! {
