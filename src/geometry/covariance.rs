@@ -33,7 +33,8 @@
 //!   eq 64 with k ≠ i lies in [0, 1], so `V[R]` cannot overflow.
 //! - Eq 63 as printed pairs Wⱼ with Δmᵢ; eq 55 (and eq 59 solved with eq 62) pair Wⱼ with Δmⱼ,
 //!   which is what is implemented.
-//! - Covariances must be symmetric and positive semi-definite only within relative tolerances
+//! - Covariances must be symmetric and positive semi-definite only within the relative
+//!   tolerance of [`check_covariance`], the policy every covariance of the geometry follows
 //!   (the paper's own `V[m₂]` has a smallest eigenvalue of −7e-5 of its largest); they are used
 //!   symmetrised, otherwise as given, so `rms_angle` and `principal_rms` take the square root
 //!   of max(0, ·).
@@ -42,37 +43,44 @@
 //! - The fit's uniqueness is checked: weighted vectors spanning one direction only (rank M ≤ 1,
 //!   Theorem 1) are an error rather than an arbitrary rotation about that direction.
 //!
-//! Eigenvalues: the covariance check uses the closed form of a symmetric 3×3 spectrum; the
-//! principal axis of `V[R]` comes from cyclic Jacobi rotations (orthonormal eigenvectors even
-//! for repeated eigenvalues). Neither allocates, nor does anything else per frame.
+//! Linear algebra from [`crate::geometry::linalg`]: the covariance check needs no
+//! eigen-decomposition on its accepting path; the principal axis of `V[R]` comes from cyclic
+//! Jacobi rotations (orthonormal eigenvectors even for repeated eigenvalues). Nothing allocates
+//! per frame.
 // Indexing here is over fixed-size 3×3 / 4×4 arrays and constant tables with loop counters and
-// internal indices, never with request data (which reaches this module as typed fixed-size
+// internal indices, never with input data (which reaches this module as typed fixed-size
 // values): the crate-wide `indexing_slicing` lint is relaxed for this module only.
 #![allow(clippy::indexing_slicing)]
 
 use crate::geometry::fit::nearest_rotation;
+use crate::geometry::linalg::scaling::scaled_to_unit_range;
+use crate::geometry::linalg::{
+    COVARIANCE_RTOL, CovarianceDefect, canonical_sign, check_covariance, symmetric_eigen,
+};
+use crate::geometry::location::Location;
 use nalgebra::{Matrix3, Vector3};
 use std::fmt;
 
-/// Request field of the three vectors mᵢ.
-const FIELD_VECTORS: &str = "vectors";
-/// Request field of the three covariances `V[mᵢ]`.
-const FIELD_COVARIANCES: &str = "covariances";
-/// Request field of the optional weights Wᵢ.
-const FIELD_WEIGHTS: &str = "weights";
+/// The input of a frame an error is about: a field of [`FrameProblem`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FrameField {
+    /// The three vectors mᵢ.
+    Vectors,
+    /// The three covariances `V[mᵢ]`.
+    Covariances,
+    /// The optional weights Wᵢ.
+    Weights,
+}
 
-/// Largest accepted |Vᵢⱼ − Vⱼᵢ| relative to the largest |Vᵢⱼ|. Covariances are often printed
-/// to about 3 significant decimals at the scale of their largest entry (as in the paper, eq 66);
-/// two entries printed separately from a matrix that was symmetric only up to rounding can then
-/// differ by one unit in the last place, at most 1e-3 of the largest entry. A transposed or
-/// garbled matrix is far outside this.
-pub const SYMMETRY_RELATIVE_TOLERANCE: f64 = 1e-3;
-
-/// Smallest accepted eigenvalue of a covariance, as a fraction of its largest: λmin ≥ −1e-3·λmax.
-/// The paper's `V[m₂]` (eq 66, 3 decimals) has λmin ≈ −7e-5·λmax and must be accepted; rounding
-/// a rank-2 covariance (that of a unit vector) to 3 decimals moves its zero eigenvalue by up to
-/// about 1e-3 of the largest, while a genuinely indefinite matrix is far below this bound.
-pub const PSD_RELATIVE_TOLERANCE: f64 = 1e-3;
+impl fmt::Display for FrameField {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            FrameField::Vectors => "vectors",
+            FrameField::Covariances => "covariances",
+            FrameField::Weights => "weights",
+        })
+    }
+}
 
 /// Bound on σ₂/σ₁ of M = Σ Wᵢ mᵢ eᵢᵀ below which the frame is degenerate (all weighted vectors
 /// parallel, rank M ≤ 1): the fitted rotation about their common direction is then fixed by
@@ -80,23 +88,14 @@ pub const PSD_RELATIVE_TOLERANCE: f64 = 1e-3;
 /// determines that rotation to about ε/1e-10 ≈ 2e-6 rad.
 pub const FRAME_RANK_TOLERANCE: f64 = 1e-10;
 
-/// Cap on the cyclic Jacobi sweeps of [`symmetric_eigen`]; a 3×3 matrix converges (quadratically)
-/// in 4–6 sweeps, so the cap is never reached in practice and only bounds the loop.
-const JACOBI_MAX_SWEEPS: usize = 32;
-
-/// A Jacobi sweep stops once the off-diagonal part is below this fraction of the matrix norm:
-/// machine epsilon, the accuracy the diagonal can have anyway.
-const JACOBI_RELATIVE_TOLERANCE: f64 = f64::EPSILON;
-
-/// One frame of `POST /v1/covariance`: the three measured vectors, their covariances and
-/// optional weights.
+/// One frame: the three measured vectors, their covariances and optional weights.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FrameProblem<'a> {
     /// m₁, m₂, m₃: nominally unit vectors; any non-zero finite length is accepted and used as
     /// given in M = Σ Wᵢ mᵢ eᵢᵀ (eq 52).
     pub vectors: &'a [Vector3<f64>; 3],
     /// `V[m₁]`, `V[m₂]`, `V[m₃]`: covariances of the vectors (eq 53), symmetric positive
-    /// semi-definite within [`SYMMETRY_RELATIVE_TOLERANCE`] and [`PSD_RELATIVE_TOLERANCE`].
+    /// semi-definite within [`COVARIANCE_RTOL`] ([`check_covariance`]).
     pub covariances: &'a [Matrix3<f64>; 3],
     /// W₁, W₂, W₃: finite, non-negative, at most one zero; normalised to sum 1. `None` uses the
     /// default Wᵢ ∝ 1 / tr `V[mᵢ]` (eq 54).
@@ -108,36 +107,25 @@ impl<'a> FrameProblem<'a> {
     ///
     /// # Errors
     ///
-    /// [`CovarianceError::WrongCount`] naming `vectors`, `covariances` or `weights` when that
-    /// list does not have three entries. The values themselves are checked by
+    /// [`CovarianceError::WrongCount`] naming [`FrameField::Vectors`], [`FrameField::Covariances`]
+    /// or [`FrameField::Weights`] when that list does not have three entries. The values themselves are checked by
     /// [`rotation_covariance`].
     pub fn from_slices(
         vectors: &'a [Vector3<f64>],
         covariances: &'a [Matrix3<f64>],
         weights: Option<&[f64]>,
     ) -> Result<Self, CovarianceError> {
-        let vectors: &[Vector3<f64>; 3] =
-            vectors
-                .try_into()
-                .map_err(|_| CovarianceError::WrongCount {
-                    field: FIELD_VECTORS,
-                    found: vectors.len(),
-                })?;
-        let covariances: &[Matrix3<f64>; 3] =
-            covariances
-                .try_into()
-                .map_err(|_| CovarianceError::WrongCount {
-                    field: FIELD_COVARIANCES,
-                    found: covariances.len(),
-                })?;
+        fn three<T>(list: &[T], field: FrameField) -> Result<&[T; 3], CovarianceError> {
+            list.try_into().map_err(|_| CovarianceError::WrongCount {
+                field,
+                found: list.len(),
+            })
+        }
+        let vectors = three(vectors, FrameField::Vectors)?;
+        let covariances = three(covariances, FrameField::Covariances)?;
         let weights = match weights {
             None => None,
-            Some(w) => Some(
-                <[f64; 3]>::try_from(w).map_err(|_| CovarianceError::WrongCount {
-                    field: FIELD_WEIGHTS,
-                    found: w.len(),
-                })?,
-            ),
+            Some(w) => Some(*three(w, FrameField::Weights)?),
         };
         Ok(Self {
             vectors,
@@ -196,15 +184,15 @@ impl FrameCovariance {
     }
 }
 
-/// Why a frame was rejected. Each variant names the request field (`vectors`, `covariances`,
-/// `weights`, relative to the frame) and, where there is one, the index within it; see
-/// [`CovarianceError::field`], [`CovarianceError::index`] and [`CovarianceError::pointer`].
+/// Why a frame was rejected. [`CovarianceError::location`] names the field of the frame
+/// ([`FrameField`]) and, where the error is about one entry, its indices (vector and
+/// component, or covariance, row and column, or weight).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum CovarianceError {
     /// `field` does not have exactly three entries.
     WrongCount {
-        /// `vectors`, `covariances` or `weights`.
-        field: &'static str,
+        /// The list.
+        field: FrameField,
         /// The number of entries given.
         found: usize,
     },
@@ -230,7 +218,7 @@ pub enum CovarianceError {
         col: usize,
     },
     /// Covariance `index` is not symmetric: |`V[row][col]` − `V[col][row]`| exceeds
-    /// [`SYMMETRY_RELATIVE_TOLERANCE`] times its largest entry (row < col).
+    /// [`COVARIANCE_RTOL`] times its largest entry (row < col).
     AsymmetricCovariance {
         /// Which covariance.
         index: usize,
@@ -241,7 +229,7 @@ pub enum CovarianceError {
         /// |`V[row][col]` − `V[col][row]`| / max |Vₐᵦ|.
         relative_asymmetry: f64,
     },
-    /// Covariance `index` has an eigenvalue below −[`PSD_RELATIVE_TOLERANCE`]·λmax.
+    /// Covariance `index` has an eigenvalue below −[`COVARIANCE_RTOL`]·‖V‖_F.
     NotPositiveSemidefinite {
         /// Which covariance.
         index: usize,
@@ -285,68 +273,32 @@ pub enum CovarianceError {
 }
 
 impl CovarianceError {
-    /// The request field the error is about: `vectors`, `covariances` or `weights`.
+    /// The field of the frame the error is about and the indices of the offending entry:
+    /// (vector, component), (covariance, row, column), covariance, weight (for two zero
+    /// weights, the second of them); none for a whole list.
     #[must_use]
-    pub fn field(&self) -> &'static str {
-        match self {
-            Self::WrongCount { field, .. } => field,
-            Self::NonFiniteVector { .. } | Self::ZeroVector { .. } | Self::DegenerateFrame => {
-                FIELD_VECTORS
-            }
-            Self::NonFiniteCovariance { .. }
-            | Self::AsymmetricCovariance { .. }
-            | Self::NotPositiveSemidefinite { .. }
-            | Self::AllTracesZero
-            | Self::ZeroTrace { .. } => FIELD_COVARIANCES,
-            Self::NonFiniteWeight { .. }
-            | Self::NegativeWeight { .. }
-            | Self::AllWeightsZero
-            | Self::TwoZeroWeights { .. } => FIELD_WEIGHTS,
-        }
-    }
-
-    /// The index within [`field`](Self::field) the error is about, when it is about one entry
-    /// (for two zero weights, the second of them).
-    #[must_use]
-    pub fn index(&self) -> Option<usize> {
+    pub fn location(&self) -> Location<FrameField> {
+        let (vectors, covariances, weights) = (
+            Location::new(FrameField::Vectors),
+            Location::new(FrameField::Covariances),
+            Location::new(FrameField::Weights),
+        );
         match *self {
-            Self::NonFiniteVector { index, .. }
-            | Self::ZeroVector { index }
-            | Self::NonFiniteCovariance { index, .. }
-            | Self::AsymmetricCovariance { index, .. }
-            | Self::NotPositiveSemidefinite { index, .. }
-            | Self::ZeroTrace { index }
-            | Self::NonFiniteWeight { index }
-            | Self::NegativeWeight { index } => Some(index),
-            Self::TwoZeroWeights { second, .. } => Some(second),
-            Self::WrongCount { .. }
-            | Self::AllTracesZero
-            | Self::AllWeightsZero
-            | Self::DegenerateFrame => None,
-        }
-    }
-
-    /// JSON Pointer of the offending element relative to the frame object, e.g.
-    /// `/covariances/1/0/2` (row 0, column 2 of `V[m₂]`), `/vectors/2/1`, `/weights/0` or
-    /// `/weights`. The HTTP layer prefixes the frame's own pointer (e.g. `/frames/3`).
-    #[must_use]
-    pub fn pointer(&self) -> String {
-        let field = self.field();
-        match (*self, self.index()) {
-            (Self::NonFiniteVector { index, component }, _) => {
-                format!("/{field}/{index}/{component}")
+            Self::WrongCount { field, .. } => Location::new(field),
+            Self::NonFiniteVector { index, component } => vectors.at(index).at(component),
+            Self::ZeroVector { index } => vectors.at(index),
+            Self::DegenerateFrame => vectors,
+            Self::NonFiniteCovariance { index, row, col }
+            | Self::AsymmetricCovariance {
+                index, row, col, ..
+            } => covariances.at(index).at(row).at(col),
+            Self::NotPositiveSemidefinite { index, .. } | Self::ZeroTrace { index } => {
+                covariances.at(index)
             }
-            (Self::NonFiniteCovariance { index, row, col }, _)
-            | (
-                Self::AsymmetricCovariance {
-                    index, row, col, ..
-                },
-                _,
-            ) => {
-                format!("/{field}/{index}/{row}/{col}")
-            }
-            (_, Some(index)) => format!("/{field}/{index}"),
-            (_, None) => format!("/{field}"),
+            Self::AllTracesZero => covariances,
+            Self::NonFiniteWeight { index } | Self::NegativeWeight { index } => weights.at(index),
+            Self::TwoZeroWeights { second, .. } => weights.at(second),
+            Self::AllWeightsZero => weights,
         }
     }
 }
@@ -374,7 +326,7 @@ impl fmt::Display for CovarianceError {
                 f,
                 "covariance {index} is not symmetric: entries ({row}, {col}) and ({col}, {row}) \
                  differ by {relative_asymmetry:e} of its largest entry \
-                 (tolerance {SYMMETRY_RELATIVE_TOLERANCE:e})"
+                 (tolerance {COVARIANCE_RTOL:e})"
             ),
             Self::NotPositiveSemidefinite {
                 index,
@@ -383,7 +335,8 @@ impl fmt::Display for CovarianceError {
             } => write!(
                 f,
                 "covariance {index} is not positive semi-definite: eigenvalue {min_eigenvalue:e} \
-                 is below -{PSD_RELATIVE_TOLERANCE:e} times the largest ({max_eigenvalue:e})"
+                 is below -{COVARIANCE_RTOL:e} times its Frobenius norm (largest eigenvalue \
+                 {max_eigenvalue:e})"
             ),
             Self::AllTracesZero => write!(
                 f,
@@ -446,7 +399,7 @@ pub fn rotation_covariance(problem: &FrameProblem<'_>) -> Result<FrameCovariance
     // [Kanatani94 eq 52]: M = (W₁m₁, W₂m₂, W₃m₃) = Σ Wᵢ mᵢ eᵢᵀ, the vectors as given.
     let [m0, m1, m2] = *problem.vectors;
     let [w0, w1, w2] = w;
-    let big_m = scaled_by_power_of_two(&Matrix3::from_columns(&[m0 * w0, m1 * w1, m2 * w2]));
+    let big_m = scaled_to_unit_range(&Matrix3::from_columns(&[m0 * w0, m1 * w1, m2 * w2]));
     check_rank(&big_m)?;
     // [Kanatani94 Thm 1, eq 13]: the proper rotation maximising tr(RᵀM).
     let rotation = nearest_rotation(&big_m);
@@ -456,7 +409,7 @@ pub fn rotation_covariance(problem: &FrameProblem<'_>) -> Result<FrameCovariance
 
     // [Kanatani94 eq 50 ff.]: rms angle √tr V[R]; principal axis and rms from the largest
     // eigenvalue. max(0, ·) guards the square roots against the slightly negative values that
-    // covariances accepted within PSD_RELATIVE_TOLERANCE can produce.
+    // covariances accepted within COVARIANCE_RTOL can produce.
     let rms_angle = covariance.trace().max(0.0).sqrt();
     let (principal_axis, lambda_max) = principal_eigenpair(&covariance);
     let principal_rms = lambda_max.max(0.0).sqrt();
@@ -528,21 +481,6 @@ fn one_minus_weights(w: &[f64; 3]) -> [f64; 3] {
     [w1 + w2, w0 + w2, w0 + w1]
 }
 
-/// m·2ᵏ with k chosen so that max|mᵢⱼ| lies in [1, 2): exact (only the exponent changes), so
-/// products of entries can neither overflow nor underflow. Zero stays zero.
-fn scaled_by_power_of_two(m: &Matrix3<f64>) -> Matrix3<f64> {
-    let amax = m.amax();
-    if amax == 0.0 || !amax.is_finite() {
-        return *m;
-    }
-    // log2 of a finite positive double lies in [−1074, 1024); the factor is split in two so that
-    // each half, 2^(k/2), is a normal double.
-    // The `as` conversion is exact: k is an integer in (−1025, 1075].
-    let k = -(amax.log2().floor()) as i32;
-    let half = k / 2;
-    m * 2f64.powi(half) * 2f64.powi(k - half)
-}
-
 /// The columns of a 3×3 matrix.
 fn columns(m: &Matrix3<f64>) -> [Vector3<f64>; 3] {
     [
@@ -576,48 +514,36 @@ fn unit_vectors(vectors: &[Vector3<f64>; 3]) -> Result<[Vector3<f64>; 3], Covari
     Ok(out)
 }
 
-/// Checks the covariances (finite, symmetric, positive semi-definite within the relative
-/// tolerances) and returns them symmetrised.
+/// Checks the covariances ([`check_covariance`]: finite, symmetric and positive semi-definite
+/// within [`COVARIANCE_RTOL`]) and returns them symmetrised.
 fn checked_covariances(
     covariances: &[Matrix3<f64>; 3],
 ) -> Result<[Matrix3<f64>; 3], CovarianceError> {
     let mut out = [Matrix3::zeros(); 3];
     for (index, (s, v)) in out.iter_mut().zip(covariances).enumerate() {
-        // nalgebra iterates column-major: entry k is (row k % 3, column k / 3).
-        if let Some(k) = v.iter().position(|x| !x.is_finite()) {
-            return Err(CovarianceError::NonFiniteCovariance {
-                index,
-                row: k % 3,
-                col: k / 3,
-            });
-        }
-        let scale = v.amax();
-        if scale == 0.0 {
-            *s = Matrix3::zeros();
-            continue;
-        }
-        // Work on V / max|V|, so that tolerances are relative and nothing overflows.
-        let unit = v / scale;
-        for (row, col) in [(0, 1), (0, 2), (1, 2)] {
-            let relative_asymmetry = (unit[(row, col)] - unit[(col, row)]).abs();
-            if relative_asymmetry > SYMMETRY_RELATIVE_TOLERANCE {
-                return Err(CovarianceError::AsymmetricCovariance {
-                    index,
-                    row,
-                    col,
-                    relative_asymmetry,
-                });
+        check_covariance(v).map_err(|defect| match defect {
+            CovarianceDefect::NonFinite { row, col } => {
+                CovarianceError::NonFiniteCovariance { index, row, col }
             }
-        }
-        let sym_unit = (unit + unit.transpose()) * 0.5;
-        let (lambda_min, lambda_max) = extreme_eigenvalues(&sym_unit);
-        if lambda_min < -PSD_RELATIVE_TOLERANCE * lambda_max.max(0.0) {
-            return Err(CovarianceError::NotPositiveSemidefinite {
+            CovarianceDefect::NotSymmetric {
+                row,
+                col,
+                relative_asymmetry,
+            } => CovarianceError::AsymmetricCovariance {
                 index,
-                min_eigenvalue: lambda_min * scale,
-                max_eigenvalue: lambda_max * scale,
-            });
-        }
+                row,
+                col,
+                relative_asymmetry,
+            },
+            CovarianceDefect::NotPositiveSemidefinite {
+                min_eigenvalue,
+                max_eigenvalue,
+            } => CovarianceError::NotPositiveSemidefinite {
+                index,
+                min_eigenvalue,
+                max_eigenvalue,
+            },
+        })?;
         // Halves first: the sum of two entries near f64::MAX would overflow.
         *s = v * 0.5 + v.transpose() * 0.5;
     }
@@ -649,7 +575,7 @@ fn normalised_weights(weights: &[f64; 3]) -> Result<[f64; 3], CovarianceError> {
 /// Default weights Wᵢ ∝ 1 / tr `V[mᵢ]`, normalised to sum 1 ([Kanatani94 eq 54]).
 fn default_weights(v: &[Matrix3<f64>; 3]) -> Result<[f64; 3], CovarianceError> {
     let traces = v.each_ref().map(Matrix3::trace);
-    // Validated covariances have tr V ≥ (1 − 2·PSD_RELATIVE_TOLERANCE) λmax > 0 unless V = 0.
+    // Validated covariances have tr V ≥ λmax − 2·COVARIANCE_RTOL·‖V‖_F > 0 unless V = 0.
     if traces.iter().all(|&t| t <= 0.0) {
         return Err(CovarianceError::AllTracesZero);
     }
@@ -698,96 +624,17 @@ fn check_rank(m: &Matrix3<f64>) -> Result<(), CovarianceError> {
 /// The largest eigenvalue of a symmetric matrix and its unit eigenvector, signed so that the
 /// largest-magnitude component is positive (the first such component on a tie).
 fn principal_eigenpair(a: &Matrix3<f64>) -> (Vector3<f64>, f64) {
-    let (values, vectors) = symmetric_eigen(a);
-    let k = values.imax();
-    let mut axis = vectors.column(k).into_owned();
-    let big = axis.iamax();
-    if axis.get(big).is_some_and(|&x| x < 0.0) {
-        axis = -axis;
-    }
-    (axis, values.get(k).copied().unwrap_or(0.0))
-}
-
-/// The smallest and largest eigenvalues of a symmetric 3×3 matrix with max|aᵢⱼ| ≤ 1, in closed
-/// form (Smith 1961, the trigonometric solution of the characteristic cubic):
-///
-/// ```text
-/// q = tr A / 3,   p = √(‖A − qI‖_F² / 6),   r = det((A − qI)/p) / 2 ∈ [−1, 1]
-/// φ = atan2(√(1 − r²), r) / 3,   λmax = q + 2p cos φ,   λmin = q + 2p cos(φ + 2π/3)
-/// ```
-///
-/// Accurate to a few ε for separated eigenvalues and to about √ε when two coincide (r → ±1),
-/// far inside the 1e-3 of [`PSD_RELATIVE_TOLERANCE`] it is compared with; about ten times
-/// cheaper than [`symmetric_eigen`], which matters with three covariances per frame.
-fn extreme_eigenvalues(a: &Matrix3<f64>) -> (f64, f64) {
-    let q = a.trace() / 3.0;
-    let b = a - Matrix3::identity() * q;
-    let p2 = b.norm_squared() / 6.0;
-    if p2 == 0.0 {
-        return (q, q);
-    }
-    let p = p2.sqrt();
-    let r = ((b / p).determinant() / 2.0).clamp(-1.0, 1.0);
-    let phi = ((1.0 - r) * (1.0 + r)).sqrt().atan2(r) / 3.0;
-    let lambda_max = q + 2.0 * p * phi.cos();
-    let lambda_min = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
-    (lambda_min, lambda_max)
-}
-
-/// Eigenvalues and eigenvectors (columns, same order) of a symmetric 3×3 matrix by cyclic
-/// Jacobi rotations, on the matrix scaled to unit max-norm. Jacobi always converges, is
-/// accurate to ε‖A‖ and returns an orthonormal basis even for repeated eigenvalues.
-fn symmetric_eigen(a: &Matrix3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
-    let scale = a.amax();
-    if scale == 0.0 || !scale.is_finite() {
-        return (Vector3::zeros(), Matrix3::identity());
-    }
-    let mut m = a / scale;
-    let mut vectors = Matrix3::identity();
-    let norm2 = m.norm_squared();
-    for _ in 0..JACOBI_MAX_SWEEPS {
-        let off2 = m[(0, 1)].powi(2) + m[(0, 2)].powi(2) + m[(1, 2)].powi(2);
-        if off2 <= JACOBI_RELATIVE_TOLERANCE * JACOBI_RELATIVE_TOLERANCE * norm2 {
-            break;
-        }
-        // (p, q) is the entry to annihilate, r the remaining index.
-        for (p, q, r) in [(0, 1, 2), (0, 2, 1), (1, 2, 0)] {
-            let apq = m[(p, q)];
-            if apq == 0.0 {
-                continue;
-            }
-            // Rotation J (Jpp = Jqq = c, Jpq = s, Jqp = −s) with (JᵀMJ)pq = 0: cot 2φ = θ and
-            // t = tan φ the smaller root of t² + 2θt − 1 = 0 (Golub & Van Loan, sym.schur2);
-            // only rows and columns p, q change, updated in place.
-            let theta = (m[(q, q)] - m[(p, p)]) / (2.0 * apq);
-            let t = theta.signum() / (theta.abs() + theta.hypot(1.0));
-            let c = 1.0 / t.hypot(1.0);
-            let s = t * c;
-            let (arp, arq) = (m[(r, p)], m[(r, q)]);
-            let new_rp = c * arp - s * arq;
-            let new_rq = s * arp + c * arq;
-            m[(p, p)] -= t * apq;
-            m[(q, q)] += t * apq;
-            m[(p, q)] = 0.0;
-            m[(q, p)] = 0.0;
-            m[(r, p)] = new_rp;
-            m[(p, r)] = new_rp;
-            m[(r, q)] = new_rq;
-            m[(q, r)] = new_rq;
-            for k in 0..3 {
-                let (vkp, vkq) = (vectors[(k, p)], vectors[(k, q)]);
-                vectors[(k, p)] = c * vkp - s * vkq;
-                vectors[(k, q)] = s * vkp + c * vkq;
-            }
-        }
-    }
-    (m.diagonal() * scale, vectors)
+    let (values, vectors) = symmetric_eigen(a); // descending: column 0 is the largest
+    (canonical_sign(&vectors.column(0).into_owned()), values.x)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{Rng, SeedableRng};
+    use crate::geometry::testing::{
+        at, gaussian_vector, matrix, random_rotation, reference, rng, rotation_vector, vector,
+    };
+    use rand::Rng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, StandardNormal};
 
@@ -828,32 +675,8 @@ mod tests {
         })
     }
 
-    fn json_matrix(v: &serde_json::Value) -> Matrix3<f64> {
-        Matrix3::from_fn(|i, j| v[i][j].as_f64().expect("number"))
-    }
-
-    fn json_vector(v: &serde_json::Value) -> Vector3<f64> {
-        Vector3::from_fn(|i, _| v[i].as_f64().expect("number"))
-    }
-
     fn relative_difference(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
         (a - b).amax() / b.amax()
-    }
-
-    fn random_rotation(rng: &mut ChaCha8Rng) -> Matrix3<f64> {
-        let q = nalgebra::Quaternion::new(
-            StandardNormal.sample(rng),
-            StandardNormal.sample(rng),
-            StandardNormal.sample(rng),
-            StandardNormal.sample(rng),
-        );
-        nalgebra::UnitQuaternion::from_quaternion(q)
-            .to_rotation_matrix()
-            .into_inner()
-    }
-
-    fn gaussian_vector(rng: &mut ChaCha8Rng) -> Vector3<f64> {
-        Vector3::from_fn(|_, _| StandardNormal.sample(rng))
     }
 
     /// A random full-rank, anisotropic covariance with tr V = sigma².
@@ -870,52 +693,19 @@ mod tests {
         cols.map(|c| c + gaussian_vector(rng) * noise)
     }
 
-    /// The rotation vector of a rotation matrix (angle < π), by atan2.
-    fn rotation_vector(d: &Matrix3<f64>) -> Vector3<f64> {
-        let v = Vector3::new(
-            d[(2, 1)] - d[(1, 2)],
-            d[(0, 2)] - d[(2, 0)],
-            d[(1, 0)] - d[(0, 1)],
-        ) * 0.5;
-        let s = v.norm();
-        if s == 0.0 {
-            return Vector3::zeros();
-        }
-        let angle = s.atan2((d.trace() - 1.0) * 0.5);
-        v * (angle / s)
-    }
-
-    fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
-        a.cross_matrix()
-    }
-
-    /// First-order covariance of the rotation of the N-point fit of source = e₁, e₂, e₃ to
-    /// target = m₁, m₂, m₃ (pure rotation, no translation), by Gauss–Newton at the fitted R:
+    /// First-order covariance of the rotation of the fit of source = e₁, e₂, e₃ to target =
+    /// m₁, m₂, m₃ (pure rotation, no translation) by the implicit-function theorem on the
+    /// stationarity condition of Σ Wᵢ ‖mᵢ − exp([θ]×) R eᵢ‖², at the fitted R:
     ///
     /// ```text
-    /// Δl = A⁻¹ Σ Wᵢ rᵢ × Δmᵢ,   A = Σ Wᵢ (‖rᵢ‖² I − rᵢ rᵢᵀ),   rᵢ = R eᵢ
-    /// V  = A⁻¹ (Σ Wᵢ² [rᵢ]× V[mᵢ] [rᵢ]×ᵀ) A⁻¹
+    /// Δl = H⁻¹ Σ Wᵢ rᵢ × Δmᵢ,   H = Σ Wᵢ ((mᵢ·rᵢ) I − sym(mᵢ rᵢᵀ)),   rᵢ = R eᵢ
+    /// V  = H⁻¹ (Σ Wᵢ² [rᵢ]× V[mᵢ] [rᵢ]×ᵀ) H⁻¹
     /// ```
     ///
-    /// Weights of any positive scale (V does not depend on it). Written without eqs 61–64.
-    fn gauss_newton_covariance(
-        r: &Matrix3<f64>,
-        w: &[f64; 3],
-        v: &[Matrix3<f64>; 3],
-    ) -> Matrix3<f64> {
-        let mut a = Matrix3::zeros();
-        let mut b = Matrix3::zeros();
-        for i in 0..3 {
-            let ri = r * Vector3::ith(i, 1.0);
-            a += (Matrix3::identity() * ri.norm_squared() - ri * ri.transpose()) * w[i];
-            b += skew(&ri) * v[i] * skew(&ri).transpose() * (w[i] * w[i]);
-        }
-        let a_inv = a.try_inverse().expect("A is invertible");
-        a_inv * b * a_inv
-    }
-
-    /// The same, with the exact Hessian of Σ Wᵢ ‖mᵢ − exp([θ]×) R eᵢ‖² at the noisy optimum
-    /// (which has mᵢ where Gauss–Newton has rᵢ): H/2 = Σ Wᵢ ((mᵢ·rᵢ) I − sym(mᵢ rᵢᵀ)).
+    /// With the exact Hessian H/2 this is exact to first order at a noisy optimum; with mᵢ
+    /// replaced by rᵢ it is Gauss–Newton, H = Σ Wᵢ (‖rᵢ‖² I − rᵢ rᵢᵀ) (see
+    /// [`gauss_newton_covariance`]). Weights of any positive scale (V does not depend on it).
+    /// Written without eqs 61–64.
     fn exact_hessian_covariance(
         r: &Matrix3<f64>,
         m: &[Vector3<f64>; 3],
@@ -928,10 +718,20 @@ mod tests {
             let ri = r * Vector3::ith(i, 1.0);
             let mr = m[i] * ri.transpose();
             h += (Matrix3::identity() * m[i].dot(&ri) - (mr + mr.transpose()) * 0.5) * w[i];
-            b += skew(&ri) * v[i] * skew(&ri).transpose() * (w[i] * w[i]);
+            b += ri.cross_matrix() * v[i] * ri.cross_matrix().transpose() * (w[i] * w[i]);
         }
         let h_inv = h.try_inverse().expect("H is invertible");
         h_inv * b * h_inv
+    }
+
+    /// The Gauss–Newton covariance of the same fit: [`exact_hessian_covariance`] with mᵢ = rᵢ,
+    /// i.e. linearised about a noise-free frame, as Lemma 3 is.
+    fn gauss_newton_covariance(
+        r: &Matrix3<f64>,
+        w: &[f64; 3],
+        v: &[Matrix3<f64>; 3],
+    ) -> Matrix3<f64> {
+        exact_hessian_covariance(r, &columns(r), w, v)
     }
 
     /// Eq 64 written out literally as the paper prints it, triple sum and 1 − Wᵢ.
@@ -977,21 +777,20 @@ mod tests {
 
     #[test]
     fn every_reference_frame_is_reproduced_to_rounding() {
-        let data: serde_json::Value =
-            serde_json::from_str(include_str!("../../tests/data/covariance.json")).expect("json");
+        let data = reference(include_str!("../../tests/data/covariance.json"));
         let frames = data["frames"].as_array().expect("frames");
         assert_eq!(frames.len(), 4);
         for frame in frames {
             let label = frame["label"].as_str().expect("label");
-            let vectors = [0, 1, 2].map(|i| json_vector(&frame["vectors"][i]));
-            let covariances = [0, 1, 2].map(|i| json_matrix(&frame["covariances"][i]));
+            let vectors = [0, 1, 2].map(|i| vector(&frame["vectors"][i]));
+            let covariances = [0, 1, 2].map(|i| matrix(&frame["covariances"][i]));
             let weights = frame["weights"]
                 .as_array()
                 .map(|w| [0, 1, 2].map(|i| w[i].as_f64().expect("weight")));
             let out = solve(&vectors, &covariances, weights).expect(label);
             let e = &frame["expected"];
             assert!(
-                (out.rotation - json_matrix(&e["rotation"])).amax() < 1e-12,
+                (out.rotation - matrix(&e["rotation"])).amax() < 1e-12,
                 "{label}"
             );
             for (got, want) in out.weights.iter().zip(e["weights"].as_array().expect("w")) {
@@ -1001,7 +800,7 @@ mod tests {
                     "{label}: {got} vs {want}"
                 );
             }
-            let v = json_matrix(&e["covariance"]);
+            let v = matrix(&e["covariance"]);
             assert!(relative_difference(&out.covariance, &v) < 1e-10, "{label}");
             let rel = |got: f64, key: &str| {
                 let want = e[key].as_f64().expect("number");
@@ -1029,15 +828,22 @@ mod tests {
         let ratio = eig.min() / eig.max();
         assert!((-8e-5..-6e-5).contains(&ratio), "{ratio:e}");
         assert!(checked_covariances(&covariances).is_ok());
-        // A matrix twice as far below zero as the tolerance allows is rejected.
-        let bad = Matrix3::from_diagonal(&Vector3::new(1.0, 0.5, -2.0 * PSD_RELATIVE_TOLERANCE));
+        // A matrix 1.8 times as far below zero as the tolerance allows (λmin = −2τ with
+        // ‖V‖_F ≈ 1.12) is rejected.
+        let bad = Matrix3::from_diagonal(&Vector3::new(1.0, 0.5, -2.0 * COVARIANCE_RTOL));
         let err = solve(&vectors, &[covariances[0], covariances[1], bad], None).unwrap_err();
         assert!(matches!(
             err,
             CovarianceError::NotPositiveSemidefinite { index: 2, min_eigenvalue, max_eigenvalue }
                 if (min_eigenvalue + 2e-3).abs() < 1e-15 && (max_eigenvalue - 1.0).abs() < 1e-15
         ));
-        assert_eq!(err.pointer(), "/covariances/2");
+        assert_eq!(err.location(), Location::new(FrameField::Covariances).at(2));
+        let message = err.to_string();
+        assert!(
+            message.starts_with("covariance 2 is not positive semi-definite: eigenvalue -")
+                && message.contains("is below -1e-3 times its Frobenius norm (largest eigenvalue"),
+            "{message}"
+        );
         // Just inside the tolerance: accepted, and the square roots stay finite.
         let edge = Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, -0.9e-7));
         let out = solve(&vectors, &[edge, edge, edge], None).expect("within tolerance");
@@ -1047,7 +853,7 @@ mod tests {
     #[test]
     fn monte_carlo_replicas_agree_with_theorem_5() {
         const REPLICAS: usize = 20_000;
-        let mut rng = ChaCha8Rng::seed_from_u64(0x5eed_0005);
+        let mut rng = rng(0x5eed_0005);
         let mut axes_checked = 0;
         for frame in 0..6 {
             let r_true = random_rotation(&mut rng);
@@ -1114,7 +920,7 @@ mod tests {
 
     #[test]
     fn eq_64_equals_the_gauss_newton_covariance_of_the_identity_frame_fit() {
-        let mut rng = ChaCha8Rng::seed_from_u64(64);
+        let mut rng = rng(64);
         let mut worst: f64 = 0.0;
         for case in 0..5_000 {
             let vectors = noisy_frame(&mut rng, 0.05);
@@ -1149,7 +955,7 @@ mod tests {
 
     #[test]
     fn the_exact_hessian_covariance_agrees_with_eq_64_only_to_first_order_in_the_noise() {
-        let mut rng = ChaCha8Rng::seed_from_u64(65);
+        let mut rng = rng(65);
         for _ in 0..200 {
             let r = random_rotation(&mut rng);
             let directions = [0, 1, 2].map(|_| gaussian_vector(&mut rng));
@@ -1173,7 +979,7 @@ mod tests {
     #[test]
     fn lemma_3_predicts_the_refit_of_an_orthonormal_frame_to_first_order() {
         const STEP: f64 = 1e-6;
-        let mut rng = ChaCha8Rng::seed_from_u64(55);
+        let mut rng = rng(55);
         for case in 0..1_000 {
             let m = columns(&random_rotation(&mut rng));
             let covariances = [0, 1, 2].map(|_| random_covariance(&mut rng, 0.01));
@@ -1194,7 +1000,7 @@ mod tests {
         // Lemma 3 linearises about mᵢ = rᵢ; 0.05 rad away from that its prediction is off by a few
         // per cent, while the implicit-function derivative with the exact Hessian stays exact.
         const STEP: f64 = 1e-6;
-        let mut rng = ChaCha8Rng::seed_from_u64(56);
+        let mut rng = rng(56);
         let m = noisy_frame(&mut rng, 0.05);
         let covariances = [0, 1, 2].map(|_| random_covariance(&mut rng, 0.01));
         let base = solve(&m, &covariances, None).expect("valid");
@@ -1219,7 +1025,7 @@ mod tests {
 
     #[test]
     fn the_principal_axis_is_a_unit_eigenvector_of_the_largest_eigenvalue() {
-        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut rng = rng(7);
         for _ in 0..2_000 {
             let vectors = noisy_frame(&mut rng, 0.02);
             let covariances = [0, 1, 2].map(|_| random_covariance(&mut rng, 0.01));
@@ -1239,52 +1045,8 @@ mod tests {
     }
 
     #[test]
-    fn both_eigen_solvers_agree_with_nalgebra_on_random_and_repeated_spectra() {
-        let mut rng = ChaCha8Rng::seed_from_u64(11);
-        let mut cases: Vec<Matrix3<f64>> = (0..5_000)
-            .map(|_| {
-                let a: Matrix3<f64> = Matrix3::from_fn(|_, _| StandardNormal.sample(&mut rng));
-                a + a.transpose()
-            })
-            .collect();
-        let q = random_rotation(&mut rng);
-        for spectrum in [
-            [2.0, 2.0, -1.0],
-            [1.0, 0.5, 0.0],
-            [1.0, 1.0, 1e-12],
-            [1.0, 1.0 + 1e-9, -3.0],
-            [1.0, -7e-5, 0.3],
-        ] {
-            let d = Matrix3::from_diagonal(&Vector3::from(spectrum));
-            cases.push(q * d * q.transpose());
-        }
-        cases.push(Matrix3::identity() * 3e-300);
-        cases.push(Matrix3::identity() * 1e300);
-        cases.push(Matrix3::zeros());
-        for a in cases {
-            let (values, vectors) = symmetric_eigen(&a);
-            let scale = a.amax().max(f64::MIN_POSITIVE);
-            assert!((vectors.transpose() * vectors - Matrix3::identity()).amax() < 1e-14);
-            let rebuilt = vectors * Matrix3::from_diagonal(&values) * vectors.transpose();
-            assert!((rebuilt - a).amax() <= 1e-14 * scale, "{a}");
-            let mut ours = [values[0], values[1], values[2]];
-            let theirs = a.symmetric_eigenvalues();
-            let mut theirs = [theirs[0], theirs[1], theirs[2]];
-            ours.sort_by(f64::total_cmp);
-            theirs.sort_by(f64::total_cmp);
-            for (x, y) in ours.iter().zip(theirs) {
-                assert!((x - y).abs() <= 1e-14 * scale);
-            }
-            // The closed form used for the PSD check, on the matrix scaled to max 1.
-            let (lo, hi) = extreme_eigenvalues(&(a / scale));
-            assert!((lo - theirs[0] / scale).abs() < 1e-7, "{a}");
-            assert!((hi - theirs[2] / scale).abs() < 1e-7, "{a}");
-        }
-    }
-
-    #[test]
     fn an_orthonormal_frame_is_its_own_fit_with_zero_discrepancies() {
-        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut rng = rng(3);
         for _ in 0..1_000 {
             let r = random_rotation(&mut rng);
             let covariances = [0, 1, 2].map(|_| random_covariance(&mut rng, 0.01));
@@ -1397,19 +1159,19 @@ mod tests {
         nan_entry[(0, 2)] = f64::INFINITY;
         let mut asymmetric = covariances[0];
         asymmetric[(1, 2)] *= 1.01;
-        let cases: Vec<(CovarianceError, CovarianceError, &str)> = vec![
+        let cases: Vec<(CovarianceError, CovarianceError, Location<FrameField>)> = vec![
             (
                 with_vector(2, Vector3::new(0.0, f64::NAN, 1.0)),
                 CovarianceError::NonFiniteVector {
                     index: 2,
                     component: 1,
                 },
-                "/vectors/2/1",
+                at(FrameField::Vectors, &[2, 1]),
             ),
             (
                 with_vector(1, Vector3::zeros()),
                 CovarianceError::ZeroVector { index: 1 },
-                "/vectors/1",
+                at(FrameField::Vectors, &[1]),
             ),
             (
                 solve(
@@ -1419,7 +1181,7 @@ mod tests {
                 )
                 .unwrap_err(),
                 CovarianceError::DegenerateFrame,
-                "/vectors",
+                at(FrameField::Vectors, &[]),
             ),
             (
                 with_covariance(1, nan_entry),
@@ -1428,32 +1190,32 @@ mod tests {
                     row: 0,
                     col: 2,
                 },
-                "/covariances/1/0/2",
+                at(FrameField::Covariances, &[1, 0, 2]),
             ),
             (
                 with_covariance(0, Matrix3::zeros()),
                 CovarianceError::ZeroTrace { index: 0 },
-                "/covariances/0",
+                at(FrameField::Covariances, &[0]),
             ),
             (
                 solve(&vectors, &[Matrix3::zeros(); 3], None).unwrap_err(),
                 CovarianceError::AllTracesZero,
-                "/covariances",
+                at(FrameField::Covariances, &[]),
             ),
             (
                 with_weights([1.0, f64::NAN, 1.0]),
                 CovarianceError::NonFiniteWeight { index: 1 },
-                "/weights/1",
+                at(FrameField::Weights, &[1]),
             ),
             (
                 with_weights([1.0, 1.0, -0.5]),
                 CovarianceError::NegativeWeight { index: 2 },
-                "/weights/2",
+                at(FrameField::Weights, &[2]),
             ),
             (
                 with_weights([0.0, 0.0, 0.0]),
                 CovarianceError::AllWeightsZero,
-                "/weights",
+                at(FrameField::Weights, &[]),
             ),
             (
                 with_weights([0.0, 3.0, 0.0]),
@@ -1461,7 +1223,7 @@ mod tests {
                     first: 0,
                     second: 2,
                 },
-                "/weights/2",
+                at(FrameField::Weights, &[2]),
             ),
             (
                 with_weights([1e300, 1e-300, 0.0]),
@@ -1469,14 +1231,12 @@ mod tests {
                     first: 1,
                     second: 2,
                 },
-                "/weights/2",
+                at(FrameField::Weights, &[2]),
             ),
         ];
-        for (got, want, pointer) in cases {
+        for (got, want, location) in cases {
             assert_eq!(got, want);
-            assert_eq!(got.pointer(), pointer);
-            assert!(pointer.starts_with(&format!("/{}", got.field())));
-            assert!(!got.to_string().is_empty());
+            assert_eq!(got.location(), location, "{got:?}");
         }
         // Two parallel vectors and a zero weight on the third are degenerate as well,
         let parallel = [vectors[0], vectors[0], vectors[2]];
@@ -1493,8 +1253,7 @@ mod tests {
             CovarianceError::AsymmetricCovariance { index: 0, row: 1, col: 2, relative_asymmetry }
                 if (relative_asymmetry - 0.01 * 5.857 / 9.070).abs() < 1e-12
         ));
-        assert_eq!(asym.pointer(), "/covariances/0/1/2");
-        assert_eq!(asym.index(), Some(0));
+        assert_eq!(asym.location(), at(FrameField::Covariances, &[0, 1, 2]));
         // An asymmetry at the printing level of the paper (one unit in the 3rd decimal) passes.
         let mut printed = covariances[2];
         printed[(0, 1)] += 0.001e-5;
@@ -1511,25 +1270,93 @@ mod tests {
     }
 
     #[test]
+    fn every_error_says_what_is_wrong_and_with_which_entry() {
+        use CovarianceError as E;
+        let messages = [
+            (
+                E::NonFiniteVector {
+                    index: 2,
+                    component: 1,
+                },
+                "vector 2 has a non-finite component 1",
+            ),
+            (
+                E::ZeroVector { index: 1 },
+                "vector 1 is zero: it has no direction",
+            ),
+            (
+                E::NonFiniteCovariance {
+                    index: 1,
+                    row: 0,
+                    col: 2,
+                },
+                "covariance 1 has a non-finite entry at row 0, column 2",
+            ),
+            (
+                E::AsymmetricCovariance {
+                    index: 0,
+                    row: 1,
+                    col: 2,
+                    relative_asymmetry: 0.5,
+                },
+                "covariance 0 is not symmetric: entries (1, 2) and (2, 1) differ by 5e-1 of its \
+                 largest entry (tolerance 1e-3)",
+            ),
+            (
+                E::AllTracesZero,
+                "all covariances are zero, so the default weights 1/tr V are undefined",
+            ),
+            (
+                E::ZeroTrace { index: 0 },
+                "covariance 0 is zero (or negligible against the others): its default weight \
+                 1/tr V is unbounded and the other two weights vanish",
+            ),
+            (E::NonFiniteWeight { index: 1 }, "weight 1 is not finite"),
+            (E::NegativeWeight { index: 2 }, "weight 2 is negative"),
+            (E::AllWeightsZero, "all weights are zero"),
+            (
+                E::TwoZeroWeights {
+                    first: 0,
+                    second: 2,
+                },
+                "weights 0 and 2 are both zero (or negligible): the fit's linearisation is \
+                 singular (1 - W = 0 for the third)",
+            ),
+            (
+                E::DegenerateFrame,
+                "the weighted vectors W·m span only one direction (within rounding): the \
+                 rotation about it is not determined",
+            ),
+        ];
+        for (error, message) in messages {
+            assert_eq!(error.to_string(), message);
+        }
+    }
+
+    #[test]
     fn lists_of_the_wrong_length_are_rejected_by_from_slices() {
         let (vectors, covariances) = paper_example();
         let e = FrameProblem::from_slices(&vectors[..2], &covariances, None).unwrap_err();
         assert_eq!(
             e,
             CovarianceError::WrongCount {
-                field: "vectors",
+                field: FrameField::Vectors,
                 found: 2
             }
         );
-        assert_eq!(e.pointer(), "/vectors");
+        assert_eq!(e.location(), at(FrameField::Vectors, &[]));
+        assert_eq!(
+            e.to_string(),
+            "vectors must have exactly 3 entries, found 2"
+        );
         let four = [covariances[0]; 4];
         let e = FrameProblem::from_slices(&vectors, &four, None).unwrap_err();
-        assert_eq!((e.field(), e.index()), ("covariances", None));
+        assert_eq!(e.location(), at(FrameField::Covariances, &[]));
         let e = FrameProblem::from_slices(&vectors, &covariances, Some(&[1.0])).unwrap_err();
         assert_eq!(
             e,
             CovarianceError::WrongCount {
-                field: "weights",
+                field: FrameField::Weights,
                 found: 1
             }
         );

@@ -48,13 +48,15 @@ pub enum Metric {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct UnknownMetric(pub String);
 
+/// "unknown metric "x": expected one of euler, …, geodesic, their aliases phi1…phi6, or "all"",
+/// the names listed from [`Metric::ALL`].
 impl fmt::Display for UnknownMetric {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "unknown metric {:?}: expected one of euler, quaternion_difference, quaternion_angle, quaternion_inner, frobenius, geodesic, their aliases phi1…phi6, or \"all\"",
-            self.0
-        )
+        write!(f, "unknown metric {:?}: expected one of ", self.0)?;
+        for metric in Metric::ALL {
+            write!(f, "{}, ", metric.name())?;
+        }
+        f.write_str("their aliases phi1…phi6, or \"all\"")
     }
 }
 
@@ -65,7 +67,7 @@ impl std::error::Error for UnknownMetric {}
 pub struct MetricInfo {
     /// The metric.
     pub metric: Metric,
-    /// Its name in requests and responses.
+    /// Its name ([`Metric::name`]).
     pub name: &'static str,
     /// Its alias (`phi1` … `phi6`).
     pub alias: &'static str,
@@ -115,7 +117,7 @@ impl Metric {
         Metric::Geodesic,
     ];
 
-    /// Parses a name or an alias (case-sensitive, as in the contract).
+    /// Parses a name or an alias (case-sensitive).
     ///
     /// # Errors
     /// [`UnknownMetric`] for anything else.
@@ -126,7 +128,7 @@ impl Metric {
             .ok_or_else(|| UnknownMetric(s.to_owned()))
     }
 
-    /// The name used in requests and responses.
+    /// The metric's name (`quaternion_angle`, …).
     pub fn name(self) -> &'static str {
         match self {
             Metric::Euler => "euler",
@@ -391,28 +393,16 @@ pub(crate) fn pairs_map<T, U, R: Copy, F: Fn(&T, &U) -> R>(
 /// kernel loop is compiled for one metric (no per-item `match`); Φ1 fills `$out` with NaN.
 macro_rules! for_quaternion_metric {
     ($metric:expr, $out:expr, |$m:ident| $body:expr) => {
+        for_quaternion_metric!(@each $metric, $out, $m, $body;
+            QuaternionDifference QuaternionAngle QuaternionInner Frobenius Geodesic)
+    };
+    (@each $metric:expr, $out:expr, $m:ident, $body:expr; $($variant:ident)*) => {
         match $metric {
             Metric::Euler => $out.fill(f64::NAN),
-            Metric::QuaternionDifference => {
-                let $m = Metric::QuaternionDifference;
+            $(Metric::$variant => {
+                let $m = Metric::$variant;
                 $body
-            }
-            Metric::QuaternionAngle => {
-                let $m = Metric::QuaternionAngle;
-                $body
-            }
-            Metric::QuaternionInner => {
-                let $m = Metric::QuaternionInner;
-                $body
-            }
-            Metric::Frobenius => {
-                let $m = Metric::Frobenius;
-                $body
-            }
-            Metric::Geodesic => {
-                let $m = Metric::Geodesic;
-                $body
-            }
+            })*
         }
     };
 }
@@ -464,9 +454,13 @@ fn metric_from_chords_into_generic(
     scale: f64,
     out: &mut [f64],
 ) {
-    for_quaternion_metric!(metric, out, |m| for (o, [d2, s2]) in out.iter_mut().zip(chords) {
-        *o = m.from_chords(*d2, *s2) * scale;
-    });
+    for_quaternion_metric!(
+        metric,
+        out,
+        |m| for (o, [d2, s2]) in out.iter_mut().zip(chords) {
+            *o = m.from_chords(*d2, *s2) * scale;
+        }
+    );
 }
 
 multiversion! {
@@ -836,10 +830,59 @@ mod tests {
             assert_eq!(Metric::parse(m.alias()), Ok(m));
             let info = m.info();
             assert!(info.equation.starts_with("eq "));
-            assert!(!info.cost.is_empty());
             assert_eq!(info.unit == "radian", m.is_angle());
         }
-        assert!(Metric::parse("geodesic_distance").is_err());
+        // Huynh Table 1, the operation counts and ranges as printed (Φ1 is not in the table).
+        let table_1: [(Metric, f64, &[&str]); 5] = [
+            (
+                Metric::QuaternionDifference,
+                2f64.sqrt(),
+                &["8 multiplications", "1 comparison"],
+            ),
+            (
+                Metric::QuaternionAngle,
+                FRAC_PI_2,
+                &["4 multiplications", "1 arccos", "1 comparison"],
+            ),
+            (
+                Metric::QuaternionInner,
+                1.0,
+                &["4 multiplications", "1 comparison"],
+            ),
+            (
+                Metric::Frobenius,
+                2.0 * 2f64.sqrt(),
+                &[
+                    "36 multiplications, 1 square root (matrices)",
+                    "7 multiplications, 1 square root (quaternions, eq 27)",
+                ],
+            ),
+            (
+                Metric::Geodesic,
+                PI,
+                &[
+                    "30 multiplications, 1 square root, 1 arccos (matrices)",
+                    "4 multiplications, 1 arccos, 1 comparison (quaternions, as Φ3)",
+                ],
+            ),
+        ];
+        for (metric, range_max, cost) in table_1 {
+            let info = metric.info();
+            assert_eq!(
+                (info.range_min, info.range_max),
+                (0.0, range_max),
+                "{metric:?}"
+            );
+            assert_eq!(info.cost, cost, "{metric:?}");
+        }
+        assert!(Metric::Euler.info().cost[0].starts_with("not in Table 1"));
+        let unknown = Metric::parse("geodesic_distance").unwrap_err();
+        assert_eq!(
+            unknown.to_string(),
+            "unknown metric \"geodesic_distance\": expected one of euler, quaternion_difference, \
+             quaternion_angle, quaternion_inner, frobenius, geodesic, their aliases phi1…phi6, or \
+             \"all\""
+        );
         // Huynh §4.1: Φ2, Φ3, Φ5, Φ6 are boundedly equivalent; Φ4 to none.
         assert!(
             Metric::QuaternionInner

@@ -4,7 +4,7 @@
 //! Rotation Fitting*, IEEE TPAMI 16(5), 1994, §III–IV (Theorem 4, Corollaries 1–3, Props. 1–4,
 //! Problems 4–6, eqs 22–47).
 //!
-//! # Convention (Kanatani's, as in the HTTP contract)
+//! # Convention (Kanatani's)
 //!
 //! The second camera is at h, rotated by R, in the first camera's frame. A scene point seen along
 //! x̃ = (x, y, 1) from the first camera and x̃′ from the second satisfies
@@ -63,8 +63,10 @@
 //!   √λ₃ would lose half the digits. The fast path certifies itself (h is an eigenvector to
 //!   rounding, its eigenvalue is well below σ₂², and σ₂/σ₁ is not small); otherwise
 //! * the general path: a full SVD of G (h = the left singular vector of the smallest singular
-//!   value, i.e. the eigenvector of G Gᵀ, without squaring the condition number) and
-//!   R̃ = [`crate::geometry::fit::nearest_rotation`]`(P_h G)`. The tests check both paths agree.
+//!   value, i.e. the eigenvector of G Gᵀ, without squaring the condition number; the one-sided
+//!   Jacobi SVD of [`crate::geometry::linalg::svd3`], which returns the singular values sorted)
+//!   and R̃ = [`crate::geometry::fit::nearest_rotation`]`(P_h G)`. The tests check both paths
+//!   agree.
 //!
 //! The order of the two solutions is canonical: the first has the largest-magnitude component of
 //! h positive (the first such component on an exact tie), so it depends neither on the SVD's sign
@@ -90,9 +92,13 @@ use std::fmt;
 use nalgebra::{Matrix3, Vector3};
 
 use crate::geometry::fit::nearest_rotation;
+use crate::geometry::linalg::{any_perpendicular, canonical_sign, svd3};
+use crate::geometry::location::Location;
 
-/// Default of the `tolerance` option (the HTTP contract's default): the largest accepted
-/// |det G|, |‖G‖_F − √2| and |‖G Gᵀ‖_F − √2| for `decomposable`.
+/// Default of [`EssentialOptions::tolerance`]: the largest accepted |det G|, |‖G‖_F − √2| and
+/// |‖G Gᵀ‖_F − √2| for `decomposable`. 1e-6 passes an exact h × R written to 7 significant
+/// digits or computed in single precision (errors ≲ 1e-7 per entry) and fails any visibly noisy
+/// matrix.
 pub const DEFAULT_TOLERANCE: f64 = 1e-6;
 
 /// Rayleigh-quotient steps of the fast path. The start is off by about σ₃/σ₂ and each step cubes
@@ -125,15 +131,30 @@ const MIN_PARALLAX_SINE: f64 = 1e-12;
 /// Normalised image coordinates (x, y) of one point; x̃ = (x, y, 1).
 pub type ImagePoint = [f64; 2];
 
-/// Field name of the matrix in errors (`"matrix"`; in a batch the HTTP layer points into
-/// `"matrices"/k` instead).
-pub const FIELD_MATRIX: &str = "matrix";
-/// Field name of the first view's points (a member of `"correspondences"`).
-pub const FIELD_POINTS: &str = "points";
-/// Field name of the second view's points (a member of `"correspondences"`).
-pub const FIELD_POINTS_PRIME: &str = "points_prime";
-/// Field name of the tolerance option.
-pub const FIELD_TOLERANCE: &str = "tolerance";
+/// The input of a decomposition an error is about: the matrix G, one of the two point lists of
+/// [`validate_correspondences`], or [`EssentialOptions::tolerance`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum EssentialField {
+    /// The matrix G (indices: row, column).
+    Matrix,
+    /// The first view's points x̃ (indices: point, coordinate).
+    Points,
+    /// The second view's points x̃′ (indices: point, coordinate).
+    PointsPrime,
+    /// The decomposability tolerance.
+    Tolerance,
+}
+
+impl fmt::Display for EssentialField {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            EssentialField::Matrix => "matrix",
+            EssentialField::Points => "points",
+            EssentialField::PointsPrime => "points_prime",
+            EssentialField::Tolerance => "tolerance",
+        })
+    }
+}
 
 /// Options of [`decompose_essential`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -220,49 +241,35 @@ impl<'a> Correspondences<'a> {
     }
 }
 
-/// Why a matrix, its options or its correspondences cannot be decomposed. Each variant names the
-/// request field it is about ([`FIELD_MATRIX`], [`FIELD_POINTS`], [`FIELD_POINTS_PRIME`],
-/// [`FIELD_TOLERANCE`]) and the index within it, so that the caller can build a JSON pointer such
-/// as `/matrices/3/1/2` or `/correspondences/points/7/1`.
+/// Why a matrix, its options or its correspondences cannot be decomposed.
+/// [`EssentialError::location`] names the input ([`EssentialField`]) and the entry or point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum EssentialError {
     /// Every entry of the matrix is zero: it has no axis and cannot be normalised.
-    ZeroMatrix {
-        /// [`FIELD_MATRIX`].
-        field: &'static str,
-    },
+    ZeroMatrix,
     /// An entry of the matrix is NaN or infinite.
     NonFiniteEntry {
-        /// [`FIELD_MATRIX`].
-        field: &'static str,
         /// Row of the entry (0-based).
         row: usize,
         /// Column of the entry (0-based).
         col: usize,
     },
-    /// The two point lists have different lengths; the pointer is to `field` at `index`, the
-    /// first correspondence that one list has and the other lacks.
+    /// The two point lists have different lengths; `index` is the first correspondence that the
+    /// second list lacks or has in excess.
     LengthMismatch {
-        /// [`FIELD_POINTS_PRIME`].
-        field: &'static str,
         /// `min(points, points_prime)`.
         index: usize,
-        /// Length of `points`.
+        /// Length of the first view's list.
         points: usize,
-        /// Length of `points_prime`.
+        /// Length of the second view's list.
         points_prime: usize,
     },
     /// No correspondences at all (at least one is needed).
-    NoPoints {
-        /// [`FIELD_POINTS`].
-        field: &'static str,
-        /// Always 0, the index of the missing first point.
-        index: usize,
-    },
+    NoPoints,
     /// A point coordinate is NaN or infinite.
     NonFinitePoint {
-        /// [`FIELD_POINTS`] or [`FIELD_POINTS_PRIME`].
-        field: &'static str,
+        /// [`EssentialField::Points`] or [`EssentialField::PointsPrime`].
+        field: EssentialField,
         /// Index of the point.
         index: usize,
         /// 0 for x, 1 for y.
@@ -270,21 +277,44 @@ pub enum EssentialError {
     },
     /// The tolerance is negative, NaN or infinite.
     InvalidTolerance {
-        /// [`FIELD_TOLERANCE`].
-        field: &'static str,
         /// The rejected value.
         value: f64,
     },
 }
 
+impl EssentialError {
+    /// The input the error is about and the indices of the offending element: (row, column)
+    /// of G; (point, coordinate) of a point list; the point of the second list where the
+    /// lengths part; none for a whole input.
+    #[must_use]
+    pub fn location(&self) -> Location<EssentialField> {
+        match *self {
+            Self::ZeroMatrix => Location::new(EssentialField::Matrix),
+            Self::NonFiniteEntry { row, col } => {
+                Location::new(EssentialField::Matrix).at(row).at(col)
+            }
+            Self::LengthMismatch { index, .. } => {
+                Location::new(EssentialField::PointsPrime).at(index)
+            }
+            Self::NoPoints => Location::new(EssentialField::Points),
+            Self::NonFinitePoint {
+                field,
+                index,
+                coordinate,
+            } => Location::new(field).at(index).at(coordinate),
+            Self::InvalidTolerance { .. } => Location::new(EssentialField::Tolerance),
+        }
+    }
+}
+
 impl fmt::Display for EssentialError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::ZeroMatrix { field } => {
-                write!(f, "{field} is the zero matrix, which has no decomposition")
+        match *self {
+            Self::ZeroMatrix => {
+                write!(f, "matrix is the zero matrix, which has no decomposition")
             }
-            Self::NonFiniteEntry { field, row, col } => {
-                write!(f, "{field} entry ({row}, {col}) is not a finite number")
+            Self::NonFiniteEntry { row, col } => {
+                write!(f, "matrix entry ({row}, {col}) is not a finite number")
             }
             Self::LengthMismatch {
                 points,
@@ -295,7 +325,7 @@ impl fmt::Display for EssentialError {
                 "points has {points} entries but points_prime has {points_prime}: \
                  correspondences must pair up"
             ),
-            Self::NoPoints { .. } => write!(f, "at least one correspondence is needed"),
+            Self::NoPoints => write!(f, "at least one correspondence is needed"),
             Self::NonFinitePoint {
                 field,
                 index,
@@ -304,8 +334,8 @@ impl fmt::Display for EssentialError {
                 f,
                 "{field}[{index}] coordinate {coordinate} is not a finite number"
             ),
-            Self::InvalidTolerance { field, value } => {
-                write!(f, "{field} must be finite and non-negative, got {value}")
+            Self::InvalidTolerance { value } => {
+                write!(f, "tolerance must be finite and non-negative, got {value}")
             }
         }
     }
@@ -340,19 +370,18 @@ pub fn validate_correspondences<'a>(
 ) -> Result<Correspondences<'a>, EssentialError> {
     if points.len() != points_prime.len() {
         return Err(EssentialError::LengthMismatch {
-            field: FIELD_POINTS_PRIME,
             index: points.len().min(points_prime.len()),
             points: points.len(),
             points_prime: points_prime.len(),
         });
     }
     if points.is_empty() {
-        return Err(EssentialError::NoPoints {
-            field: FIELD_POINTS,
-            index: 0,
-        });
+        return Err(EssentialError::NoPoints);
     }
-    for (field, list) in [(FIELD_POINTS, points), (FIELD_POINTS_PRIME, points_prime)] {
+    for (field, list) in [
+        (EssentialField::Points, points),
+        (EssentialField::PointsPrime, points_prime),
+    ] {
         for (index, point) in list.iter().enumerate() {
             if let Some(coordinate) = point.iter().position(|v| !v.is_finite()) {
                 return Err(EssentialError::NonFinitePoint {
@@ -426,7 +455,6 @@ pub fn decompose_essential_validated(
 ) -> Result<Decomposition, EssentialError> {
     if !(options.tolerance.is_finite() && options.tolerance >= 0.0) {
         return Err(EssentialError::InvalidTolerance {
-            field: FIELD_TOLERANCE,
             value: options.tolerance,
         });
     }
@@ -487,11 +515,7 @@ fn largest_entry(g: &Matrix3<f64>) -> Result<f64, EssentialError> {
         for col in 0..3 {
             let v = g[(row, col)];
             if !v.is_finite() {
-                return Err(EssentialError::NonFiniteEntry {
-                    field: FIELD_MATRIX,
-                    row,
-                    col,
-                });
+                return Err(EssentialError::NonFiniteEntry { row, col });
             }
             max_abs = max_abs.max(v.abs());
         }
@@ -499,9 +523,7 @@ fn largest_entry(g: &Matrix3<f64>) -> Result<f64, EssentialError> {
     if max_abs > 0.0 {
         Ok(max_abs)
     } else {
-        Err(EssentialError::ZeroMatrix {
-            field: FIELD_MATRIX,
-        })
+        Err(EssentialError::ZeroMatrix)
     }
 }
 
@@ -544,7 +566,7 @@ fn fast_resolution(w: &Matrix3<f64>, s: &Matrix3<f64>) -> Option<Resolution> {
     }
 
     // The plane ⟂ h: right-handed {a, b, h}, N = (aᵀG; bᵀG), M = N Nᵀ = eig {σ₁², σ₂²}.
-    let a = perpendicular_unit(&h);
+    let a = any_perpendicular(&h);
     let b = h.cross(&a);
     let p = w.tr_mul(&a);
     let q = w.tr_mul(&b);
@@ -583,29 +605,16 @@ fn fast_resolution(w: &Matrix3<f64>, s: &Matrix3<f64>) -> Option<Resolution> {
 
 /// Optimal resolution by a full SVD of `w` and `nearest_rotation(P_h w)`: any finite `w`.
 fn general_resolution(w: &Matrix3<f64>) -> Resolution {
-    let svd = w.svd(true, false);
-    let sv = svd.singular_values;
-    // nalgebra's 3 × 3 SVD is ordered only approximately: sort the values and find the smallest.
-    let mut singular_values = [sv.x, sv.y, sv.z];
-    singular_values.sort_by(|a, b| b.total_cmp(a));
-    let smallest = if sv.x <= sv.y && sv.x <= sv.z {
-        0
-    } else if sv.y <= sv.z {
-        1
-    } else {
-        2
-    };
-    // [Kanatani94 Problem 4, eq 35]: the left singular vectors of G are the eigenvectors of GGᵀ.
-    let h = svd
-        .u
-        .and_then(|u| unit_or_none(&u.column(smallest).into_owned()))
-        .unwrap_or_else(Vector3::z);
+    // [Kanatani94 Problem 4, eq 35]: the left singular vectors of G are the eigenvectors of GGᵀ;
+    // h is the one of the smallest singular value (svd3 sorts them, descending).
+    let svd = svd3(w);
+    let [_, _, h] = svd.v;
     let p_h = Matrix3::identity() - h * h.transpose(); // [Kanatani94 eq 22]
     let r_tilde = nearest_rotation(&(p_h * w)); // [Kanatani94 eq 37, Thm 1]
     Resolution {
         h,
         r_tilde,
-        singular_values,
+        singular_values: svd.sigma,
     }
 }
 
@@ -699,30 +708,6 @@ fn quarter_rotation(h: &Vector3<f64>) -> Matrix3<f64> {
     h * h.transpose() + h.cross_matrix() // [Kanatani94 eq 43]
 }
 
-/// ±h with its largest-magnitude component positive (the first such component on a tie).
-fn canonical_sign(h: &Vector3<f64>) -> Vector3<f64> {
-    let mut largest = h.x;
-    for v in [h.y, h.z] {
-        if v.abs() > largest.abs() {
-            largest = v;
-        }
-    }
-    if largest < 0.0 { -h } else { *h }
-}
-
-/// A unit vector ⟂ the unit vector h: h × eₖ for the axis eₖ least aligned with h.
-fn perpendicular_unit(h: &Vector3<f64>) -> Vector3<f64> {
-    let (x, y, z) = (h.x.abs(), h.y.abs(), h.z.abs());
-    let v = if x <= y && x <= z {
-        Vector3::new(0.0, h.z, -h.y)
-    } else if y <= z {
-        Vector3::new(-h.z, 0.0, h.x)
-    } else {
-        Vector3::new(h.y, -h.x, 0.0)
-    };
-    v / v.norm() // ‖v‖² = 1 − hₖ² ≥ 2/3
-}
-
 /// The adjugate of a symmetric 3 × 3 matrix (adj A · A = det A · I).
 fn symmetric_adjugate(m: &Matrix3<f64>) -> Matrix3<f64> {
     let (a00, a01, a02) = (m[(0, 0)], m[(0, 1)], m[(0, 2)]);
@@ -755,36 +740,21 @@ fn robust_frobenius(m: &Matrix3<f64>) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Quaternion, UnitQuaternion};
-    use rand::{Rng, SeedableRng};
+    use crate::geometry::testing::{
+        at, matrix, random_rotation, random_unit, reference, rng, rotation_angle, vector,
+    };
+    use nalgebra::UnitQuaternion;
+    use rand::Rng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, Normal, StandardNormal};
-
-    fn random_unit(rng: &mut ChaCha8Rng) -> Vector3<f64> {
-        let v: Vector3<f64> = Vector3::from_fn(|_, _| StandardNormal.sample(rng));
-        v / v.norm()
-    }
-
-    fn random_rotation(rng: &mut ChaCha8Rng) -> Matrix3<f64> {
-        let q: [f64; 4] = std::array::from_fn(|_| StandardNormal.sample(rng));
-        UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
-            .to_rotation_matrix()
-            .into_inner()
-    }
 
     fn max_abs(m: &Matrix3<f64>) -> f64 {
         m.amax()
     }
 
     /// Angle of AᵀB by atan2 (no clamped acos).
-    fn rotation_angle(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
-        let d = a.transpose() * b;
-        let s = Vector3::new(
-            d[(2, 1)] - d[(1, 2)],
-            d[(0, 2)] - d[(2, 0)],
-            d[(1, 0)] - d[(0, 1)],
-        );
-        (0.5 * s.norm()).atan2(0.5 * (d.trace() - 1.0))
+    fn angle_between(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
+        rotation_angle(&(a.transpose() * b))
     }
 
     fn vector_angle(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
@@ -835,6 +805,14 @@ mod tests {
         (m.translation - h).amax().max(max_abs(&(m.rotation - r)))
     }
 
+    /// [`motion_error`] of the solution nearest to (h, R).
+    fn nearest_solution_error(d: &Decomposition, h: &Vector3<f64>, r: &Matrix3<f64>) -> f64 {
+        d.solutions
+            .iter()
+            .map(|m| motion_error(m, h, r))
+            .fold(f64::INFINITY, f64::min)
+    }
+
     fn solution_matching(d: &Decomposition, h: &Vector3<f64>) -> Motion {
         if d.solutions[0].translation.dot(h) > 0.0 {
             d.solutions[0]
@@ -845,7 +823,7 @@ mod tests {
 
     #[test]
     fn exact_essential_matrices_give_the_twisted_pair_with_the_truth() {
-        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut rng = rng(1);
         let mut worst: f64 = 0.0;
         for _ in 0..5000 {
             let h = random_unit(&mut rng);
@@ -863,11 +841,7 @@ mod tests {
                     let back = essential_from_motion(&s.translation, &s.rotation);
                     worst = worst.max(max_abs(&(back - g)));
                 }
-                let truth = d
-                    .solutions
-                    .iter()
-                    .map(|s| motion_error(s, &h, &r))
-                    .fold(f64::INFINITY, f64::min);
+                let truth = nearest_solution_error(&d, &h, &r);
                 assert!(truth < 1e-12, "truth off by {truth}");
                 assert!(d.residual < 1e-14);
                 let [a, b, c] = d.singular_values;
@@ -889,7 +863,7 @@ mod tests {
             Vector3::new(-s, s, 0.0),
             Vector3::new(1.0, 1.0, 1.0) / 3f64.sqrt(),
         ];
-        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let mut rng = rng(2);
         for h in axes {
             let turn_about_h = half_rotation(&h);
             let rotations = [
@@ -904,11 +878,7 @@ mod tests {
                 let d = decompose_essential(&g, &EssentialOptions::default(), None).unwrap();
                 assert!(d.decomposable);
                 assert_twisted_pair(&d, 1e-12);
-                let truth = d
-                    .solutions
-                    .iter()
-                    .map(|m| motion_error(m, &h, &r))
-                    .fold(f64::INFINITY, f64::min);
+                let truth = nearest_solution_error(&d, &h, &r);
                 assert!(truth < 1e-13, "h = {h}, R = {r}: {truth}");
             }
         }
@@ -916,26 +886,7 @@ mod tests {
 
     #[test]
     fn reference_cases_match_truth_and_twin_as_a_set() {
-        let data: serde_json::Value =
-            serde_json::from_str(include_str!("../../tests/data/essential.json")).unwrap();
-        let matrix = |v: &serde_json::Value| {
-            let rows: Vec<f64> = v
-                .as_array()
-                .unwrap()
-                .iter()
-                .flat_map(|row| row.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()))
-                .collect();
-            Matrix3::from_row_slice(&rows)
-        };
-        let vector = |v: &serde_json::Value| {
-            let xs: Vec<f64> = v
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|x| x.as_f64().unwrap())
-                .collect();
-            Vector3::from_row_slice(&xs)
-        };
+        let data = reference(include_str!("../../tests/data/essential.json"));
         let cases = data["cases"].as_array().unwrap();
         assert_eq!(cases.len(), 5);
         for case in cases {
@@ -950,11 +901,7 @@ mod tests {
                 })
                 .collect();
             for e in &expected {
-                let nearest = d
-                    .solutions
-                    .iter()
-                    .map(|s| motion_error(s, &e.translation, &e.rotation))
-                    .fold(f64::INFINITY, f64::min);
+                let nearest = nearest_solution_error(&d, &e.translation, &e.rotation);
                 assert!(nearest < 1e-10, "{nearest}");
             }
             // and as a set: the two solutions match different references
@@ -971,10 +918,10 @@ mod tests {
 
     #[test]
     fn positive_scaling_with_normalisation_changes_nothing() {
-        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut rng = rng(3);
+        let options = EssentialOptions::default();
         for _ in 0..1000 {
             let g = essential_from_motion(&random_unit(&mut rng), &random_rotation(&mut rng));
-            let options = EssentialOptions::default();
             let base = decompose_essential(&g, &options, None).unwrap();
             for factor in [5.0, 1e-3, 1e-200, 1e200, 7.25e-310] {
                 let d = decompose_essential(&(g * factor), &options, None).unwrap();
@@ -992,7 +939,7 @@ mod tests {
 
     #[test]
     fn without_normalisation_a_scaled_matrix_is_not_decomposable() {
-        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut rng = rng(4);
         let options = EssentialOptions {
             normalize: false,
             ..EssentialOptions::default()
@@ -1023,12 +970,12 @@ mod tests {
     #[test]
     fn negating_g_keeps_the_translations_and_swaps_the_rotations() {
         // −G = [h]×(I_h R) = [−h]× R: a sign, not a scale.
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut rng = rng(5);
+        let decompose =
+            |g: &Matrix3<f64>| decompose_essential(g, &EssentialOptions::default(), None).unwrap();
         for _ in 0..1000 {
             let g = essential_from_motion(&random_unit(&mut rng), &random_rotation(&mut rng));
-            let options = EssentialOptions::default();
-            let plus = decompose_essential(&g, &options, None).unwrap();
-            let minus = decompose_essential(&(-g), &options, None).unwrap();
+            let (plus, minus) = (decompose(&g), decompose(&(-g)));
             assert!(minus.decomposable);
             assert_twisted_pair(&minus, 1e-12);
             let [p1, p2] = plus.solutions;
@@ -1043,7 +990,7 @@ mod tests {
 
     #[test]
     fn noisy_essential_matrices_stay_near_the_truth_and_are_not_decomposable() {
-        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let mut rng = rng(6);
         let noise = Normal::new(0.0, 1e-3).unwrap();
         let (mut worst_h, mut worst_r): (f64, f64) = (0.0, 0.0);
         let mut lucky = 0;
@@ -1063,7 +1010,7 @@ mod tests {
             assert_twisted_pair(&d, 1e-12);
             let m = solution_matching(&d, &h);
             worst_h = worst_h.max(vector_angle(&m.translation, &h));
-            worst_r = worst_r.max(rotation_angle(&m.rotation, &r));
+            worst_r = worst_r.max(angle_between(&m.rotation, &r));
             // the residual is the distance to the resolution, which is near the noise level
             let work = g * (SQRT_2 / g.norm());
             let back = essential_from_motion(&m.translation, &m.rotation);
@@ -1083,7 +1030,7 @@ mod tests {
     #[test]
     fn each_step_of_the_resolution_is_optimal() {
         // [Kanatani94 Problem 4]: h minimises (h, GGᵀh); R̃ maximises tr(R̃ᵀ P_h G).
-        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut rng = rng(7);
         let noise = Normal::new(0.0, 3e-2).unwrap();
         for _ in 0..300 {
             let g = essential_from_motion(&random_unit(&mut rng), &random_rotation(&mut rng))
@@ -1112,15 +1059,14 @@ mod tests {
 
     #[test]
     fn random_matrices_are_not_decomposable_but_still_resolve() {
-        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let mut rng = rng(8);
         let mut matrices: Vec<Matrix3<f64>> = (0..2000)
             .map(|_| Matrix3::from_fn(|_, _| -> f64 { StandardNormal.sample(&mut rng) }))
             .collect();
-        // rank 1, rank 2 with σ₂ ≪ σ₁, equal singular values, a rotation
+        // rank 1, equal singular values, a rotation
         let u = random_unit(&mut rng);
         let v = random_unit(&mut rng);
         matrices.push(u * v.transpose());
-        matrices.push(u * v.transpose() + 1e-9 * v * u.transpose());
         matrices.push(random_rotation(&mut rng));
         matrices.push(Matrix3::identity());
         matrices.push(Matrix3::from_diagonal(&Vector3::new(1.0, 0.0, 0.0)));
@@ -1145,8 +1091,45 @@ mod tests {
     }
 
     #[test]
+    fn a_rank_two_matrix_with_a_tiny_second_singular_value_resolves_it_to_rounding() {
+        // G = u vᵀ + δ v uᵀ, c = u·v: in the plane of u and v it maps u ↦ c u + δ v and
+        // v ↦ u + δc v, so σ₁σ₂ = |det| = δ(1 − c²) and σ₁² + σ₂² = ‖G‖_F² = 1 + 2δc² + δ²;
+        // σ₂ = δ(1 − c²)/σ₁ is then free of cancellation (an independent reference: nalgebra's
+        // SVD gets σ₂ wrong by 5 % here, mpmath agrees with this form).
+        let mut rng = rng(28);
+        for delta in [1e-9, 1e-6, 1e-3] {
+            for _ in 0..200 {
+                let (u, v) = (random_unit(&mut rng), random_unit(&mut rng));
+                let g = u * v.transpose() + delta * v * u.transpose();
+                let d = decompose_essential(&g, &EssentialOptions::default(), None).unwrap();
+                assert_twisted_pair(&d, 1e-12);
+                let c = u.dot(&v);
+                let (sum, product) = (
+                    1.0 + 2.0 * delta * c * c + delta * delta,
+                    delta * (1.0 - c * c),
+                );
+                let sigma1 = (0.5 * (sum + (sum * sum - 4.0 * product * product).sqrt())).sqrt();
+                let normalise = SQRT_2 / sum.sqrt();
+                let expected = [sigma1 * normalise, product / sigma1 * normalise];
+                let [s1, s2, s3] = d.singular_values;
+                assert!(
+                    (s1 - expected[0]).abs() < 1e-15,
+                    "δ {delta}: {s1} vs {}",
+                    expected[0]
+                );
+                assert!(
+                    (s2 - expected[1]).abs() < 4e-16,
+                    "δ {delta}: {s2:e} vs {:e}",
+                    expected[1]
+                );
+                assert!(s3 < 4e-16, "δ {delta}: {s3:e}");
+            }
+        }
+    }
+
+    #[test]
     fn fast_and_general_paths_agree() {
-        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut rng = rng(9);
         let mut fast_count = 0;
         let total = 6000;
         for i in 0..total {
@@ -1227,7 +1210,7 @@ mod tests {
 
     #[test]
     fn synthetic_scenes_select_the_true_motion() {
-        let mut rng = ChaCha8Rng::seed_from_u64(10);
+        let mut rng = rng(10);
         for i in 0..2000 {
             let factor: f64 = if i % 2 == 0 { 3.0 } else { -0.2 };
             let n = 1 + i % 30;
@@ -1248,7 +1231,7 @@ mod tests {
 
     #[test]
     fn points_behind_one_camera_do_not_change_the_selection() {
-        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut rng = rng(11);
         let noise = Normal::new(0.0, 1e-3).unwrap();
         let mut all_in_front = 0;
         for i in 0..1000 {
@@ -1268,7 +1251,7 @@ mod tests {
             assert_eq!(selected.sign, 1);
             if noisy {
                 assert!(vector_angle(&selected.motion.translation, &h) < 1e-2);
-                assert!(rotation_angle(&selected.motion.rotation, &r) < 1e-2);
+                assert!(angle_between(&selected.motion.rotation, &r) < 1e-2);
                 assert!((27..=30).contains(&selected.points_in_front));
                 all_in_front += usize::from(selected.points_in_front == 30);
             } else {
@@ -1296,7 +1279,7 @@ mod tests {
 
     #[test]
     fn tolerance_decides_decomposability() {
-        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let mut rng = rng(12);
         let g = essential_from_motion(&random_unit(&mut rng), &random_rotation(&mut rng))
             + Matrix3::from_fn(|_, _| 1e-9 * rng.random_range(-1.0..1.0));
         let loose = decompose_essential(&g, &EssentialOptions::default(), None).unwrap();
@@ -1310,7 +1293,7 @@ mod tests {
 
     #[test]
     fn essential_from_motion_satisfies_the_epipolar_constraint() {
-        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        let mut rng = rng(13);
         for _ in 0..200 {
             let (h, r, (p, q)) = scene(&mut rng, 10, 0);
             let g = essential_from_motion(&(h * rng.random_range(0.1..5.0)), &r);
@@ -1323,98 +1306,84 @@ mod tests {
     }
 
     #[test]
-    fn every_error_names_its_field_and_index() {
+    fn every_error_names_its_input_and_element() {
+        use EssentialField::{Matrix, Points, PointsPrime, Tolerance};
         let options = EssentialOptions::default();
         let g = essential_from_motion(&Vector3::x(), &Matrix3::identity());
-        let err = decompose_essential(&Matrix3::zeros(), &options, None).unwrap_err();
-        assert_eq!(err, EssentialError::ZeroMatrix { field: "matrix" });
-
         let mut bad = g;
         bad[(1, 2)] = f64::NAN;
         bad[(2, 0)] = f64::INFINITY;
-        let err = decompose_essential(&bad, &options, None).unwrap_err();
-        assert_eq!(
-            err,
-            EssentialError::NonFiniteEntry {
-                field: "matrix",
-                row: 1,
-                col: 2
-            }
-        );
-        assert!(err.to_string().contains("(1, 2)"));
-
-        let two = [[0.0, 0.0], [1.0, 1.0]];
-        let one = [[0.0, 0.0]];
-        let err = decompose_essential(&g, &options, Some((&two, &one))).unwrap_err();
-        assert_eq!(
-            err,
-            EssentialError::LengthMismatch {
-                field: "points_prime",
-                index: 1,
-                points: 2,
-                points_prime: 1
-            }
-        );
-
-        let empty: [[f64; 2]; 0] = [];
-        let err = validate_correspondences(&empty, &empty).unwrap_err();
-        assert_eq!(
-            err,
-            EssentialError::NoPoints {
-                field: "points",
-                index: 0
-            }
-        );
-
+        let (two, one) = ([[0.0, 0.0], [1.0, 1.0]], [[0.0, 0.0]]);
         let nan = [[0.0, 0.0], [2.0, f64::NEG_INFINITY]];
-        let err = validate_correspondences(&two, &nan).unwrap_err();
-        assert_eq!(
-            err,
-            EssentialError::NonFinitePoint {
-                field: "points_prime",
+        let empty: [[f64; 2]; 0] = [];
+        let negative = EssentialOptions {
+            tolerance: -1e-6,
+            ..options
+        };
+        let cases = [
+            (
+                decompose_essential(&Matrix3::zeros(), &options, None),
+                EssentialError::ZeroMatrix,
+                at(Matrix, &[]),
+                "matrix is the zero matrix, which has no decomposition",
+            ),
+            (
+                decompose_essential(&bad, &options, None),
+                EssentialError::NonFiniteEntry { row: 1, col: 2 },
+                at(Matrix, &[1, 2]),
+                "matrix entry (1, 2) is not a finite number",
+            ),
+            (
+                decompose_essential(&g, &options, Some((&two, &one))),
+                EssentialError::LengthMismatch {
+                    index: 1,
+                    points: 2,
+                    points_prime: 1,
+                },
+                at(PointsPrime, &[1]),
+                "points has 2 entries but points_prime has 1: correspondences must pair up",
+            ),
+            (
+                decompose_essential(&g, &options, Some((&empty, &empty))),
+                EssentialError::NoPoints,
+                at(Points, &[]),
+                "at least one correspondence is needed",
+            ),
+            (
+                decompose_essential(&g, &negative, None),
+                EssentialError::InvalidTolerance { value: -1e-6 },
+                at(Tolerance, &[]),
+                "tolerance must be finite and non-negative, got -0.000001",
+            ),
+        ];
+        for (got, want, location, message) in cases {
+            let got = got.unwrap_err();
+            assert_eq!(got, want);
+            assert_eq!(got.location(), location, "{got:?}");
+            assert_eq!(got.to_string(), message);
+        }
+        // A non-finite coordinate in either list, the first list checked first.
+        for (field, points, points_prime) in [(PointsPrime, &two, &nan), (Points, &nan, &nan)] {
+            let got = decompose_essential(&g, &options, Some((points, points_prime))).unwrap_err();
+            let want = EssentialError::NonFinitePoint {
+                field,
                 index: 1,
-                coordinate: 1
-            }
-        );
-        let err = validate_correspondences(&nan, &two).unwrap_err();
-        assert!(matches!(
-            err,
-            EssentialError::NonFinitePoint {
-                field: "points",
-                ..
-            }
-        ));
-
-        for tolerance in [-1e-6, f64::NAN, f64::INFINITY] {
+                coordinate: 1,
+            };
+            assert_eq!(got, want);
+            assert_eq!(got.location(), at(field, &[1, 1]));
+            assert_eq!(
+                got.to_string(),
+                format!("{field}[1] coordinate 1 is not a finite number")
+            );
+        }
+        for tolerance in [f64::NAN, f64::INFINITY] {
             let options = EssentialOptions {
                 tolerance,
                 ..options
             };
             let err = decompose_essential(&g, &options, None).unwrap_err();
-            assert!(matches!(
-                err,
-                EssentialError::InvalidTolerance {
-                    field: "tolerance",
-                    ..
-                }
-            ));
+            assert!(matches!(err, EssentialError::InvalidTolerance { .. }));
         }
-        // every message is a sentence about the field
-        let all = [
-            EssentialError::ZeroMatrix { field: "matrix" },
-            EssentialError::NoPoints {
-                field: "points",
-                index: 0,
-            },
-            err_of(&g, &nan),
-        ];
-        for e in all {
-            assert!(!e.to_string().is_empty());
-            let _: &dyn std::error::Error = &e;
-        }
-    }
-
-    fn err_of(g: &Matrix3<f64>, points: &[[f64; 2]]) -> EssentialError {
-        decompose_essential(g, &EssentialOptions::default(), Some((points, points))).unwrap_err()
     }
 }

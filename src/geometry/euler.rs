@@ -17,7 +17,7 @@
 //! The middle angle is taken as `2·atan2(‖(c, d)‖, ‖(a, b)‖)` (as scipy ≥ 1.11 does), not by
 //! `acos`, so it stays accurate next to the gimbal-lock points.
 // Indexing here is over fixed-size 3×3 / 4×4 arrays and constant tables with loop counters and
-// internal indices, never with request data (which reaches this module as typed fixed-size
+// internal indices, never with input data (which reaches this module as typed fixed-size
 // values): the crate-wide `indexing_slicing` lint is relaxed for this module only.
 #![allow(clippy::indexing_slicing)]
 

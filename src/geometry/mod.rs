@@ -10,6 +10,10 @@
 //! | [`essential`] | essential-matrix decomposition G = h × R, the twisted pair | Kanatani 1994 §III–IV |
 //! | [`covariance`] | covariance of a rotation fitted to three vectors | Kanatani 1994 §V |
 //! | [`contour`] | iso-error grids of Φ6 and their contour lines | Huynh 2009 §5.1 |
+//! | [`mean`] | chordal and geodesic means and medians, uniqueness, spread | Markley 2007, Hartley 2013 |
+//! | [`trajectory`] | poses, association, alignment, APE/RPE, TUM/KITTI/EuRoC text | evo 1.38, Umeyama 1991, Kanatani 1994 §II |
+//! | [`linalg`] | 3×3 SVD, symmetric eigensolver, power-of-two scaling, covariance check | Hestenes 1958, Rutishauser 1966 |
+//! | [`location`] | where in its input a geometry error lies | — |
 
 pub mod contour;
 pub mod covariance;
@@ -18,4 +22,10 @@ pub mod essential;
 pub mod euler;
 pub mod fastmath;
 pub mod fit;
+pub mod linalg;
+pub mod location;
+pub mod mean;
 pub mod rotation;
+#[cfg(test)]
+pub(crate) mod testing;
+pub mod trajectory;

@@ -18,7 +18,9 @@
 use nalgebra::{Matrix3, Vector3};
 use std::fmt;
 
-/// Default tolerance on `max |RᵀR − I|` for matrices given as rotations (api.md).
+/// Default tolerance on `max |RᵀR − I|` for matrices given as rotations: a rotation written with
+/// seven significant digits, or computed in single precision, is orthonormal to ≈ 1e-7, so 1e-6
+/// accepts those, while a matrix farther off was not meant as a rotation.
 pub const DEFAULT_MATRIX_TOLERANCE: f64 = 1e-6;
 
 /// Why an input does not describe a rotation.

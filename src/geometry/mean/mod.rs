@@ -1,0 +1,849 @@
+//! Rotation means and medians of a weighted set — the chordal L2 mean (scipy's `Rotation.mean`,
+//! [Markley07]), the geodesic L2 (Karcher) mean, the geodesic L1 median and the chordal L1
+//! median [Hartley13] — with a test of whether the minimiser is unique, and the spread of the set
+//! about a rotation under the Huynh 2009 metrics.
+//!
+//! Sources: R. Hartley, J. Trumpf, Y. Dai, H. Li, *Rotation Averaging*, IJCV 103 (2013)
+//! (`[Hartley13]`); F. L. Markley, Y. Cheng, J. L. Crassidis, Y. Oshman, *Averaging Quaternions*,
+//! J. Guidance, Control, and Dynamics 30(4) (2007) (`[Markley07]`); Y. Vardi, C.-H. Zhang, *The
+//! multivariate L1-median and associated data depth*, PNAS 97 (2000) (`[VardiZhang00]`), for the
+//! Weiszfeld step at a data point; K. Kanatani 1994 Theorem 1 / Theorem 3 for the projection onto
+//! SO(3) (`[Kanatani94]`); Huynh 2009 for the metrics (`[Huynh09]`).
+//!
+//! # The four problems
+//!
+//! Every objective is a weighted sum over the set of a function of one number, the half-angle
+//! hᵢ ∈ [0, π/2] of the relative rotation q*qᵢ (Φ3 of [Huynh09 eq 19]); θᵢ = 2hᵢ is Φ6:
+//!
+//! ```text
+//! method            minimises over R ∈ SO(3)        as a function of hᵢ        [Huynh09]
+//! chordal           Σ wᵢ ‖R − Rᵢ‖²_F = Σ wᵢ Φ5²     8 Σ wᵢ sin² hᵢ              eq 21, eq 33
+//! geodesic          Σ wᵢ ‖log(RᵀRᵢ)‖² = Σ wᵢ Φ6²    4 Σ wᵢ hᵢ²                 eq 23, eq 34
+//! geodesic_median   Σ wᵢ Φ6                         2 Σ wᵢ hᵢ
+//! chordal_median    Σ wᵢ Φ5                         2√2 Σ wᵢ sin hᵢ
+//! ```
+//!
+//! - **chordal** [Markley07 eqs 12–13] [Hartley13 §5.3, Thm 5.3]: sin² h = 1 − (q·qᵢ)², so the
+//!   minimiser maximises qᵀ M q with M = Σ wᵢ qᵢqᵢᵀ: the unit eigenvector of M for its largest
+//!   eigenvalue. Closed form, one pass and one 4×4 symmetric eigensolve; it is what scipy's
+//!   `Rotation.mean` computes.
+//! - **geodesic** (the Karcher mean) [Hartley13 §6.1, Alg. 1]: Newton steps on so(3) (below).
+//! - **geodesic_median** [Hartley13 §6.3, Alg. 2]: Weiszfeld on SO(3), with Newton steps where
+//!   the objective is smooth and the guard of [VardiZhang00] at a data point.
+//! - **chordal_median**: majorise–minimise (Weiszfeld in ℝ⁹ with the projection of
+//!   [Kanatani94 Thm 1] onto SO(3), in its quaternion form [Kanatani94 Thm 3]), with Newton steps
+//!   where they lower the objective.
+//!
+//! # The iterations (geodesic, geodesic_median, chordal_median)
+//!
+//! They work on the objective F(q) = Σ wᵢ ρ(θᵢ), ρ(θ) = θ², θ or 2√2 sin(θ/2), in the
+//! coordinates q ⊗ exp(ξ) about the current rotation q (ξ ∈ so(3) ≅ ℝ³, the right-trivialised
+//! tangent space, in which q ⊗ exp(tξ) is a geodesic). With vᵢ = log(q* qᵢ) = θᵢuᵢ, and because
+//! SO(3) with this metric is locally the 3-sphere of radius 2 (sectional curvature ¼), the
+//! gradient and the Hessian are exact and cheap:
+//!
+//! ```text
+//! −∇F = Σ wᵢ ρ′(θᵢ) uᵢ                                          (the "pull")
+//! ∇²F = Σ wᵢ [ ρ″(θᵢ) uᵢuᵢᵀ + ρ′(θᵢ) · ½cot(θᵢ/2) · (I − uᵢuᵢᵀ) ]  (Hess θ = ½cot(θ/2)(I − uuᵀ))
+//! Newton:      ξ = (∇²F)⁻¹ (−∇F)            when ∇²F is positive definite and F goes down
+//! fallback:    geodesic         ξ = Σ wᵢvᵢ / Σ wᵢ                         [Hartley13 Alg. 1]
+//!              geodesic_median  ξ = Σ (wᵢ/θᵢ) vᵢ / Σ (wᵢ/θᵢ)              [Hartley13 Alg. 2]
+//!              chordal_median   q ← top eigenvector of Σ (wᵢ/sin hᵢ) qᵢqᵢᵀ  (majorise–minimise)
+//! ```
+//!
+//! Every accepted step lowers F (up to its rounding): a Newton step that would not is replaced
+//! by the fallback, and the fallback is halved until it does. Where ∇²F has a clearly negative
+//! eigenvalue (the chordal median, whose radial curvature −(√2/2) sin hᵢ is negative, between
+//! two data points), a step along that eigenvector, of the length of the spread and halved until
+//! F clearly goes down, comes before the fallback, which would only crawl there. The fallbacks are descent
+//! methods in exact arithmetic (majorise–minimise: for the chordal median
+//! ‖R − Rᵢ‖ ≤ ‖R − Rᵢ‖²/(2‖R_k − Rᵢ‖) + ‖R_k − Rᵢ‖/2, whose weighted sum is minimised exactly by
+//! the weighted chordal mean), and Newton makes the convergence quadratic where the minimiser
+//! is a smooth point. **Start**: the chordal mean, because it is the *global* minimiser of a
+//! closely related objective (sin²h against h²: they agree to fourth order in the spread), found
+//! in closed form and in one pass, so it lies in the basin of the global minimum for any set
+//! concentrated enough for the mean to be meaningful, and is within O(spread³) of the Karcher
+//! mean; a data point or the identity would not be.
+//!
+//! **Data points** (medians only; F is not differentiable there). At a rotation that coincides
+//! with data of total weight w_K, the subgradient condition [VardiZhang00 Thm 1] decides:
+//!
+//! ```text
+//! ‖Σ_{i∉K} wᵢ ρ′(θᵢ) uᵢ‖ ≤ ρ′(0) w_K      ⟺      the data point is a minimiser
+//! ```
+//!
+//! (ρ′(0) = 1 for Φ6, √2 for Φ5). If it fails, the step is the fallback over the other data,
+//! shortened by the factor 1 − ρ′(0)w_K/‖pull‖ [VardiZhang00 eq 2.5]. When an iterate comes
+//! within [`NEAR_DATA_RTOL`] of the spread of a data point, the condition is also tested at that
+//! data point, and the iteration stops there if it holds (an exact data point is returned):
+//! Weiszfeld converges slowly onto a data-point median, Ostresh's observation.
+//!
+//! **Convergence**: a step ‖ξ‖ ≤ max([`STEP_RTOL`]·s, [`STEP_ATOL`]), s = Σ wᵢθᵢ / Σ wᵢ the mean
+//! distance of the data from the iterate, is applied and ends the iteration; so does the
+//! data-point condition, or a state from which no step lowers F beyond its rounding.
+//! `converged` is false only when [`MAX_ITERATIONS`] steps were taken without that.
+//!
+//! # Uniqueness
+//!
+//! - chordal: the minimiser is unique (as a rotation, q ~ −q) iff λ₁ > λ₂ for M; a relative
+//!   gap (λ₁ − λ₂)/λ₁ ≤ [`GAP_RTOL`] is a tie, and every unit vector of the eigenspace is a
+//!   minimiser (two rotations π apart: a whole circle of rotations; a symmetric set such as a
+//!   finite rotation group, whose M is a multiple of I or of a plane projection: all of them).
+//! - the iterative methods: (1) when the chordal mean ties, the iteration is started from every
+//!   tied eigenvector eₖ and from (e₁ ± eₖ)/√2 as well; two runs ending at distinct rotations
+//!   (more than [`DISTINCT_RTOL`]·s apart) whose objectives agree to [`TIE_RTOL`] show distinct
+//!   minimisers. (2) A run that steps off a saddle along negative curvature (no slope along
+//!   the axis to [`DISTINCT_RTOL`]; e.g. the chordal median from the midpoint of two rotations)
+//!   is repeated from the mirror point on the other side, and (1) applies to the two runs. (3) At the minimiser, a Hessian eigenvalue
+//!   ≤ [`FLAT_RTOL`]·λ_max (or, at a data point whose subgradient condition is tight to
+//!   [`FLAT_RTOL`], a vanishing curvature of the other terms along the pull) is a flat
+//!   direction: a continuum of minimisers (the geodesic median of two rotations is the whole
+//!   geodesic segment between them).
+//!
+//!   This detects the non-uniqueness of symmetric and degenerate configurations, which is what
+//!   these tests are for. It is not a certificate of global uniqueness for widely spread sets
+//!   (which can have separate local minima with different objective values: the one found
+//!   from the chordal mean is returned).
+//!
+//! # Numerics
+//!
+//! Relative rotations are never formed as products of O(1) numbers that cancel: with
+//! σ = sign(q·qᵢ) and d = σqᵢ − q (exact or nearly so for nearby rotations), the vector part of
+//! q* ⊗ σqᵢ is q_w d_v − d_w q_v − q_v × d_v (the q* ⊗ q term vanishes identically), so it keeps
+//! its relative accuracy however small it is, and hᵢ = atan2(|v|, |q·qᵢ|). The chordal pass
+//! likewise accumulates the moments of dᵢ = σᵢqᵢ − r about a data rotation r and forms M in
+//! r's frame, where its small entries are relatively accurate and the Jacobi eigensolver keeps
+//! them so; a cluster of spread 1e-9 rad gets its mean to round-off (≈ 1e-16 rad), not to
+//! ε/spread. Weights are divided by the largest one (results do not depend on their scale), so
+//! no sum overflows.
+// Indexing here is over fixed-size arrays (4-vectors, 4×4 and 3×3 matrices, the ten entries of
+// a symmetric 4×4) with constant or loop indices, never with request data: the crate-wide
+// `indexing_slicing` lint is relaxed for this module only, as in `fit`.
+#![allow(clippy::indexing_slicing)]
+
+mod solver;
+mod spread;
+#[cfg(test)]
+mod tests;
+
+pub use spread::{Spread, spread};
+
+use super::linalg::symmetric_eigen;
+use super::rotation::{UnitQuat, quat_mul};
+use nalgebra::{Matrix4, Vector3, Vector4};
+use std::fmt;
+
+/// Relative eigen-gap below which the chordal mean is not unique: (λ₁ − λ₂)/λ₁ ≤ this is a tie.
+///
+/// The entries of M carry a rounding error of ≈ ε·log₂(n)·λ₁ (blocked summation) and the
+/// Jacobi eigenvalues ≈ 4ε·λ₁ more, so an exact tie (a symmetric set) comes out with a gap of
+/// 1e-16…1e-14; 1e-10 is four orders above that, and a gap this small determines the
+/// eigenvector only to ε/1e-10 ≈ 1e-6 anyway. The same value as the fit module's `RANK_RTOL`.
+pub const GAP_RTOL: f64 = 1e-10;
+
+/// Two minimisers found from different starts tie when their objectives agree to this
+/// (relative): objectives are sums of non-negative terms, accurate to a few ε each, so exactly
+/// symmetric sets tie to ≈ 1e-15, while 1e-10 is well below any asymmetry a caller means.
+pub const TIE_RTOL: f64 = 1e-10;
+
+/// Two minimisers are distinct when more than this times the spread s apart: converged runs
+/// agree to ≈ [`STEP_RTOL`]·s, six orders below.
+pub const DISTINCT_RTOL: f64 = 1e-6;
+
+/// A Hessian eigenvalue ≤ this times the largest is a flat direction (a continuum of
+/// minimisers); a subgradient condition tight to this relative margin is tested for flatness.
+/// Exactly degenerate sets give ≈ 1e-16; the value matches [`GAP_RTOL`].
+pub const FLAT_RTOL: f64 = 1e-10;
+
+/// Relative step tolerance: the iteration ends after a step ‖ξ‖ ≤ `STEP_RTOL`·s (s the mean
+/// distance of the data from the iterate). The step is computed from relatively accurate
+/// relative rotations, so its rounding is ≈ a few ε·s; 1e-12 stays far above that. After a
+/// Newton step this small the error left is of order (1e-12)²·s (quadratic convergence); after
+/// a fallback step, of order 1e-12·s·r/(1 − r) for a contraction rate r.
+pub const STEP_RTOL: f64 = 1e-12;
+
+/// Absolute step tolerance (radians): a unit quaternion's components are spaced ≈ ε/2 apart,
+/// so a rotation can be moved by no less than ≈ ε; a step below 2ε cannot improve the iterate.
+pub const STEP_ATOL: f64 = 2.0 * f64::EPSILON;
+
+/// Iteration limit (accepted steps) of one run. Newton runs take 3–10 steps and the guarded
+/// fallbacks rarely more than a few dozen (see the tests); the limit only bounds the work on
+/// a pathological input, whose result is then reported with `converged: false`.
+pub const MAX_ITERATIONS: usize = 500;
+
+/// Halvings of a fallback step before the iteration concludes that no step lowers the
+/// objective (2⁻⁴⁰ ≈ 1e-12 of the step: below that the change is rounding).
+const MAX_HALVINGS: usize = 40;
+
+/// A step is accepted when F does not rise by more than this relative amount: F is a sum of
+/// non-negative terms, each accurate to a few ε, so a smaller rise is rounding.
+const OBJECTIVE_SLACK: f64 = 8.0 * f64::EPSILON;
+
+/// Medians: a data point within this fraction of the spread s of the iterate has its
+/// subgradient condition tested (one extra pass); Weiszfeld approaches a data-point median
+/// slowly, and within 1% of the spread it is cheaper to test the point than to go on.
+pub const NEAR_DATA_RTOL: f64 = 1e-2;
+
+/// A data rotation this close (radians) to the iterate is at it: 1/θ² stays below 2¹⁰⁰⁰, so
+/// the Weiszfeld weights and the Hessian stay finite (distinct unit quaternions are otherwise
+/// at least ≈ 1e-300 apart, and no meaningful rotation is resolved better than ≈ 1e-16).
+const COINCIDENT_ANGLE: f64 = 3.054936363499605e-151; // 2⁻⁵⁰⁰
+
+/// Summation block of the chordal pass: each block sums into fresh accumulators, so the
+/// rounding grows with the block size plus the number of blocks, not with n.
+const CHUNK: usize = 256;
+
+/// How a mean is defined (the objective it minimises).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum MeanMethod {
+    /// Minimises Σ wᵢ Φ5²: the dominant eigenvector of Σ wᵢ qᵢqᵢᵀ, scipy's `Rotation.mean`
+    /// [Markley07 eq 13].
+    #[default]
+    Chordal,
+    /// The Karcher mean, minimising Σ wᵢ Φ6² [Hartley13 §6.1].
+    Geodesic,
+    /// The geodesic L1 median, minimising Σ wᵢ Φ6 [Hartley13 §6.3].
+    GeodesicMedian,
+    /// The chordal L1 median, minimising Σ wᵢ Φ5.
+    ChordalMedian,
+}
+
+impl MeanMethod {
+    /// All four, the default first.
+    pub const ALL: [MeanMethod; 4] = [
+        MeanMethod::Chordal,
+        MeanMethod::Geodesic,
+        MeanMethod::GeodesicMedian,
+        MeanMethod::ChordalMedian,
+    ];
+
+    /// The name in requests and responses.
+    pub fn name(self) -> &'static str {
+        match self {
+            MeanMethod::Chordal => "chordal",
+            MeanMethod::Geodesic => "geodesic",
+            MeanMethod::GeodesicMedian => "geodesic_median",
+            MeanMethod::ChordalMedian => "chordal_median",
+        }
+    }
+
+    /// Parses a name (case-sensitive).
+    ///
+    /// # Errors
+    /// [`UnknownMeanMethod`] for anything else.
+    pub fn parse(s: &str) -> Result<Self, UnknownMeanMethod> {
+        MeanMethod::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| UnknownMeanMethod(s.to_owned()))
+    }
+
+    /// The Huynh metric whose weighted sum (or sum of squares) the method minimises.
+    pub fn metric(self) -> super::distance::Metric {
+        match self {
+            MeanMethod::Chordal | MeanMethod::ChordalMedian => super::distance::Metric::Frobenius,
+            MeanMethod::Geodesic | MeanMethod::GeodesicMedian => super::distance::Metric::Geodesic,
+        }
+    }
+
+    /// The power of the metric in the objective: 2 for the means, 1 for the medians.
+    pub fn power(self) -> u32 {
+        match self {
+            MeanMethod::Chordal | MeanMethod::Geodesic => 2,
+            MeanMethod::GeodesicMedian | MeanMethod::ChordalMedian => 1,
+        }
+    }
+}
+
+/// A method name that is none of the four.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UnknownMeanMethod(pub String);
+
+impl fmt::Display for UnknownMeanMethod {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "unknown mean method {:?}: expected one of chordal, geodesic, geodesic_median, chordal_median",
+            self.0
+        )
+    }
+}
+
+impl std::error::Error for UnknownMeanMethod {}
+
+/// Why a set of rotations and weights has no mean.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MeanError {
+    /// The set has no rotations.
+    Empty,
+    /// The weights do not have one entry per rotation.
+    WeightCountMismatch {
+        /// The number of rotations.
+        rotations: usize,
+        /// The number of weights.
+        weights: usize,
+    },
+    /// Weight `index` is NaN or infinite.
+    NonFiniteWeight {
+        /// Which weight.
+        index: usize,
+    },
+    /// Weight `index` is negative.
+    NegativeWeight {
+        /// Which weight.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// Every weight is zero, so no rotation counts.
+    AllWeightsZero,
+    /// The spread under Φ1 was asked for without an Euler sequence.
+    EulerSequenceRequired,
+}
+
+impl fmt::Display for MeanError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::Empty => write!(f, "the mean of an empty set of rotations is undefined"),
+            Self::WeightCountMismatch { rotations, weights } => write!(
+                f,
+                "{weights} weights for {rotations} rotations: give one weight per rotation"
+            ),
+            Self::NonFiniteWeight { index } => write!(f, "weight {index} is not finite"),
+            Self::NegativeWeight { index, value } => {
+                write!(
+                    f,
+                    "weight {index} is negative ({value}): weights must be ≥ 0"
+                )
+            }
+            Self::AllWeightsZero => write!(
+                f,
+                "every weight is zero: at least one rotation must have a positive weight"
+            ),
+            Self::EulerSequenceRequired => write!(
+                f,
+                "the spread under the euler metric (phi1) needs an Euler sequence"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for MeanError {}
+
+/// Why the minimiser is not unique (the returned mean is still a minimiser).
+#[derive(Debug, Clone, PartialEq)]
+pub enum NonUniqueMean {
+    /// The largest eigenvalue of Σ wᵢqᵢqᵢᵀ is `multiplicity`-fold (relative gap ≤
+    /// [`GAP_RTOL`]): every unit quaternion of its eigenspace is a chordal mean.
+    EigenvalueTie {
+        /// The dimension of the eigenspace (2, 3 or 4).
+        multiplicity: usize,
+        /// (λ₁ − λ₂)/λ₁ as computed.
+        relative_gap: f64,
+    },
+    /// Another rotation, found from another start, attains the same objective (within
+    /// [`TIE_RTOL`]).
+    DistinctMinimisers {
+        /// That other minimiser.
+        other: UnitQuat,
+        /// Its geodesic distance Φ6 from the mean (radians).
+        distance: f64,
+    },
+    /// The objective is flat to second order along `axis` at the mean (a Hessian eigenvalue
+    /// ≤ [`FLAT_RTOL`]·λ_max): the rotations R·exp(t[axis]×) for small t are minimisers too.
+    FlatDirection {
+        /// Unit rotation axis in the mean's own frame (R·exp(t[axis]×)).
+        axis: Vector3<f64>,
+    },
+}
+
+impl fmt::Display for NonUniqueMean {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::EigenvalueTie {
+                multiplicity,
+                relative_gap,
+            } => write!(
+                f,
+                "the largest eigenvalue of Σ wᵢqᵢqᵢᵀ is {multiplicity}-fold (relative gap \
+                 {relative_gap:e} ≤ {GAP_RTOL:e}): every unit quaternion of its eigenspace is a \
+                 minimiser, e.g. two rotations π apart or a symmetric set"
+            ),
+            Self::DistinctMinimisers { other, distance } => {
+                let [w, x, y, z] = other.canonical();
+                write!(
+                    f,
+                    "another rotation [{w}, {x}, {y}, {z}], {distance} rad from the mean, attains \
+                     the same objective (relative difference ≤ {TIE_RTOL:e}): the set is \
+                     symmetric or degenerate"
+                )
+            }
+            Self::FlatDirection { axis } => write!(
+                f,
+                "the objective is flat about the axis [{}, {}, {}] (in the mean's frame): a \
+                 continuum of rotations minimises it, e.g. every rotation on the geodesic \
+                 between two rotations for the geodesic median",
+                axis.x, axis.y, axis.z
+            ),
+        }
+    }
+}
+
+/// A mean or median and how it was found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeanResult {
+    /// The mean rotation (a minimiser of the method's objective; see `unique`).
+    pub mean: UnitQuat,
+    /// The method.
+    pub method: MeanMethod,
+    /// Steps taken: 0 for the chordal mean (closed form); for the iterative methods the
+    /// accepted steps, summed over every start tried (more than one only when the set may have
+    /// several minimisers, see the module documentation). 0 or 1 for a single rotation.
+    pub iterations: usize,
+    /// False only when an iteration stopped at [`MAX_ITERATIONS`] without meeting its
+    /// convergence test.
+    pub converged: bool,
+    /// Whether the minimiser is unique (as a rotation: q and −q are one).
+    pub unique: bool,
+    /// Why it is not unique (`None` when `unique`).
+    pub reason: Option<NonUniqueMean>,
+    /// The objective at the mean with the weights as given: Σ wᵢ Φ5² (chordal), Σ wᵢ Φ6²
+    /// (geodesic), Σ wᵢ Φ6 (geodesic_median) or Σ wᵢ Φ5 (chordal_median).
+    pub objective: f64,
+}
+
+/// Validated weights, divided by the largest so that every sum stays finite.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Weights<'a> {
+    /// Every rotation counts once.
+    Unit,
+    /// Weights as given and their largest value (> 0).
+    Given { values: &'a [f64], max: f64 },
+}
+
+impl<'a> Weights<'a> {
+    /// Checks the weights against `n` rotations.
+    pub(crate) fn new(n: usize, weights: Option<&'a [f64]>) -> Result<Self, MeanError> {
+        if n == 0 {
+            return Err(MeanError::Empty);
+        }
+        let Some(values) = weights else {
+            return Ok(Weights::Unit);
+        };
+        if values.len() != n {
+            return Err(MeanError::WeightCountMismatch {
+                rotations: n,
+                weights: values.len(),
+            });
+        }
+        let mut max = 0.0_f64;
+        for (index, &value) in values.iter().enumerate() {
+            if !value.is_finite() {
+                return Err(MeanError::NonFiniteWeight { index });
+            }
+            if value < 0.0 {
+                return Err(MeanError::NegativeWeight { index, value });
+            }
+            max = max.max(value);
+        }
+        if max == 0.0 {
+            return Err(MeanError::AllWeightsZero);
+        }
+        Ok(Weights::Given { values, max })
+    }
+
+    /// The factor that turns scaled sums back into sums with the weights as given.
+    pub(crate) fn scale(&self) -> f64 {
+        match *self {
+            Weights::Unit => 1.0,
+            Weights::Given { max, .. } => max,
+        }
+    }
+
+    /// Calls `f(index, rotation, scaled weight)` for every rotation, with the weight a constant
+    /// 1 in the unweighted case (one loop per case).
+    #[inline(always)]
+    pub(crate) fn for_each(
+        &self,
+        rotations: &[UnitQuat],
+        mut f: impl FnMut(usize, &UnitQuat, f64),
+    ) {
+        match *self {
+            Weights::Unit => {
+                for (i, q) in rotations.iter().enumerate() {
+                    f(i, q, 1.0);
+                }
+            }
+            Weights::Given { values, max } => {
+                for (i, (q, w)) in rotations.iter().zip(values).enumerate() {
+                    f(i, q, w / max);
+                }
+            }
+        }
+    }
+
+    /// The index of the first rotation with a positive weight.
+    fn first_positive(&self) -> usize {
+        match *self {
+            Weights::Unit => 0,
+            Weights::Given { values, .. } => values.iter().position(|&w| w > 0.0).unwrap_or(0),
+        }
+    }
+}
+
+/// The mean (or median) of `rotations` under `method`, with optional non-negative `weights`
+/// (one per rotation; they count as multiplicities, a zero weight removes a rotation).
+///
+/// ```text
+/// chordal          argmax qᵀ(Σ wᵢqᵢqᵢᵀ)q        [Markley07 eq 13]
+/// geodesic         argmin Σ wᵢ Φ6(R, Rᵢ)²       [Hartley13 §6.1]
+/// geodesic_median  argmin Σ wᵢ Φ6(R, Rᵢ)        [Hartley13 §6.3]
+/// chordal_median   argmin Σ wᵢ Φ5(R, Rᵢ)
+/// ```
+///
+/// The work is one pass over the set for the chordal mean (no allocation), plus a few passes
+/// per iteration for the others (no allocation either); a single rotation is returned as it is.
+/// For the spread of the set about the result, call [`spread`] with `result.mean`.
+///
+/// # Errors
+/// [`MeanError::Empty`], [`MeanError::WeightCountMismatch`], [`MeanError::NonFiniteWeight`],
+/// [`MeanError::NegativeWeight`] (first offending index), [`MeanError::AllWeightsZero`].
+///
+/// # Example
+/// ```
+/// use nalgebra::Vector3;
+/// use rotation_service::geometry::mean::{MeanMethod, rotation_mean};
+/// use rotation_service::geometry::rotation::UnitQuat;
+/// let z = |t: f64| UnitQuat::from_axis_angle(&Vector3::z(), t).unwrap();
+/// let set = [z(0.1), z(0.2), z(0.6)];
+/// let mean = rotation_mean(&set, None, MeanMethod::Geodesic).unwrap();
+/// assert!((mean.mean.angle() - 0.3).abs() < 1e-15); // rotations about one axis: the mean angle
+/// let median = rotation_mean(&set, None, MeanMethod::GeodesicMedian).unwrap();
+/// assert_eq!(median.mean, z(0.2)); // the middle one, exactly
+/// ```
+pub fn rotation_mean(
+    rotations: &[UnitQuat],
+    weights: Option<&[f64]>,
+    method: MeanMethod,
+) -> Result<MeanResult, MeanError> {
+    let w = Weights::new(rotations.len(), weights)?;
+    let chordal = chordal_mean(rotations, &w);
+    Ok(match method {
+        MeanMethod::Chordal => {
+            let objective = objective_scaled(rotations, &w, method, &chordal.mean) * w.scale();
+            let reason = chordal.tie();
+            MeanResult {
+                mean: chordal.mean,
+                method,
+                iterations: 0,
+                converged: true,
+                unique: reason.is_none(),
+                reason,
+                objective,
+            }
+        }
+        MeanMethod::Geodesic => solver::solve::<solver::SquaredGeodesic>(rotations, &w, &chordal),
+        MeanMethod::GeodesicMedian => solver::solve::<solver::Geodesic>(rotations, &w, &chordal),
+        MeanMethod::ChordalMedian => solver::solve::<solver::Chordal>(rotations, &w, &chordal),
+    })
+}
+
+/// The objective of `method` at `at`, with the weights as given: Σ wᵢ Φ5², Σ wᵢ Φ6², Σ wᵢ Φ6
+/// or Σ wᵢ Φ5 (see [`MeanResult::objective`]).
+///
+/// # Errors
+/// As [`rotation_mean`].
+pub fn mean_objective(
+    rotations: &[UnitQuat],
+    weights: Option<&[f64]>,
+    method: MeanMethod,
+    at: &UnitQuat,
+) -> Result<f64, MeanError> {
+    let w = Weights::new(rotations.len(), weights)?;
+    Ok(objective_scaled(rotations, &w, method, at) * w.scale())
+}
+
+/// The objective with the scaled weights.
+fn objective_scaled(
+    rotations: &[UnitQuat],
+    w: &Weights<'_>,
+    method: MeanMethod,
+    at: &UnitQuat,
+) -> f64 {
+    let q = at.wxyz();
+    let mut sum = 0.0;
+    w.for_each(rotations, |_, qi, wi| {
+        let r = Relative::new(&q, &qi.wxyz());
+        sum += wi
+            * match method {
+                // [Huynh09 eq 33]: Φ5 = 2√2 sin h
+                MeanMethod::Chordal => 8.0 * r.sin_h * r.sin_h,
+                MeanMethod::ChordalMedian => 2.0 * std::f64::consts::SQRT_2 * r.sin_h,
+                // [Huynh09 eq 34]: Φ6 = 2h
+                MeanMethod::Geodesic => 4.0 * r.h * r.h,
+                MeanMethod::GeodesicMedian => 2.0 * r.h,
+            };
+    });
+    sum
+}
+
+/// The relative rotation q* ⊗ σqᵢ (σ = sign(q·qᵢ)) by its accurate parts: the vector part
+/// from the difference d = σqᵢ − q, the half-angle h ∈ [0, π/2] and sin h, cos h.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Relative {
+    /// Vector part of q* ⊗ σqᵢ (length sin h, up to the inputs' unit-length rounding).
+    pub(crate) v: [f64; 3],
+    /// Its length.
+    pub(crate) norm_v: f64,
+    /// The scalar part |q·qᵢ| = cos h.
+    pub(crate) c: f64,
+    /// The half-angle h = atan2(|v|, c) [Huynh09 eq 19].
+    pub(crate) h: f64,
+    /// sin h (from the normalised parts).
+    pub(crate) sin_h: f64,
+    /// cos h (from the normalised parts).
+    pub(crate) cos_h: f64,
+}
+
+impl Relative {
+    #[inline(always)]
+    pub(crate) fn new(q: &[f64; 4], qi: &[f64; 4]) -> Self {
+        let [qw, qx, qy, qz] = *q;
+        let dot = qw * qi[0] + qx * qi[1] + qy * qi[2] + qz * qi[3];
+        let sigma = if dot < 0.0 { -1.0 } else { 1.0 };
+        let d = [
+            sigma * qi[0] - qw,
+            sigma * qi[1] - qx,
+            sigma * qi[2] - qy,
+            sigma * qi[3] - qz,
+        ];
+        // vec(q* ⊗ (q + d)) = vec(q* ⊗ d) = q_w d_v − d_w q_v − q_v × d_v
+        let v = [
+            qw * d[1] - d[0] * qx - (qy * d[3] - qz * d[2]),
+            qw * d[2] - d[0] * qy - (qz * d[1] - qx * d[3]),
+            qw * d[3] - d[0] * qz - (qx * d[2] - qy * d[1]),
+        ];
+        let norm_v = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        let c = dot.abs();
+        let n = (norm_v * norm_v + c * c).sqrt();
+        let (sin_h, cos_h) = if n > 0.0 {
+            (norm_v / n, c / n)
+        } else {
+            (0.0, 1.0)
+        };
+        Relative {
+            v,
+            norm_v,
+            c,
+            h: norm_v.atan2(c),
+            sin_h,
+            cos_h,
+        }
+    }
+}
+
+/// `q ⊗ e` for a unit `e`, renormalised; `q` itself (bit for bit) when `e` is the identity.
+pub(crate) fn compose_unit(q: &UnitQuat, e: &[f64; 4]) -> UnitQuat {
+    if *e == [1.0, 0.0, 0.0, 0.0] {
+        return *q;
+    }
+    UnitQuat::from_unit_components(quat_mul(&q.wxyz(), e))
+}
+
+/// The chordal mean and what the iterative methods need of it.
+#[derive(Debug, Clone)]
+pub(crate) struct ChordalMean {
+    /// The mean rotation r ⊗ e₁.
+    pub(crate) mean: UnitQuat,
+    /// The data rotation r in whose frame M was formed.
+    reference: UnitQuat,
+    /// Eigenvalues of M (scaled weights), descending.
+    values: Vector4<f64>,
+    /// Eigenvectors of M in r's frame (columns).
+    vectors: Matrix4<f64>,
+}
+
+impl ChordalMean {
+    /// The multiplicity of λ₁ within [`GAP_RTOL`].
+    pub(crate) fn multiplicity(&self) -> usize {
+        let l1 = self.values[0];
+        (0..4)
+            .filter(|&k| l1 - self.values[k] <= GAP_RTOL * l1)
+            .count()
+    }
+
+    /// The reason the chordal mean is not unique, if it is not.
+    fn tie(&self) -> Option<NonUniqueMean> {
+        let multiplicity = self.multiplicity();
+        (multiplicity > 1).then(|| NonUniqueMean::EigenvalueTie {
+            multiplicity,
+            relative_gap: (self.values[0] - self.values[1]) / self.values[0],
+        })
+    }
+
+    /// The rotation of the unit 4-vector `e` given in r's frame.
+    fn in_world(&self, e: &Vector4<f64>) -> UnitQuat {
+        let n = e.norm();
+        compose_unit(&self.reference, &[e[0] / n, e[1] / n, e[2] / n, e[3] / n])
+    }
+
+    /// Starting rotations for the iterative methods: the mean, and when λ₁ is k-fold also every
+    /// other tied eigenvector eⱼ and (e₁ ± eⱼ)/√2 (see the module documentation).
+    pub(crate) fn starts(&self) -> impl Iterator<Item = UnitQuat> + '_ {
+        let e1: Vector4<f64> = self.vectors.column(0).into_owned();
+        std::iter::once(self.mean).chain((1..self.multiplicity()).flat_map(move |j| {
+            let ej: Vector4<f64> = self.vectors.column(j).into_owned();
+            [ej, e1 + ej, e1 - ej].map(|e| self.in_world(&e))
+        }))
+    }
+}
+
+/// Sums over one block of the chordal pass: W, s = Σ w d and the ten entries of D = Σ w d dᵀ
+/// (d = σq − r), in the order 00 01 02 03 11 12 13 22 23 33.
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments {
+    weight: f64,
+    first: [f64; 4],
+    second: [f64; 10],
+}
+
+impl Moments {
+    fn add(&mut self, other: &Moments) {
+        self.weight += other.weight;
+        for (a, b) in self.first.iter_mut().zip(other.first) {
+            *a += b;
+        }
+        for (a, b) in self.second.iter_mut().zip(other.second) {
+            *a += b;
+        }
+    }
+}
+
+/// One block: the moments of dᵢ = σᵢqᵢ − r, σᵢ = sign(r·qᵢ), weight `weight(i)`.
+#[inline(always)]
+fn block_moments(block: &[UnitQuat], r: &[f64; 4], weight: impl Fn(usize) -> f64) -> Moments {
+    let mut m = Moments::default();
+    for (i, q) in block.iter().enumerate() {
+        let w = weight(i);
+        let q = q.wxyz();
+        let dot = r[0] * q[0] + r[1] * q[1] + r[2] * q[2] + r[3] * q[3];
+        let sigma = if dot < 0.0 { -1.0 } else { 1.0 };
+        let d = [
+            sigma * q[0] - r[0],
+            sigma * q[1] - r[1],
+            sigma * q[2] - r[2],
+            sigma * q[3] - r[3],
+        ];
+        let wd = [w * d[0], w * d[1], w * d[2], w * d[3]];
+        m.weight += w;
+        for (f, x) in m.first.iter_mut().zip(wd) {
+            *f += x;
+        }
+        let s = &mut m.second;
+        s[0] += wd[0] * d[0];
+        s[1] += wd[0] * d[1];
+        s[2] += wd[0] * d[2];
+        s[3] += wd[0] * d[3];
+        s[4] += wd[1] * d[1];
+        s[5] += wd[1] * d[2];
+        s[6] += wd[1] * d[3];
+        s[7] += wd[2] * d[2];
+        s[8] += wd[2] * d[3];
+        s[9] += wd[3] * d[3];
+    }
+    m
+}
+
+#[inline(always)]
+fn moments_unweighted_generic(rotations: &[UnitQuat], r: &[f64; 4]) -> Moments {
+    let mut total = Moments::default();
+    for block in rotations.chunks(CHUNK) {
+        total.add(&block_moments(block, r, |_| 1.0));
+    }
+    total
+}
+
+#[inline(always)]
+fn moments_weighted_generic(
+    rotations: &[UnitQuat],
+    weights: &[f64],
+    max: f64,
+    r: &[f64; 4],
+) -> Moments {
+    let mut total = Moments::default();
+    for (block, wb) in rotations.chunks(CHUNK).zip(weights.chunks(CHUNK)) {
+        total.add(&block_moments(block, r, |i| {
+            wb.get(i).map_or(0.0, |w| w / max)
+        }));
+    }
+    total
+}
+
+super::fastmath::multiversion! {
+    /// The chordal pass without weights.
+    fn moments_unweighted(rotations: &[UnitQuat], r: &[f64; 4]) -> Moments
+        => moments_unweighted_generic
+}
+
+super::fastmath::multiversion! {
+    /// The chordal pass with weights divided by `max`.
+    fn moments_weighted(rotations: &[UnitQuat], weights: &[f64], max: f64, r: &[f64; 4]) -> Moments
+        => moments_weighted_generic
+}
+
+/// The chordal mean [Markley07 eq 13] [Hartley13 Thm 5.3]: one pass accumulating the moments
+/// of the data about the first positive-weight rotation r, then the 4×4 eigensolve of
+/// M = Σ wᵢ (r*qᵢ)(r*qᵢ)ᵀ in r's frame:
+///
+/// ```text
+/// dᵢ = σᵢqᵢ − r,   s = Σ wᵢ dᵢ,   D = Σ wᵢ dᵢdᵢᵀ,   L = [r* ⊗ ·] (orthogonal)
+/// M′ = L M Lᵀ = W e₀e₀ᵀ + e₀(Ls)ᵀ + (Ls)e₀ᵀ + L D Lᵀ      (L r = e₀)
+/// mean = r ⊗ (dominant unit eigenvector of M′)
+/// ```
+fn chordal_mean(rotations: &[UnitQuat], w: &Weights<'_>) -> ChordalMean {
+    let reference = rotations
+        .get(w.first_positive())
+        .copied()
+        .unwrap_or(UnitQuat::IDENTITY);
+    let r = reference.wxyz();
+    let m = match *w {
+        Weights::Unit => moments_unweighted(rotations, &r),
+        Weights::Given { values, max } => moments_weighted(rotations, values, max, &r),
+    };
+    let [a, b, c, d] = r;
+    // Left multiplication by r* = (a, −b, −c, −d).
+    #[rustfmt::skip]
+    let l = Matrix4::new(
+         a,  b,  c,  d,
+        -b,  a,  d, -c,
+        -c, -d,  a,  b,
+        -d,  c, -b,  a,
+    );
+    let s = m.second;
+    #[rustfmt::skip]
+    let dm = Matrix4::new(
+        s[0], s[1], s[2], s[3],
+        s[1], s[4], s[5], s[6],
+        s[2], s[5], s[7], s[8],
+        s[3], s[6], s[8], s[9],
+    );
+    let ls = l * Vector4::from(m.first);
+    let mut mp = l * dm * l.transpose();
+    mp[(0, 0)] += m.weight + 2.0 * ls[0];
+    for k in 1..4 {
+        mp[(0, k)] += ls[k];
+        mp[(k, 0)] += ls[k];
+    }
+    // Symmetrise the round-off of the triple product.
+    let mp = (mp + mp.transpose()) * 0.5;
+    let (values, vectors) = symmetric_eigen(&mp); // [Markley07 eq 13]: λ₁ and its eigenvector
+    let e1: Vector4<f64> = vectors.column(0).into_owned();
+    let mut cm = ChordalMean {
+        mean: UnitQuat::IDENTITY,
+        reference,
+        values,
+        vectors,
+    };
+    cm.mean = cm.in_world(&e1);
+    cm
+}

@@ -1,0 +1,80 @@
+//! The spread of a weighted set of rotations about a rotation (its mean, typically) under the
+//! Huynh 2009 metrics Φ1–Φ6 [Huynh09 eqs 17–23]: weighted mean, weighted rms and maximum.
+
+use super::{MeanError, Weights};
+use crate::geometry::distance::{Metric, chords};
+use crate::geometry::euler::{EulerSequence, euler_distance};
+use crate::geometry::rotation::UnitQuat;
+
+/// The spread of a set about a rotation under one metric.
+///
+/// ```text
+/// mean = Σ wᵢ dᵢ / Σ wᵢ,   rmse = √(Σ wᵢ dᵢ² / Σ wᵢ),   max = max { dᵢ : wᵢ > 0 }
+/// ```
+///
+/// with dᵢ = Φ(center, Rᵢ). Angle-valued metrics (Φ1, Φ3, Φ6) are in radians.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spread {
+    /// The metric.
+    pub metric: Metric,
+    /// The weighted mean distance.
+    pub mean: f64,
+    /// The weighted root mean square distance.
+    pub rmse: f64,
+    /// The largest distance over the rotations with a positive weight.
+    pub max: f64,
+}
+
+/// The spread of `rotations` (with optional `weights`, as in [`super::rotation_mean`]) about
+/// `center` under each of `metrics`, in the order given. Φ2–Φ6 come from the two chords of
+/// each pair (accurate for tiny and near-π angles, [`crate::geometry::distance`]); Φ1 needs
+/// `euler_sequence` (the canonical domain of its angles, [Huynh09 eq 17, §3.2]).
+///
+/// # Errors
+/// The weight errors of [`super::rotation_mean`], and [`MeanError::EulerSequenceRequired`]
+/// when `metrics` holds [`Metric::Euler`] and `euler_sequence` is `None`.
+pub fn spread(
+    rotations: &[UnitQuat],
+    weights: Option<&[f64]>,
+    center: &UnitQuat,
+    metrics: &[Metric],
+    euler_sequence: Option<&EulerSequence>,
+) -> Result<Vec<Spread>, MeanError> {
+    let w = Weights::new(rotations.len(), weights)?;
+    let euler = if metrics.contains(&Metric::Euler) {
+        let sequence = euler_sequence.ok_or(MeanError::EulerSequenceRequired)?;
+        Some((sequence, sequence.angles(center)))
+    } else {
+        None
+    };
+    // Per metric: Σ w d, Σ w d², max.
+    let mut sums = vec![(0.0_f64, 0.0_f64, 0.0_f64); metrics.len()];
+    let mut total = 0.0;
+    w.for_each(rotations, |_, q, wi| {
+        total += wi;
+        let (d2, s2) = chords(center, q);
+        for (metric, (sum, sum2, max)) in metrics.iter().zip(sums.iter_mut()) {
+            let d = match (metric, &euler) {
+                (Metric::Euler, Some((sequence, angles))) => {
+                    euler_distance(angles, &sequence.angles(q))
+                }
+                _ => metric.from_chords(d2, s2),
+            };
+            *sum += wi * d;
+            *sum2 += wi * d * d;
+            if wi > 0.0 {
+                *max = max.max(d);
+            }
+        }
+    });
+    Ok(metrics
+        .iter()
+        .zip(sums)
+        .map(|(&metric, (sum, sum2, max))| Spread {
+            metric,
+            mean: sum / total,
+            rmse: (sum2 / total).sqrt(),
+            max,
+        })
+        .collect())
+}
