@@ -6,7 +6,7 @@
 //! `bench/kernels.py`; the data are drawn from the same distributions (not the same values).
 //!
 //! Every single-threaded kernel is measured twice: in wall time (`<id>`) and in the CPU time of
-//! the benchmarking thread (`cpu_<id>`, `clock_gettime(CLOCK_THREAD_CPUTIME_ID)`). On a shared machine
+//! the benchmarking thread (`cpu_<id>`, `CLOCK_THREAD_CPUTIME_ID`). On a shared machine
 //! the second is nearly immune to the other tenants, so `bench/run` judges the one-core ratios
 //! on it (against `time.thread_time` in `bench/kernels.py`). The parallel paths are wall time only.
 //!
@@ -52,32 +52,11 @@ fn scaled(n: usize) -> usize {
     (n / scale.max(1)).max(1)
 }
 
-/// `struct timespec` on 64-bit Linux.
-#[repr(C)]
-struct Timespec {
-    tv_sec: i64,
-    tv_nsec: i64,
-}
-
-unsafe extern "C" {
-    /// POSIX `clock_gettime` from the C library std already links.
-    fn clock_gettime(clock: i32, tp: *mut Timespec) -> i32;
-}
-
-/// Linux's `CLOCK_THREAD_CPUTIME_ID`, the clock of Python's `time.thread_time`.
-const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
-
-/// CPU time of the calling thread in nanoseconds.
+/// CPU time of the calling thread in nanoseconds (`CLOCK_THREAD_CPUTIME_ID`, the clock of
+/// Python's `time.thread_time`).
 fn thread_cpu_ns() -> u64 {
-    let mut ts = Timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable `struct timespec` (two 64-bit fields on 64-bit Linux,
-    // the only target this benchmark runs on), and the clock id is a constant the kernel knows.
-    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+    let t = cpu_time::ThreadTime::now().as_duration();
+    u64::try_from(t.as_nanos()).unwrap_or(u64::MAX)
 }
 
 /// A criterion measurement of the benchmarking thread's CPU time, for single-threaded
@@ -111,37 +90,21 @@ impl Measurement for ThreadCpu {
     }
 }
 
-/// A uniformly random unit quaternion (Shoemake 1992), as raw `[w, x, y, z]`.
-fn random_wxyz(rng: &mut ChaCha8Rng) -> [f64; 4] {
-    let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
-    let tau = std::f64::consts::TAU;
-    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-    [
-        a * (tau * u2).sin(),
-        a * (tau * u2).cos(),
-        b * (tau * u3).sin(),
-        b * (tau * u3).cos(),
-    ]
-}
+#[path = "../src/test_support.rs"]
+mod support;
+use support::random_rotation;
 
 fn random_quats(rng: &mut ChaCha8Rng, n: usize) -> Vec<UnitQuat> {
     (0..n)
-        .map(|_| UnitQuat::from_wxyz(random_wxyz(rng)).expect("unit quaternion"))
+        .map(|_| {
+            let q = support::random_quaternion(rng);
+            UnitQuat::from_wxyz([q.w, q.i, q.j, q.k]).expect("unit quaternion")
+        })
         .collect()
 }
 
-fn random_rotation(rng: &mut ChaCha8Rng) -> Matrix3<f64> {
-    UnitQuat::from_wxyz(random_wxyz(rng))
-        .expect("unit quaternion")
-        .to_matrix()
-}
-
 fn random_point(rng: &mut ChaCha8Rng, spread: f64) -> Vector3<f64> {
-    Vector3::new(
-        rng.random_range(-spread..spread),
-        rng.random_range(-spread..spread),
-        rng.random_range(-spread..spread),
-    )
+    support::random_points(rng, 1, spread)[0]
 }
 
 /// A set of 3-D points.

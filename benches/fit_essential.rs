@@ -6,7 +6,7 @@
 //! Run: `cargo bench --bench fit_essential -- --warm-up-time 1 --measurement-time 3`.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -16,25 +16,12 @@ use rotation_service::geometry::essential::{
 use rotation_service::geometry::fit::{FitMethod, PointProblem, fit_points};
 use std::hint::black_box;
 
-fn random_unit(rng: &mut ChaCha8Rng) -> Vector3<f64> {
-    loop {
-        let v = Vector3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        );
-        let n = v.norm();
-        if n > 0.1 && n <= 1.0 {
-            return v / n;
-        }
-    }
-}
+#[path = "../src/test_support.rs"]
+mod support;
+use support::random_unit;
 
 fn random_rotation(rng: &mut ChaCha8Rng) -> Matrix3<f64> {
-    let axis = random_unit(rng);
-    UnitQuaternion::from_scaled_axis(axis * rng.random_range(0.0..3.1))
-        .to_rotation_matrix()
-        .into_inner()
+    support::random_rotation_within(rng, 3.1)
 }
 
 /// `n` random points and their image under a random rigid motion plus a little noise.
@@ -126,10 +113,13 @@ fn bench_http_layer(c: &mut Criterion) {
     group.throughput(Throughput::Bytes(body.len() as u64));
     group.bench_function("fit_list_of_1e4_problems_parse_compute_serialise", |b| {
         b.iter(|| {
-            rotation_service::api::fit::compute_fit(black_box(&body[..]), usize::MAX)
-                .ok()
-                .and_then(|r| serde_json::to_vec(&r).ok())
-                .map_or(0, |v| v.len())
+            rotation_service::api::fit::compute_fit(
+                rotation_service::api::pipeline::Input::Json(black_box(&body[..])),
+                usize::MAX,
+            )
+            .ok()
+            .and_then(|r| serde_json::to_vec(&r).ok())
+            .map_or(0, |v| v.len())
         })
     });
     group.finish();

@@ -12,13 +12,12 @@
 //! barely move).
 //!
 //! Each kind parses with `serde_json::from_slice` into the type the handler reads on its fast
-//! path (`api::extract::parse_json` for distances, the strict reading of
-//! `api::problems::parse_with_recovery` for fit and essential batches), with the server's
-//! allocator and its options.
+//! path (the strict reading of `api::pipeline::json::decode`, which every valid request
+//! takes), with the server's allocator and its options.
 
 use rotation_service::api::distances::DistancesRequest;
 use rotation_service::api::essential::EssentialRequest;
-use rotation_service::api::fit::FitBatch;
+use rotation_service::api::fit::FitList;
 use serde::Deserialize;
 use std::hint::black_box;
 use std::time::Instant;
@@ -26,36 +25,10 @@ use std::time::Instant;
 // The server's allocator and its options, so that the floor parses as the server does.
 rotation_service::use_service_allocator!();
 
-/// `struct timespec` on 64-bit Linux.
-#[repr(C)]
-struct Timespec {
-    tv_sec: i64,
-    tv_nsec: i64,
-}
-
-unsafe extern "C" {
-    /// POSIX `clock_gettime` from the C library std already links.
-    fn clock_gettime(clock: i32, tp: *mut Timespec) -> i32;
-}
-
-/// CPU time of the calling thread in seconds (`CLOCK_THREAD_CPUTIME_ID` on Linux), or NaN
-/// where that clock is not available.
+/// CPU time of the calling thread in seconds (`CLOCK_THREAD_CPUTIME_ID`), or NaN where that
+/// clock is not available.
 fn thread_cpu_s() -> f64 {
-    if !cfg!(all(target_os = "linux", target_pointer_width = "64")) {
-        return f64::NAN;
-    }
-    let mut ts = Timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable `struct timespec` (two 64-bit fields on 64-bit Linux,
-    // checked above), and 3 is Linux's CLOCK_THREAD_CPUTIME_ID.
-    let rc = unsafe { clock_gettime(3, &mut ts) };
-    if rc == 0 {
-        ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-    } else {
-        f64::NAN
-    }
+    cpu_time::ThreadTime::try_now().map_or(f64::NAN, |t| t.as_duration().as_secs_f64())
 }
 
 /// (wall seconds, thread CPU seconds) of each of `reps` parses.
@@ -97,8 +70,8 @@ fn main() {
             "rotation_service::api::distances::DistancesRequest",
         ),
         "fit" => (
-            time_parse::<FitBatch>(&body, reps),
-            "rotation_service::api::fit::FitBatch",
+            time_parse::<FitList>(&body, reps),
+            "rotation_service::api::fit::FitList",
         ),
         "essential" => (
             time_parse::<EssentialRequest>(&body, reps),

@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 SECONDS_PER_TARGET="${FUZZ_SECONDS:-30}"
 TARGETS=("$@")
 if [ ${#TARGETS[@]} -eq 0 ]; then
-    TARGETS=(distances_request convert_request geometry)
+    TARGETS=(distances_request convert_request geometry multipart_npy)
 fi
 
 # Build everything first, so the time budget goes to fuzzing.

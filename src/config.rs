@@ -91,6 +91,33 @@ pub struct Config {
     /// pool, so the async workers stay free for health checks and small requests.
     #[arg(long, env = "ROTSVC_BLOCKING_THRESHOLD", default_value_t = 64 * 1024)]
     pub blocking_threshold: usize,
+
+    /// Bytes that in-flight `/v1` requests may hold at once (bodies, decoded arrays, answers),
+    /// e.g. `1610612736`, `1.5GiB`, `800MB`. Default: `memory_budget_fraction` of the
+    /// container's memory limit (the cgroup's `memory.max` or `memory.limit_in_bytes`), else of
+    /// the machine's memory.
+    #[arg(long, env = "ROTSVC_MEMORY_BUDGET", value_parser = crate::api::budget::parse_bytes)]
+    pub memory_budget: Option<usize>,
+
+    /// The fraction of the memory limit that the default memory budget takes; the rest is the
+    /// process's baseline, allocator slack and the kernel's buffers.
+    #[arg(long, env = "ROTSVC_MEMORY_BUDGET_FRACTION", default_value_t = 0.6)]
+    pub memory_budget_fraction: f64,
+
+    /// Milliseconds a request waits for room in the memory budget before it is answered 503
+    /// with `Retry-After`.
+    #[arg(long, env = "ROTSVC_MEMORY_WAIT_MS", default_value_t = 1000)]
+    pub memory_wait_ms: u64,
+
+    /// Answers of at least this many bytes are compressed (zstd or gzip, fastest level) when the
+    /// request's `Accept-Encoding` asks for it.
+    #[arg(long, env = "ROTSVC_COMPRESS_MIN_BYTES", default_value_t = 8192)]
+    pub compress_min_bytes: u64,
+
+    /// Seconds a client may take to send the whole request body (408 after): a slow sender holds
+    /// its memory reservation only this long.
+    #[arg(long, env = "ROTSVC_BODY_READ_TIMEOUT", default_value_t = 60)]
+    pub body_read_timeout_secs: u64,
 }
 
 /// Commands other than serving.

@@ -23,12 +23,15 @@
 //! [`geometry`] is pure math on nalgebra types; [`api`] is the HTTP layer over it;
 //! [`app`] builds the router that the binary serves.
 
+pub mod allocator;
 pub mod api;
 pub mod config;
 pub mod geometry;
 pub mod render;
 pub mod server;
 pub mod telemetry;
+#[cfg(test)]
+pub(crate) mod test_support;
 
 pub use api::app;
 pub use api::state::AppState;

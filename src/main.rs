@@ -2,12 +2,12 @@
 
 use clap::Parser;
 use rotation_service::config::Command;
-use rotation_service::server::{Stopped, probe_health, serve, shutdown_signal};
+use rotation_service::server::{ServeOptions, Stopped, probe_health, serve, shutdown_signal};
 use rotation_service::{AppState, Config, api, telemetry};
 use std::process::ExitCode;
 use std::time::Duration;
 
-// jemalloc with the service's options (see `rotation_service::server::JEMALLOC_CONF`).
+// jemalloc with the service's options (see `rotation_service::allocator::JEMALLOC_CONF`).
 rotation_service::use_service_allocator!();
 
 /// How often [`purge_when_idle`] looks at the server.
@@ -24,20 +24,7 @@ async fn purge_when_idle(state: AppState) {
         tick.tick().await;
         let (in_flight, started) = state.metrics.activity();
         if in_flight == 0 && started == seen && started != purged {
-            // SAFETY: `arena.4096.purge` (4096 = MALLCTL_ARENAS_ALL) takes no input and gives
-            // no output, so every pointer is null and the length 0, as mallctl(3) requires.
-            let rc = unsafe {
-                tikv_jemalloc_sys::mallctl(
-                    c"arena.4096.purge".as_ptr(),
-                    std::ptr::null_mut(),
-                    std::ptr::null_mut(),
-                    std::ptr::null_mut(),
-                    0,
-                )
-            };
-            if rc != 0 {
-                tracing::warn!(rc, "jemalloc purge failed");
-            }
+            rotation_service::allocator::release_free_pages();
             purged = started;
         }
         seen = started;
@@ -55,14 +42,13 @@ async fn main() -> ExitCode {
         };
     }
     telemetry::init(&config);
-    let state = match AppState::try_new(config) {
+    let state = match AppState::try_new(&config) {
         Ok(s) => s,
         Err(e) => {
             tracing::error!(error = %e, "cannot read the API key file");
             return ExitCode::FAILURE;
         }
     };
-    let config = state.config.clone();
     let listener = match tokio::net::TcpListener::bind(config.bind).await {
         Ok(l) => l,
         Err(e) => {
@@ -89,6 +75,8 @@ async fn main() -> ExitCode {
         addr = %config.bind,
         auth = !state.api_keys.is_empty(),
         body_limit = config.body_limit,
+        memory_budget = state.settings.memory_budget,
+        memory_budget_from = %state.settings.memory_budget_source,
         "listening"
     );
     tokio::spawn(purge_when_idle(state.clone()));
@@ -98,8 +86,7 @@ async fn main() -> ExitCode {
         router,
         state,
         shutdown_signal(),
-        Duration::from_secs(config.drain_secs),
-        Duration::from_secs(config.shutdown_grace_secs),
+        ServeOptions::from(&config),
     )
     .await;
     match stopped {

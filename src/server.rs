@@ -20,22 +20,47 @@ pub enum Stopped {
     GraceExpired,
 }
 
+/// The timeouts of the serve loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ServeOptions {
+    /// Time a client may take to send its request head (slow-client protection).
+    pub header_timeout: Duration,
+    /// Time to keep accepting, with `/readyz` at 503, after the shutdown signal.
+    pub drain: Duration,
+    /// Time in-flight requests get to finish once accepting has stopped.
+    pub grace: Duration,
+}
+
+impl From<&crate::config::Config> for ServeOptions {
+    fn from(c: &crate::config::Config) -> Self {
+        Self {
+            header_timeout: Duration::from_secs(c.header_timeout_secs.max(1)),
+            drain: Duration::from_secs(c.drain_secs),
+            grace: Duration::from_secs(c.shutdown_grace_secs),
+        }
+    }
+}
+
 /// Serves `router` on `listener` until `shutdown` resolves. Then `/readyz` turns 503, the
-/// service keeps accepting for `drain` (so load balancers see it leave), stops accepting, and
-/// waits up to `grace` for in-flight requests to finish.
+/// service keeps accepting for `options.drain` (so load balancers see it leave), stops
+/// accepting, and waits up to `options.grace` for in-flight requests to finish.
 pub async fn serve(
     listener: TcpListener,
     router: Router,
     state: AppState,
     shutdown: impl Future<Output = ()>,
-    drain: Duration,
-    grace: Duration,
+    options: ServeOptions,
 ) -> Stopped {
+    let ServeOptions {
+        header_timeout,
+        drain,
+        grace,
+    } = options;
     let mut builder = Builder::new(TokioExecutor::new());
     builder
         .http1()
         .timer(TokioTimer::new())
-        .header_read_timeout(Duration::from_secs(state.config.header_timeout_secs.max(1)));
+        .header_read_timeout(header_timeout);
     let graceful = GracefulShutdown::new();
     tokio::pin!(shutdown);
     let mut drain_until: Option<tokio::time::Instant> = None;
@@ -103,9 +128,10 @@ pub async fn shutdown_signal() {
     }
 }
 
-/// The container health check: `GET /healthz` on the configured port over loopback; true on 200.
+/// The container health check: `GET /healthz` on the configured port over loopback (when bound
+/// to all interfaces) with hyper's client; true on 200 within 3 s.
 pub async fn probe_health(bind: std::net::SocketAddr) -> bool {
-    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    use hyper_util::client::legacy::Client;
     let ip = if bind.ip().is_unspecified() {
         match bind {
             std::net::SocketAddr::V4(_) => std::net::IpAddr::from([127, 0, 0, 1]),
@@ -115,49 +141,13 @@ pub async fn probe_health(bind: std::net::SocketAddr) -> bool {
         bind.ip()
     };
     let addr = std::net::SocketAddr::new(ip, bind.port());
-    let attempt = async {
-        let mut s = tokio::net::TcpStream::connect(addr).await.ok()?;
-        s.write_all(b"GET /healthz HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n")
-            .await
-            .ok()?;
-        let mut buf = Vec::new();
-        s.read_to_end(&mut buf).await.ok()?;
-        Some(buf.starts_with(b"HTTP/1.1 200"))
+    let Ok(uri) = format!("http://{addr}/healthz").parse::<hyper::Uri>() else {
+        return false;
     };
+    let client: Client<_, http_body_util::Empty<bytes::Bytes>> =
+        Client::builder(TokioExecutor::new()).build_http();
     matches!(
-        tokio::time::timeout(Duration::from_secs(3), attempt).await,
-        Ok(Some(true))
+        tokio::time::timeout(Duration::from_secs(3), client.get(uri)).await,
+        Ok(Ok(resp)) if resp.status() == hyper::StatusCode::OK
     )
-}
-
-/// jemalloc's options for the service binary, installed by [`use_service_allocator!`] (the
-/// `_RJEM_MALLOC_CONF` environment variable adds to them at run time): freed pages are kept for
-/// reuse (`dirty_decay_ms:-1`; the binary returns them to the kernel once the server is idle),
-/// also for blocks of 8 MiB and more (`oversize_threshold:0`: by default they get an arena that
-/// unmaps them on `free`), in one arena, so that a request on any worker thread reuses what the
-/// previous one freed (small blocks still come from per-thread caches). Without this a
-/// million-pair request faults in its ~400 MiB of buffers afresh every time.
-pub const JEMALLOC_CONF: &std::ffi::CStr =
-    c"dirty_decay_ms:-1,muzzy_decay_ms:-1,oversize_threshold:0,narenas:1";
-
-#[doc(hidden)]
-pub use tikv_jemallocator as __jemallocator;
-
-/// Makes jemalloc with [`JEMALLOC_CONF`] the global allocator of the binary that invokes it (the
-/// service, and the parse-floor benchmark that must allocate as the service does).
-#[macro_export]
-macro_rules! use_service_allocator {
-    () => {
-        #[global_allocator]
-        static ALLOCATOR: $crate::server::__jemallocator::Jemalloc =
-            $crate::server::__jemallocator::Jemalloc;
-
-        /// jemalloc reads its options from this symbol (`const char *malloc_conf`).
-        #[unsafe(export_name = "_rjem_malloc_conf")]
-        pub static MALLOC_CONF: Option<&'static std::ffi::c_char> = Some(
-            // SAFETY: a pointer to the first byte of a NUL-terminated static string, which is
-            // what jemalloc reads this symbol as.
-            unsafe { &*$crate::server::JEMALLOC_CONF.as_ptr() },
-        );
-    };
 }

@@ -4,7 +4,7 @@
 use proptest::prelude::*;
 use rotation_service::api::convert::{ConvertRequest, compute_convert};
 use rotation_service::api::distances::{DistancesRequest, compute_distances};
-use rotation_service::api::extract::parse_json;
+use rotation_service::api::pipeline::json::decode as parse_json;
 use rotation_service::geometry::rotation::UnitQuat;
 use serde_json::{Value, json};
 

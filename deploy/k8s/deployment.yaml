@@ -82,11 +82,23 @@ spec:
             # Seconds a client may take to send the request head.
             - name: ROTSVC_HEADER_TIMEOUT
               value: "10"
-            # Requests computed at once per pod; more are shed with 503 + Retry-After. Each
-            # request near the body limit can take several times its body size in memory, so
-            # this bounds memory together with the limit below.
+            # Requests computed at once per pod; more are shed with 503 + Retry-After.
             - name: ROTSVC_CONCURRENCY_LIMIT
               value: "256"
+            # The memory budget of in-flight /v1 requests follows the container's memory limit
+            # (resources.limits.memory below): by default 0.6 of the cgroup's limit, read at
+            # start; a request that does not fit waits ROTSVC_MEMORY_WAIT_MS, then gets 503 +
+            # Retry-After, and one larger than the whole budget a 413. Size the limit for the
+            # largest request: a million-pair JSON request (171 MB) holds about 2 × its body
+            # (342 MB), so 2Gi admits three at once. Set ROTSVC_MEMORY_BUDGET (e.g. "1.2GiB")
+            # to fix it instead.
+            - name: ROTSVC_MEMORY_BUDGET_FRACTION
+              value: "0.6"
+            - name: ROTSVC_MEMORY_WAIT_MS
+              value: "1000"
+            # A slow sender holds its reservation at most this many seconds (408 after).
+            - name: ROTSVC_BODY_READ_TIMEOUT
+              value: "60"
             # On SIGTERM: keep serving for ROTSVC_DRAIN seconds with /readyz at 503 while the
             # pod leaves the Service's endpoints (and kube-proxy / ingress catch up), then stop
             # accepting and give in-flight requests ROTSVC_SHUTDOWN_GRACE seconds. The image

@@ -4,7 +4,7 @@
 
 use libfuzzer_sys::fuzz_target;
 use rotation_service::api::convert::{ConvertRequest, compute_convert};
-use rotation_service::api::extract::parse_json;
+use rotation_service::api::pipeline::json::decode as parse_json;
 
 fuzz_target!(|data: &[u8]| {
     let req = match parse_json::<ConvertRequest>(data) {

@@ -2,22 +2,14 @@
 //! unit quaternions with a JSON Pointer for every bad element.
 
 use super::error::{ApiError, FieldError, MAX_REPORTED_ERRORS};
+use super::pipeline::parallel::PARALLEL_THRESHOLD;
+use super::wire::{AngleUnit, Mat3, Quat4, Vec3, matrix, present_fields};
 use crate::geometry::euler::EulerSequence;
 use crate::geometry::rotation::{DEFAULT_MATRIX_TOLERANCE, RotationError, UnitQuat};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::Deserialize;
 use utoipa::ToSchema;
-
-/// Batches at least this long are converted on all cores.
-pub const PARALLEL_THRESHOLD: usize = 16 * 1024;
-
-/// A quaternion `[w, x, y, z]` (or `[x, y, z, w]` with `scalar_last`).
-pub type Quat4 = [f64; 4];
-/// A row-major 3×3 matrix `[[r11, r12, r13], [r21, r22, r23], [r31, r32, r33]]`.
-pub type Mat3 = [[f64; 3]; 3];
-/// A vector `[x, y, z]`.
-pub type Vec3 = [f64; 3];
 
 /// A batch of rotations: exactly one of `quaternions`, `matrices`, `rotation_vectors`,
 /// `axis_angles`, `euler`. A single rotation is a batch of one.
@@ -119,15 +111,8 @@ fn convert_all<T: Sync>(
     Err(ApiError::invalid_many(errors))
 }
 
-/// A row-major wire matrix as a nalgebra matrix.
-pub fn mat3(m: &Mat3) -> Matrix3<f64> {
-    Matrix3::new(
-        m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
-    )
-}
-
 /// Converts a batch into unit quaternions. `at` is the pointer of the batch object (e.g. `/a`),
-/// `degrees` whether its angles are in degrees, `max_items` the per-request limit.
+/// `unit` the unit of its angles, `max_items` the per-request limit.
 ///
 /// # Errors
 /// 422 naming the batch when it has no key or several, is empty or too long; naming each bad
@@ -135,17 +120,11 @@ pub fn mat3(m: &Mat3) -> Matrix3<f64> {
 pub fn to_rotations(
     batch: &RotationBatch,
     at: &str,
-    degrees: bool,
+    unit: AngleUnit,
     max_items: usize,
 ) -> Result<Vec<UnitQuat>, ApiError> {
-    let keys = [
-        ("quaternions", batch.quaternions.is_some()),
-        ("matrices", batch.matrices.is_some()),
-        ("rotation_vectors", batch.rotation_vectors.is_some()),
-        ("axis_angles", batch.axis_angles.is_some()),
-        ("euler", batch.euler.is_some()),
-    ];
-    let present: Vec<&str> = keys.iter().filter(|k| k.1).map(|k| k.0).collect();
+    let present =
+        present_fields!(batch; quaternions, matrices, rotation_vectors, axis_angles, euler);
     let key = match present.as_slice() {
         [one] => *one,
         [] => {
@@ -178,11 +157,6 @@ pub fn to_rotations(
             format!("{n} rotations exceed the limit of {max_items} per batch"),
         ));
     }
-    let unit = if degrees {
-        std::f64::consts::PI / 180.0
-    } else {
-        1.0
-    };
     if batch.tolerance.is_some() && batch.matrices.is_none() {
         return Err(ApiError::invalid(
             format!("{at}/tolerance"),
@@ -199,7 +173,7 @@ pub fn to_rotations(
     if let Some(m) = &batch.matrices {
         if batch.orthonormalize {
             return convert_all(m, &pointer, |m| {
-                UnitQuat::from_matrix_orthonormalized(&mat3(m))
+                UnitQuat::from_matrix_orthonormalized(&matrix(m))
             });
         }
         let tol = batch.tolerance.unwrap_or(DEFAULT_MATRIX_TOLERANCE);
@@ -210,17 +184,17 @@ pub fn to_rotations(
             ));
         }
         return convert_all(m, &pointer, |m| {
-            UnitQuat::from_matrix_checked(&mat3(m), tol)
+            UnitQuat::from_matrix_checked(&matrix(m), tol)
         });
     }
     if let Some(v) = &batch.rotation_vectors {
         return convert_all(v, &pointer, |v| {
-            UnitQuat::from_rotation_vector(&(Vector3::new(v[0], v[1], v[2]) * unit))
+            UnitQuat::from_rotation_vector(&Vector3::from(v.map(|x| unit.to_radians(x))))
         });
     }
     if let Some(a) = &batch.axis_angles {
         return convert_all(a, &pointer, |a| {
-            UnitQuat::from_axis_angle(&Vector3::new(a[0], a[1], a[2]), a[3] * unit)
+            UnitQuat::from_axis_angle(&Vector3::new(a[0], a[1], a[2]), unit.to_radians(a[3]))
         });
     }
     if let Some(e) = &batch.euler {
@@ -229,7 +203,7 @@ pub fn to_rotations(
             if e.iter().any(|x| !x.is_finite()) {
                 return Err(RotationError::NonFinite);
             }
-            Ok(seq.to_quat([e[0] * unit, e[1] * unit, e[2] * unit]))
+            Ok(seq.to_quat(e.map(|x| unit.to_radians(x))))
         });
     }
     Err(ApiError::invalid(at, "no rotations"))
@@ -247,61 +221,5 @@ pub fn parse_sequence(s: Option<&str>, pointer: &str) -> Result<EulerSequence, A
             .map_err(|e: crate::geometry::euler::SequenceError| {
                 ApiError::invalid(pointer, e.to_string())
             }),
-    }
-}
-
-
-/// Outputs per task of [`fill_chunked`]: large enough to amortise a task, small enough to stay in
-/// cache and to balance two cores.
-pub const KERNEL_CHUNK: usize = 8 * 1024;
-
-/// A vector of `n` values written by `fill(offset, chunk)` for consecutive chunks, on all cores
-/// above the parallel threshold (one call over everything below it).
-pub fn fill_chunked<T: Copy + Default + Send>(
-    n: usize,
-    fill: impl Fn(usize, &mut [T]) + Sync + Send,
-) -> Vec<T> {
-    let mut out = vec![T::default(); n];
-    if n >= PARALLEL_THRESHOLD {
-        out.par_chunks_mut(KERNEL_CHUNK)
-            .enumerate()
-            .for_each(|(c, chunk)| fill(c * KERNEL_CHUNK, chunk));
-    } else {
-        fill(0, &mut out);
-    }
-    out
-}
-
-/// `f(chunk of items, chunk of outputs)` over equal-length chunks of `items` and of a new vector
-/// of `items.len()` values, as [`fill_chunked`] does it.
-pub fn map_chunked<S: Sync, T: Copy + Default + Send>(
-    items: &[S],
-    f: impl Fn(&[S], &mut [T]) + Sync + Send,
-) -> Vec<T> {
-    fill_chunked(items.len(), |k0, out: &mut [T]| {
-        if let Some(chunk) = items.get(k0..k0 + out.len()) {
-            f(chunk, out);
-        }
-    })
-}
-
-/// Maps `f` over a slice, on all cores above the parallel threshold, in order.
-pub fn map_slice<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Sync + Send) -> Vec<U> {
-    if items.len() >= PARALLEL_THRESHOLD {
-        items.par_iter().map(f).collect()
-    } else {
-        items.iter().map(f).collect()
-    }
-}
-
-/// Maps `f(index, item)` over a slice, on all cores above the parallel threshold, in order.
-pub fn map_enumerated<T: Sync, U: Send>(
-    items: &[T],
-    f: impl Fn(usize, &T) -> U + Sync + Send,
-) -> Vec<U> {
-    if items.len() >= PARALLEL_THRESHOLD {
-        items.par_iter().enumerate().map(|(i, x)| f(i, x)).collect()
-    } else {
-        items.iter().enumerate().map(|(i, x)| f(i, x)).collect()
     }
 }

@@ -1,12 +1,10 @@
 //! `POST /v1/rotations/convert`: a rotation batch into every representation.
 
-use super::batch::{Mat3, Quat4, RotationBatch, Vec3, map_slice, parse_sequence, to_rotations};
+use super::batch::{RotationBatch, parse_sequence, to_rotations};
 use super::error::{ApiError, ErrorResponses};
-use super::extract::RequestBody;
-use super::extract::run_json;
-use super::state::AppState;
-use axum::extract::State;
-use axum::http::HeaderMap;
+use super::pipeline::parallel::map_slice;
+use super::pipeline::{Call, Counted, DATA, Footprint, decode};
+use super::wire::{AngleUnit, Mat3, Quat4, Vec3, rows};
 use axum::response::Response;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -87,7 +85,9 @@ pub struct ConvertResponse {
     pub euler_sequence: Option<String>,
 }
 
-impl super::ops::Counted for ConvertResponse {
+impl Footprint for ConvertRequest {}
+
+impl Counted for ConvertResponse {
     fn item_count(&self) -> usize {
         self.count
     }
@@ -95,7 +95,8 @@ impl super::ops::Counted for ConvertResponse {
 
 /// Computes a conversion.
 pub fn compute_convert(req: ConvertRequest, max_items: usize) -> Result<ConvertResponse, ApiError> {
-    let q = to_rotations(&req.rotations, "/rotations", req.degrees, max_items)?;
+    let unit = AngleUnit::degrees(req.degrees);
+    let q = to_rotations(&req.rotations, "/rotations", unit, max_items)?;
     let wanted: Vec<Representation> = match &req.to {
         Some(RepresentationSelection::One(r)) => vec![*r],
         Some(RepresentationSelection::Many(v)) if v.is_empty() => {
@@ -118,11 +119,6 @@ pub fn compute_convert(req: ConvertRequest, max_items: usize) -> Result<ConvertR
             v
         }
     };
-    let deg = if req.degrees {
-        180.0 / std::f64::consts::PI
-    } else {
-        1.0
-    };
     let n = q.len();
     let q = &q;
     let mut out = ConvertResponse {
@@ -139,25 +135,18 @@ pub fn compute_convert(req: ConvertRequest, max_items: usize) -> Result<ConvertR
                 }));
             }
             Representation::Matrix => {
-                out.matrices = Some(map_slice(q, |q| {
-                    let m = q.to_matrix();
-                    [
-                        [m.m11, m.m12, m.m13],
-                        [m.m21, m.m22, m.m23],
-                        [m.m31, m.m32, m.m33],
-                    ]
-                }));
+                out.matrices = Some(map_slice(q, |q| rows(&q.to_matrix())));
             }
             Representation::RotationVector => {
                 out.rotation_vectors = Some(map_slice(q, |q| {
                     let v = q.to_rotation_vector();
-                    [v.x * deg, v.y * deg, v.z * deg]
+                    [v.x, v.y, v.z].map(|x| unit.from_radians(x))
                 }));
             }
             Representation::AxisAngle => {
                 out.axis_angles = Some(map_slice(q, |q| {
                     let (a, t) = q.to_axis_angle();
-                    [a.x, a.y, a.z, t * deg]
+                    [a.x, a.y, a.z, unit.from_radians(t)]
                 }));
             }
             Representation::Euler => {
@@ -172,8 +161,7 @@ pub fn compute_convert(req: ConvertRequest, max_items: usize) -> Result<ConvertR
                     }
                 };
                 out.euler = Some(map_slice(q, |q| {
-                    let a = seq.angles(q);
-                    [a[0] * deg, a[1] * deg, a[2] * deg]
+                    seq.angles(q).map(|x| unit.from_radians(x))
                 }));
                 out.euler_sequence = Some(seq.to_string());
             }
@@ -194,14 +182,9 @@ pub fn compute_convert(req: ConvertRequest, max_items: usize) -> Result<ConvertR
         ErrorResponses
     )
 )]
-pub async fn convert(
-    State(state): State<AppState>,
-    headers: HeaderMap,
-    body: RequestBody,
-) -> Response {
-    let max_items = state.config.max_items;
-    run_json(&state, &headers, body, move |req: ConvertRequest| {
-        compute_convert(req, max_items)
+pub async fn convert(call: Call) -> Response {
+    call.run(DATA, decode::<ConvertRequest>, |req, ctx| {
+        compute_convert(req, ctx.max_items())
     })
     .await
 }

@@ -1,17 +1,15 @@
 //! `POST /v1/distances` and `GET /v1/distances/metrics`: Huynh's six metrics over rotation
 //! batches, elementwise (with broadcasting) or cross, with summaries.
 
-use super::batch::{RotationBatch, fill_chunked, map_chunked, parse_sequence, to_rotations};
+use super::batch::{RotationBatch, parse_sequence, to_rotations};
 use super::error::{ApiError, ErrorResponses};
-use super::extract::RequestBody;
-use super::extract::run_json;
-use super::state::AppState;
+use super::pipeline::parallel::{fill_chunked, map_chunked};
+use super::pipeline::{Call, Counted, DATA, Footprint, decode};
+use super::wire::AngleUnit;
 use crate::geometry::distance::{Metric, Side, chords_into, metric_from_chords_into, metric_into};
 use crate::geometry::euler::{EulerSequence, euler_distances_into};
 use crate::geometry::rotation::UnitQuat;
 use axum::Json;
-use axum::extract::State;
-use axum::http::HeaderMap;
 use axum::response::Response;
 use serde::ser::{SerializeMap, SerializeSeq};
 use serde::{Deserialize, Serialize, Serializer};
@@ -62,6 +60,31 @@ pub struct DistancesRequest {
     /// Also return count, mean, rmse, median, std (population), min and max per metric.
     #[serde(default)]
     pub summary: bool,
+}
+
+/// Bytes an answer value takes at most while in flight: the f64 and its JSON text.
+const BYTES_PER_VALUE: usize = 8 + 26;
+
+impl Footprint for DistancesRequest {
+    /// A cross product's answer grows with len(a) × len(b), not with the body.
+    fn extra_bytes(&self) -> usize {
+        if self.pairing != Pairing::Cross {
+            return 0;
+        }
+        let all = Metric::ALL.len();
+        let metrics = match &self.metrics {
+            None => 1,
+            Some(MetricSelection::One(name)) if name == "all" => all,
+            Some(MetricSelection::One(_)) => 1,
+            Some(MetricSelection::Many(names)) if names.iter().any(|n| n == "all") => all,
+            Some(MetricSelection::Many(names)) => names.len().min(all),
+        };
+        self.a
+            .len()
+            .saturating_mul(self.b.len())
+            .saturating_mul(metrics)
+            .saturating_mul(BYTES_PER_VALUE)
+    }
 }
 
 /// Summary statistics of one metric over all pairs.
@@ -138,7 +161,7 @@ pub struct DistancesResponse {
     pub summary: Option<ByMetric<Summary>>,
 }
 
-impl super::ops::Counted for DistancesResponse {
+impl Counted for DistancesResponse {
     fn item_count(&self) -> usize {
         self.count
     }
@@ -263,8 +286,9 @@ pub fn compute_distances(
     } else {
         None
     };
-    let qa = to_rotations(&req.a, "/a", req.degrees, max_items)?;
-    let qb = to_rotations(&req.b, "/b", req.degrees, max_items)?;
+    let unit = AngleUnit::degrees(req.degrees);
+    let qa = to_rotations(&req.a, "/a", unit, max_items)?;
+    let qb = to_rotations(&req.b, "/b", unit, max_items)?;
     let (la, lb) = (qa.len(), qb.len());
     let (count, pair) = match req.pairing {
         Pairing::Elementwise => {
@@ -300,12 +324,7 @@ pub fn compute_distances(
         PairIndex::Cross(lb) => Some(lb),
         _ => None,
     };
-    let to_deg = if req.degrees {
-        180.0 / std::f64::consts::PI
-    } else {
-        1.0
-    };
-    let scale = |m: Metric| if m.is_angle() { to_deg } else { 1.0 };
+    let scale = |m: Metric| if m.is_angle() { unit.per_radian() } else { 1.0 };
     let quat_metrics: Vec<Metric> = metrics
         .iter()
         .copied()
@@ -434,14 +453,9 @@ impl PairIndex {
         ErrorResponses
     )
 )]
-pub async fn distances(
-    State(state): State<AppState>,
-    headers: HeaderMap,
-    body: RequestBody,
-) -> Response {
-    let max_items = state.config.max_items;
-    run_json(&state, &headers, body, move |req: DistancesRequest| {
-        compute_distances(req, max_items)
+pub async fn distances(call: Call) -> Response {
+    call.run(DATA, decode::<DistancesRequest>, |req, ctx| {
+        compute_distances(req, ctx.max_items())
     })
     .await
 }

@@ -105,6 +105,19 @@ impl ApiError {
         )
     }
 
+    /// 415: the body is in a content coding the service does not read.
+    pub fn unsupported_encoding(coding: &str) -> Self {
+        Self::new(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "unsupported-content-encoding",
+            "Unsupported content encoding",
+            format!(
+                "the request body's Content-Encoding {coding:?} is not supported: send it as \
+                 gzip, zstd or uncompressed"
+            ),
+        )
+    }
+
     /// 422 with one element error.
     pub fn invalid(pointer: impl Into<String>, message: impl Into<String>) -> Self {
         Self::invalid_many(vec![FieldError {
@@ -145,6 +158,59 @@ impl ApiError {
         );
         e.retry_after = Some(seconds);
         e
+    }
+
+    /// 408: the body did not arrive within the body-read timeout.
+    pub fn request_timeout(limit: std::time::Duration) -> Self {
+        Self::new(
+            StatusCode::REQUEST_TIMEOUT,
+            "request-timeout",
+            "Request timeout",
+            format!(
+                "the request body did not arrive within {} s",
+                limit.as_secs_f64()
+            ),
+        )
+    }
+
+    /// 413 or 503 for a request the memory budget cannot hold: 413 when it alone needs more
+    /// than the whole budget, 503 with `Retry-After` when there was no room within the wait.
+    pub fn over_budget(e: &crate::api::budget::BudgetError) -> Self {
+        use crate::api::budget::BudgetError;
+        match *e {
+            BudgetError::TooLarge { needed, budget } => Self::new(
+                StatusCode::PAYLOAD_TOO_LARGE,
+                "memory-budget-exceeded",
+                "Request too large for the memory budget",
+                format!(
+                    "the request needs about {needed} bytes of memory, more than the whole \
+                     memory budget of {budget} bytes: send it in smaller parts"
+                ),
+            ),
+            BudgetError::Busy { needed, budget } => {
+                let mut e = Self::new(
+                    StatusCode::SERVICE_UNAVAILABLE,
+                    "memory-budget-busy",
+                    "Memory budget busy",
+                    format!(
+                        "the request needs about {needed} bytes of memory and the memory budget \
+                         of {budget} bytes is held by requests in flight: retry later"
+                    ),
+                );
+                e.retry_after = Some(crate::api::ops::RETRY_AFTER_SECS);
+                e
+            }
+        }
+    }
+
+    /// 500: a failure of the service itself (never expected).
+    pub fn internal() -> Self {
+        Self::new(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            "internal",
+            "Internal error",
+            "the request could not be completed",
+        )
     }
 
     /// 401: a `/v1` route needs a valid bearer key.

@@ -7,21 +7,15 @@
 //! with x̃ = x₁, x̃′ = x₂: G = E_cvᵀ, R_cv = Rᵀ, t_cv = −Rᵀ h; or, with the views swapped
 //! (x̃ = x₂, x̃′ = x₁): G = E_cv, R_cv = R, t_cv = h.
 
-use super::batch::{Mat3, Vec3};
 use super::error::{ApiError, ErrorResponses};
-use super::extract::RequestBody;
-use super::fit::{RotationValue, components};
-use super::problems::{
-    ErrorEntry, Parsed, Recovered, map_work, parse_with_recovery, rebase, run_bytes,
+use super::pipeline::{
+    Call, DATA, Footprint, Input, Items, OneOrMany, OneOrManyAnswer, decode, rebase,
 };
-use super::state::AppState;
+use super::wire::{Mat3, Rotation, Vec3, components, matrix};
 use crate::geometry::essential::{
-    Correspondences, DEFAULT_TOLERANCE, Decomposition, EssentialError, EssentialOptions,
-    ImagePoint, Motion, decompose_essential_validated, validate_correspondences,
+    Correspondences, DEFAULT_TOLERANCE, Decomposition, EssentialOptions, ImagePoint,
+    decompose_essential_validated, validate_correspondences,
 };
-use axum::body::Bytes;
-use axum::extract::State;
-use axum::http::HeaderMap;
 use axum::response::Response;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -49,7 +43,7 @@ pub struct EssentialRequest {
     pub matrix: Option<Mat3>,
     /// Several, answered with `{"results": [...]}` in order.
     #[schema(value_type = Option<Vec<super::schema::Matrix3>>, min_items = 1)]
-    pub matrices: Option<Vec<Mat3>>,
+    pub matrices: Option<Items<Mat3>>,
     /// Scale G to ‖G‖_F = √2, as for a unit translation, before everything else (default true).
     #[schema(default = true)]
     pub normalize: Option<bool>,
@@ -61,44 +55,35 @@ pub struct EssentialRequest {
     pub correspondences: Option<CorrespondencesDto>,
 }
 
-/// [`EssentialRequest`] with every matrix in a [`Parsed`] slot (the error path of parsing).
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct EssentialRequestLenient {
-    matrix: Option<Mat3>,
-    matrices: Option<Vec<Parsed<Mat3>>>,
-    normalize: Option<bool>,
-    tolerance: Option<f64>,
-    correspondences: Option<CorrespondencesDto>,
-}
+impl Footprint for EssentialRequest {}
 
 /// A motion: the second camera's position h (unit) and orientation R in the first camera's frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, ToSchema)]
-pub struct MotionDto {
+pub struct Motion {
     /// h, the second camera's position in the first camera's frame (unit length).
     #[schema(value_type = super::schema::Vector3)]
     pub translation: Vec3,
     /// R, the second camera's orientation in the first camera's frame.
-    pub rotation: RotationValue,
+    pub rotation: Rotation,
 }
 
-impl From<&Motion> for MotionDto {
-    fn from(m: &Motion) -> Self {
+impl From<&crate::geometry::essential::Motion> for Motion {
+    fn from(m: &crate::geometry::essential::Motion) -> Self {
         Self {
             translation: components(&m.translation),
-            rotation: RotationValue::of(&m.rotation),
+            rotation: Rotation::of(&m.rotation),
         }
     }
 }
 
 /// The candidate chosen by positive depths.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, ToSchema)]
-pub struct SelectedDto {
+pub struct Selected {
     /// h of the chosen candidate (unit length).
     #[schema(value_type = super::schema::Vector3)]
     pub translation: Vec3,
     /// R of the chosen candidate.
-    pub rotation: RotationValue,
+    pub rotation: Rotation,
     /// How many correspondences it puts in front of both cameras (Z > 0 and Z′ > 0).
     pub points_in_front: usize,
     /// +1 when it decomposes G as given, −1 when it decomposes −G.
@@ -119,11 +104,11 @@ pub struct EssentialResult {
     /// its largest-magnitude component positive, so the order depends neither on the scale of G
     /// nor on SVD signs.
     #[schema(min_items = 2, max_items = 2)]
-    pub solutions: Vec<MotionDto>,
+    pub solutions: Vec<Motion>,
     /// With `correspondences`: the candidate of ±G with the most points in front of both
     /// cameras; null otherwise.
     #[schema(required = true)]
-    pub selected: Option<SelectedDto>,
+    pub selected: Option<Selected>,
 }
 
 impl From<&Decomposition> for EssentialResult {
@@ -132,10 +117,10 @@ impl From<&Decomposition> for EssentialResult {
             decomposable: d.decomposable,
             singular_values: d.singular_values,
             residual: d.residual,
-            solutions: d.solutions.iter().map(MotionDto::from).collect(),
-            selected: d.selected.map(|s| SelectedDto {
+            solutions: d.solutions.iter().map(Motion::from).collect(),
+            selected: d.selected.map(|s| Selected {
                 translation: components(&s.motion.translation),
-                rotation: RotationValue::of(&s.motion.rotation),
+                rotation: Rotation::of(&s.motion.rotation),
                 points_in_front: s.points_in_front,
                 sign: s.sign,
             }),
@@ -143,117 +128,33 @@ impl From<&Decomposition> for EssentialResult {
     }
 }
 
-/// One entry of `results`: a decomposition, or the error of that matrix alone.
-#[derive(Debug, Clone, Serialize, ToSchema)]
-#[serde(untagged)]
-pub enum EssentialEntry {
-    /// The matrix's decomposition.
-    Result(Box<EssentialResult>),
-    /// Why the matrix has no decomposition.
-    Error(ErrorEntry),
-}
-
-/// The decompositions of a list of matrices.
-#[derive(Debug, Clone, Serialize, ToSchema)]
-pub struct EssentialResults {
-    /// One entry per matrix, in order.
-    pub results: Vec<EssentialEntry>,
-}
-
-/// An essential-matrix response: one result for `matrix`, `{"results": [...]}` for `matrices`.
-#[derive(Debug, Clone, Serialize, ToSchema)]
-#[serde(untagged)]
-pub enum EssentialResponse {
-    /// The decomposition of `matrix`.
-    One(Box<EssentialResult>),
-    /// The decompositions of `matrices`.
-    Batch(EssentialResults),
-}
-
-/// The request after parsing, matrices in slots.
-struct Input {
-    matrix: Option<Mat3>,
-    matrices: Option<Vec<Parsed<Mat3>>>,
-    normalize: Option<bool>,
-    tolerance: Option<f64>,
-    correspondences: Option<CorrespondencesDto>,
-}
-
-fn parse_request(body: &[u8]) -> Result<Input, ApiError> {
-    Ok(
-        match parse_with_recovery::<EssentialRequest, EssentialRequestLenient>(body)? {
-            Recovered::Strict(r) => Input {
-                matrix: r.matrix,
-                matrices: r
-                    .matrices
-                    .map(|m| m.into_iter().map(Parsed::Valid).collect()),
-                normalize: r.normalize,
-                tolerance: r.tolerance,
-                correspondences: r.correspondences,
-            },
-            Recovered::Lenient(r) => Input {
-                matrix: r.matrix,
-                matrices: r.matrices,
-                normalize: r.normalize,
-                tolerance: r.tolerance,
-                correspondences: r.correspondences,
-            },
-        },
-    )
-}
-
-/// The pointer of a correspondence error within the request.
-fn correspondence_error(e: &EssentialError) -> ApiError {
-    let pointer = match *e {
-        EssentialError::LengthMismatch { field, index, .. } => {
-            format!("/correspondences/{field}/{index}")
-        }
-        EssentialError::NoPoints { field, .. } => format!("/correspondences/{field}"),
-        EssentialError::NonFinitePoint {
-            field,
-            index,
-            coordinate,
-        } => format!("/correspondences/{field}/{index}/{coordinate}"),
-        _ => "/correspondences".to_owned(),
-    };
-    ApiError::invalid(pointer, e.to_string())
-}
-
-/// Decomposes one matrix; `at` is its pointer (`/matrix` or `/matrices/3`).
+/// Decomposes one matrix; pointers are relative to the matrix (`/row/col`), except for the
+/// request-wide tolerance.
 fn decompose_one(
     m: &Mat3,
-    at: &str,
     options: &EssentialOptions,
     correspondences: Option<&Correspondences<'_>>,
 ) -> Result<EssentialResult, ApiError> {
-    let g = super::batch::mat3(m);
-    decompose_essential_validated(&g, options, correspondences)
+    // The options and the correspondences were checked for the whole request: what is left
+    // is about the matrix, with pointers relative to it (`/row/col`).
+    decompose_essential_validated(&matrix(m), options, correspondences)
         .map(|d| EssentialResult::from(&d))
-        .map_err(|e| {
-            let pointer = match e {
-                EssentialError::NonFiniteEntry { row, col, .. } => format!("{at}/{row}/{col}"),
-                EssentialError::InvalidTolerance { field, .. } => format!("/{field}"),
-                _ => at.to_owned(),
-            };
-            ApiError::invalid(pointer, e.to_string())
-        })
+        .map_err(ApiError::from)
 }
 
-/// Answers an essential-matrix request given as bytes.
+/// Answers an essential-matrix request.
 ///
 /// # Errors
-/// 400 for malformed JSON; 422 for a bad single matrix, neither or both of `matrix` and
-/// `matrices`, an empty or too long list, a bad tolerance, and bad correspondences (they apply to
-/// every matrix, so they fail the whole request).
-pub fn compute_essential(
-    body: impl AsRef<[u8]>,
+/// 422 for a bad single matrix, neither or both of `matrix` and `matrices`, an empty or too
+/// long list, a bad tolerance, and bad correspondences (they apply to every matrix, so they fail
+/// the whole request).
+pub fn solve(
+    request: EssentialRequest,
     max_items: usize,
-) -> Result<EssentialResponse, ApiError> {
-    let input = parse_request(body.as_ref())?;
-    drop(body);
+) -> Result<OneOrManyAnswer<EssentialResult>, ApiError> {
     let options = EssentialOptions {
-        normalize: input.normalize.unwrap_or(true),
-        tolerance: input.tolerance.unwrap_or(DEFAULT_TOLERANCE),
+        normalize: request.normalize.unwrap_or(true),
+        tolerance: request.tolerance.unwrap_or(DEFAULT_TOLERANCE),
     };
     if !(options.tolerance.is_finite() && options.tolerance >= 0.0) {
         return Err(ApiError::invalid(
@@ -261,7 +162,7 @@ pub fn compute_essential(
             "tolerance must be finite and non-negative",
         ));
     }
-    let correspondences = match &input.correspondences {
+    let correspondences = match &request.correspondences {
         Some(c) => {
             if c.points.len() > max_items {
                 return Err(ApiError::invalid(
@@ -274,18 +175,21 @@ pub fn compute_essential(
             }
             Some(
                 validate_correspondences(&c.points, &c.points_prime)
-                    .map_err(|e| correspondence_error(&e))?,
+                    .map_err(|e| rebase(ApiError::from(e), "/correspondences"))?,
             )
         }
         None => None,
     };
     let correspondences = correspondences.as_ref();
-    let slots = match (&input.matrix, &input.matrices) {
-        (Some(m), None) => {
-            return decompose_one(m, "/matrix", &options, correspondences)
-                .map(|r| EssentialResponse::One(Box::new(r)));
-        }
-        (None, Some(slots)) => slots,
+    let request = match (request.matrix, request.matrices) {
+        (Some(item), None) => OneOrMany::One {
+            item,
+            at: "/matrix",
+        },
+        (None, Some(items)) => OneOrMany::Many {
+            items,
+            key: "matrices",
+        },
         (Some(_), Some(_)) => {
             return Err(ApiError::invalid(
                 "/matrices",
@@ -299,33 +203,23 @@ pub fn compute_essential(
             ));
         }
     };
-    let n = slots.len();
-    if n == 0 {
-        return Err(ApiError::invalid(
-            "/matrices",
-            "empty list: at least one matrix is needed",
-        ));
-    }
-    if n > max_items {
-        return Err(ApiError::invalid(
-            "/matrices",
-            format!("{n} matrices exceed the limit of {max_items} per request"),
-        ));
-    }
     let points = correspondences.map_or(0, |c| c.len());
-    let work = n.saturating_mul(1 + points);
-    let results = map_work(n, work, |k| {
-        let at = format!("/matrices/{k}");
-        match slots.get(k) {
-            None => EssentialEntry::Error(ApiError::invalid(at, "missing matrix").into()),
-            Some(Parsed::Valid(m)) => match decompose_one(m, &at, &options, correspondences) {
-                Ok(r) => EssentialEntry::Result(Box::new(r)),
-                Err(e) => EssentialEntry::Error(e.into()),
-            },
-            Some(Parsed::Invalid(e)) => EssentialEntry::Error(rebase(e.clone(), &at).into()),
-        }
-    });
-    Ok(EssentialResponse::Batch(EssentialResults { results }))
+    request.solve(
+        max_items,
+        |_| points,
+        |m| decompose_one(m, &options, correspondences),
+    )
+}
+
+/// Decodes and answers an essential-matrix request (the benchmarks call this).
+///
+/// # Errors
+/// As [`solve`], and 400/422 for a body that cannot be read.
+pub fn compute_essential(
+    input: Input<'_>,
+    max_items: usize,
+) -> Result<OneOrManyAnswer<EssentialResult>, ApiError> {
+    solve(input.decode()?, max_items)
 }
 
 /// Decomposes essential matrices G = h × R into the twisted pair of motions (Kanatani 1994
@@ -338,18 +232,13 @@ pub fn compute_essential(
     request_body(content = EssentialRequest, description = "An essential matrix (or a list) and the options", content_type = "application/json",
         example = json!({"matrix": [[0, -1, 0], [1, 0, 0], [0, 0, 0]], "normalize": true, "tolerance": 1e-6})),
     responses(
-        (status = 200, description = "The decomposition, or one entry per matrix (a result or {\"error\": problem}) for a list", body = EssentialResponse),
+        (status = 200, description = "The decomposition, or one entry per matrix (a result or {\"error\": problem}) for a list", body = OneOrManyAnswer<EssentialResult>),
         ErrorResponses
     )
 )]
-pub async fn decompose(
-    State(state): State<AppState>,
-    headers: HeaderMap,
-    body: RequestBody,
-) -> Response {
-    let max_items = state.config.max_items;
-    run_bytes(&state, &headers, body, move |bytes: Bytes| {
-        compute_essential(bytes, max_items)
+pub async fn decompose(call: Call) -> Response {
+    call.run(DATA, decode::<EssentialRequest>, |request, ctx| {
+        solve(request, ctx.max_items())
     })
     .await
 }

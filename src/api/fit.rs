@@ -4,31 +4,22 @@
 //! Direction: R maps source onto target, minimising Σ Wα ‖targetα − (s R sourceα + t)‖²; in
 //! Kanatani's letters mα = target, m′α = source.
 
-use super::batch::{Mat3, Quat4, Vec3};
 use super::error::{ApiError, ErrorResponses};
-use super::extract::RequestBody;
-use super::problems::{
-    ErrorEntry, Parsed, Recovered, map_work, parse_with_recovery, rebase, run_bytes,
-};
-use super::state::AppState;
+use super::pipeline::{Call, DATA, Input, Items, OneOrList, OneOrMany, OneOrManyAnswer};
+use super::wire::{AngleUnit, Mat3, Rotation, Vec3, components, matrix, present_fields, rows};
 use crate::geometry::fit::{
-    FitMethod, NonUnique, PointFit, PointNoise, PointProblem, RotationFit, fit_points,
+    self as geometry, NonUnique, PointFit, PointNoise, PointProblem, RotationFit, fit_points,
     try_fit_correlation,
 };
-use crate::geometry::rotation::UnitQuat;
-use axum::body::Bytes;
-use axum::extract::State;
-use axum::http::HeaderMap;
 use axum::response::Response;
 use nalgebra::{Matrix3, Vector3};
-use serde::de::IgnoredAny;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 /// The procedure that solves tr(RᵀK) → max; all three return the same proper rotation.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
-pub enum MethodDto {
+pub enum Method {
     /// Singular value decomposition with the determinant correction (Theorem 1, eq 13).
     #[default]
     Svd,
@@ -38,12 +29,12 @@ pub enum MethodDto {
     Quaternion,
 }
 
-impl From<MethodDto> for FitMethod {
-    fn from(m: MethodDto) -> Self {
+impl From<Method> for geometry::FitMethod {
+    fn from(m: Method) -> Self {
         match m {
-            MethodDto::Svd => FitMethod::Svd,
-            MethodDto::Polar => FitMethod::Polar,
-            MethodDto::Quaternion => FitMethod::Quaternion,
+            Method::Svd => geometry::FitMethod::Svd,
+            Method::Polar => geometry::FitMethod::Polar,
+            Method::Quaternion => geometry::FitMethod::Quaternion,
         }
     }
 }
@@ -64,7 +55,7 @@ pub struct FitProblem {
     pub weights: Option<Vec<f64>>,
     /// `svd` (default), `polar` or `quaternion`.
     #[serde(default)]
-    pub method: MethodDto,
+    pub method: Method,
     /// Fit a translation from the weighted centroids (default true); `false` fits vectors, with
     /// t = 0 and no centring. Point problems only.
     #[schema(default = true)]
@@ -92,60 +83,21 @@ pub struct FitProblem {
 /// A list of independent fitting problems.
 #[derive(Debug, Clone, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct FitBatch {
+pub struct FitList {
     /// The problems, each answered in its place in `results`.
-    #[schema(min_items = 1)]
-    pub problems: Vec<FitProblem>,
-}
-
-/// [`FitBatch`] with every problem in a [`Parsed`] slot (the error path of parsing).
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct FitBatchLenient {
-    problems: Vec<Parsed<FitProblem>>,
+    #[schema(value_type = Vec<FitProblem>, min_items = 1)]
+    pub problems: Items<FitProblem>,
 }
 
 /// A fit request: one problem, or `{"problems": [...]}`.
 #[derive(Debug, Clone, Deserialize, ToSchema)]
 #[serde(untagged)]
-#[allow(dead_code)] // only its derived OpenAPI description is used; parsing is in `parse_request`
+#[allow(dead_code)] // only its derived OpenAPI description is used; see [`decode`]
 pub enum FitRequest {
     /// One problem, answered with one result.
     One(FitProblem),
     /// Several, answered with `{"results": [...]}` in order.
-    Batch(FitBatch),
-}
-
-/// A rotation as a row-major matrix and a canonical quaternion.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, ToSchema)]
-pub struct RotationValue {
-    /// Row-major rotation matrix (det = +1).
-    #[schema(value_type = super::schema::Matrix3)]
-    pub matrix: Mat3,
-    /// The same rotation as a canonical quaternion [w, x, y, z] (w ≥ 0; when w = 0 the first
-    /// non-zero of x, y, z positive).
-    #[schema(value_type = super::schema::Quaternion)]
-    pub quaternion: Quat4,
-}
-
-impl RotationValue {
-    /// The matrix and canonical quaternion of a proper rotation.
-    pub fn of(m: &Matrix3<f64>) -> Self {
-        Self {
-            matrix: rows(m),
-            quaternion: UnitQuat::from_rotation_matrix(m).canonical(),
-        }
-    }
-}
-
-/// The rows of a 3×3 matrix (−0 written as 0, as in canonical quaternions).
-pub fn rows(m: &Matrix3<f64>) -> Mat3 {
-    std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)] + 0.0))
-}
-
-/// The components of a vector (−0 written as 0: h = (0, −0, 1) would read as a sign).
-pub fn components(v: &Vector3<f64>) -> Vec3 {
-    [v.x + 0.0, v.y + 0.0, v.z + 0.0]
+    List(FitList),
 }
 
 /// Which rotations are equally optimal when the fit is not unique.
@@ -176,7 +128,7 @@ pub enum NonUniqueCause {
 /// The set of optimal rotations when the fit is not unique (an extension of the contract's
 /// `reason`, for programs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, ToSchema)]
-pub struct NonUniqueDto {
+pub struct NonUniqueSet {
     /// `any_rotation` or `any_rotation_about`.
     pub kind: NonUniqueKind,
     /// For `any_rotation_about`: the unit axis n in the target frame (its largest-magnitude
@@ -192,7 +144,7 @@ pub struct NonUniqueDto {
 #[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
 pub struct FitResult {
     /// The optimal proper rotation R, mapping source onto target.
-    pub rotation: RotationValue,
+    pub rotation: Rotation,
     /// t = m̄ − s R m̄′ from the weighted centroids ([0, 0, 0] with `translation: false`).
     /// Point problems only.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -216,12 +168,12 @@ pub struct FitResult {
     pub reason: Option<String>,
     /// The set of equally optimal rotations (only when `unique` is false).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub non_unique: Option<NonUniqueDto>,
+    pub non_unique: Option<NonUniqueSet>,
     /// True when the unconstrained optimum VUᵀ was improper (det = −1 with rank K = 3) and
     /// Theorem 1's correction was applied, e.g. for a mirrored target.
     pub reflection_corrected: bool,
     /// The method that computed `rotation`.
-    pub method: MethodDto,
+    pub method: Method,
     /// With `covariances` or `noise_sigma`: V[R] = E[Δl Δlᵀ] in rad² of the small rotation Δl with
     /// R′ = R + Δl × R (eq 49; eq 64 extended to N points), whatever `degrees` says; null when
     /// the fit is not unique (the rotation about the degenerate axis is not determined).
@@ -235,72 +187,8 @@ pub struct FitResult {
     pub rms_angle: Option<Option<f64>>,
 }
 
-/// One entry of `results`: a result, or the error of that problem alone.
-#[derive(Debug, Clone, Serialize, ToSchema)]
-#[serde(untagged)]
-pub enum FitEntry {
-    /// The problem's result.
-    Result(Box<FitResult>),
-    /// Why the problem has no result.
-    Error(ErrorEntry),
-}
-
-/// The results of a list of problems.
-#[derive(Debug, Clone, Serialize, ToSchema)]
-pub struct FitResults {
-    /// One entry per problem, in order.
-    pub results: Vec<FitEntry>,
-}
-
-/// A fit response: one result, or `{"results": [...]}` for `{"problems": [...]}`.
-#[derive(Debug, Clone, Serialize, ToSchema)]
-#[serde(untagged)]
-pub enum FitResponse {
-    /// The answer to one problem.
-    One(Box<FitResult>),
-    /// The answers to a list.
-    Batch(FitResults),
-}
-
-/// The parsed request: one problem, or the slots of a list.
-enum Input {
-    One(FitProblem),
-    Batch(Vec<Parsed<FitProblem>>),
-}
-
-/// Only whether the body is a list (`problems` at the top level).
-#[derive(Deserialize)]
-struct Probe {
-    problems: Option<IgnoredAny>,
-}
-
-/// Reads one problem or a list. A single problem is tried first (the usual request, at full
-/// speed); a list fails that reading at once when `problems` is its first key.
-fn parse_request(body: &[u8]) -> Result<Input, ApiError> {
-    if let Ok(problem) = serde_json::from_slice::<FitProblem>(body) {
-        return Ok(Input::One(problem));
-    }
-    // A list starts with its only key, `problems` (found without reading the rest); anything
-    // else is told apart by a full (but value-ignoring) reading.
-    let is_batch = super::problems::first_key(body) == Some("problems")
-        || serde_json::from_slice::<Probe>(body).is_ok_and(|p| p.problems.is_some());
-    if !is_batch {
-        return super::extract::parse_json::<FitProblem>(body).map(Input::One);
-    }
-    Ok(Input::Batch(
-        match parse_with_recovery::<FitBatch, FitBatchLenient>(body)? {
-            Recovered::Strict(batch) => batch.problems.into_iter().map(Parsed::Valid).collect(),
-            Recovered::Lenient(batch) => batch.problems,
-        },
-    ))
-}
-
 fn vectors(points: &[Vec3]) -> Vec<Vector3<f64>> {
     points.iter().map(|p| Vector3::from(*p)).collect()
-}
-
-fn matrix(m: &Mat3) -> Matrix3<f64> {
-    super::batch::mat3(m)
 }
 
 fn format_axis(n: &Vector3<f64>) -> String {
@@ -308,7 +196,7 @@ fn format_axis(n: &Vector3<f64>) -> String {
 }
 
 /// The contract's `reason` and the structured `non_unique` of a non-unique fit.
-fn non_unique(why: &NonUnique, points: bool) -> (String, NonUniqueDto) {
+fn non_unique(why: &NonUnique, points: bool) -> (String, NonUniqueSet) {
     match why {
         NonUnique::AnyRotation => (
             if points {
@@ -317,7 +205,7 @@ fn non_unique(why: &NonUnique, points: bool) -> (String, NonUniqueDto) {
                 "rank 0 (K = O): every rotation is optimal; the identity is returned"
             }
             .to_owned(),
-            NonUniqueDto {
+            NonUniqueSet {
                 kind: NonUniqueKind::AnyRotation,
                 axis: None,
                 cause: NonUniqueCause::Rank0,
@@ -330,7 +218,7 @@ fn non_unique(why: &NonUnique, points: bool) -> (String, NonUniqueDto) {
                 if points { " (collinear points)" } else { "" },
                 format_axis(n)
             ),
-            NonUniqueDto {
+            NonUniqueSet {
                 kind: NonUniqueKind::AnyRotationAbout,
                 axis: Some(components(n)),
                 cause: NonUniqueCause::Rank1,
@@ -342,7 +230,7 @@ fn non_unique(why: &NonUnique, points: bool) -> (String, NonUniqueDto) {
                  n = {} is optimal (every Rot(n, θ)·R fits equally well)",
                 format_axis(n)
             ),
-            NonUniqueDto {
+            NonUniqueSet {
                 kind: NonUniqueKind::AnyRotationAbout,
                 axis: Some(components(n)),
                 cause: NonUniqueCause::DegenerateReflection,
@@ -351,13 +239,13 @@ fn non_unique(why: &NonUnique, points: bool) -> (String, NonUniqueDto) {
     }
 }
 
-fn rotation_result(fit: &RotationFit, method: MethodDto, points: bool) -> FitResult {
+fn rotation_result(fit: &RotationFit, method: Method, points: bool) -> FitResult {
     let (reason, non_unique) = match fit.non_unique.as_ref().map(|w| non_unique(w, points)) {
         Some((r, n)) => (Some(r), Some(n)),
         None => (None, None),
     };
     FitResult {
-        rotation: RotationValue::of(&fit.rotation),
+        rotation: Rotation::of(&fit.rotation),
         translation: None,
         scale: None,
         rmsd: None,
@@ -374,17 +262,13 @@ fn rotation_result(fit: &RotationFit, method: MethodDto, points: bool) -> FitRes
 }
 
 fn point_result(fit: &PointFit, problem: &FitProblem, noise: bool) -> FitResult {
-    let unit = if problem.degrees {
-        180.0 / std::f64::consts::PI
-    } else {
-        1.0
-    };
+    let unit = AngleUnit::degrees(problem.degrees);
     FitResult {
         translation: Some(components(&fit.translation)),
         scale: Some(fit.scale),
         rmsd: Some(fit.rmsd),
         covariance: noise.then(|| fit.covariance.as_ref().map(rows)),
-        rms_angle: noise.then(|| fit.rms_angle.map(|a| a * unit)),
+        rms_angle: noise.then(|| fit.rms_angle.map(|a| unit.from_radians(a))),
         ..rotation_result(&fit.fit, problem.method, true)
     }
 }
@@ -394,18 +278,14 @@ fn point_count(problem: &FitProblem) -> usize {
     problem.source.as_ref().map_or(0, Vec::len)
 }
 
-/// Solves one problem; `base` is its pointer in the request (`""` or `/problems/3`).
+/// Solves one problem; pointers are relative to the problem.
 ///
 /// # Errors
 /// 422 naming the offending element: both points and `correlation` or neither, a missing
 /// `source` or `target`, point-only options with `correlation`, both `covariances` and
-/// `noise_sigma`, too many points, and every [`crate::geometry::fit::FitError`].
-pub fn solve_problem(
-    problem: &FitProblem,
-    base: &str,
-    max_items: usize,
-) -> Result<FitResult, ApiError> {
-    let at = |field: &str| format!("{base}/{field}");
+/// `noise_sigma`, too many points, and every [`FitError`].
+pub fn solve_problem(problem: &FitProblem, max_items: usize) -> Result<FitResult, ApiError> {
+    let at = |field: &str| format!("/{field}");
     let has_points = problem.source.is_some() || problem.target.is_some();
     if let Some(k) = &problem.correlation {
         if has_points {
@@ -414,21 +294,15 @@ pub fn solve_problem(
                 "give either source and target points or a correlation matrix, not both",
             ));
         }
-        let point_only = [
-            ("weights", problem.weights.is_some()),
-            ("translation", problem.translation.is_some()),
-            ("scale", problem.scale.is_some()),
-            ("covariances", problem.covariances.is_some()),
-            ("noise_sigma", problem.noise_sigma.is_some()),
-        ];
-        if let Some((field, _)) = point_only.iter().find(|f| f.1) {
+        let point_only =
+            present_fields!(problem; weights, translation, scale, covariances, noise_sigma);
+        if let Some(field) = point_only.first() {
             return Err(ApiError::invalid(
                 at(field),
                 format!("{field} applies to point problems, not to a correlation matrix"),
             ));
         }
-        let fit = try_fit_correlation(&matrix(k), problem.method.into())
-            .map_err(|e| ApiError::invalid(format!("{base}{}", e.pointer()), e.to_string()))?;
+        let fit = try_fit_correlation(&matrix(k), problem.method.into()).map_err(ApiError::from)?;
         return Ok(rotation_result(&fit, problem.method, false));
     }
     let (source, target) = match (&problem.source, &problem.target) {
@@ -447,7 +321,7 @@ pub fn solve_problem(
         }
         (None, None) => {
             return Err(ApiError::invalid(
-                base,
+                "",
                 "a fit problem needs source and target points, or a correlation matrix",
             ));
         }
@@ -486,68 +360,67 @@ pub fn solve_problem(
         method: problem.method.into(),
         noise,
     })
-    .map_err(|e| ApiError::invalid(format!("{base}{}", e.pointer()), e.to_string()))?;
+    .map_err(ApiError::from)?;
     Ok(point_result(&fit, problem, noise.is_some()))
 }
 
-/// Answers a fit request given as bytes (one problem or a list).
+/// The typed request: one problem, or `{"problems": [...]}`.
 ///
 /// # Errors
-/// 400 for malformed JSON; 422 for a single bad problem, an empty or too long list, more points
-/// in the list than the limit, or a list with keys besides `problems`.
-pub fn compute_fit(body: impl AsRef<[u8]>, max_items: usize) -> Result<FitResponse, ApiError> {
-    let input = parse_request(body.as_ref())?;
-    drop(body); // peak memory: the typed problems and the results, not the body as well
-    let slots = match input {
-        Input::One(problem) => {
-            return solve_problem(&problem, "", max_items).map(|r| FitResponse::One(Box::new(r)));
-        }
-        Input::Batch(slots) => slots,
-    };
-    let n = slots.len();
-    if n == 0 {
-        return Err(ApiError::invalid(
-            "/problems",
-            "empty list: at least one problem is needed",
-        ));
-    }
-    if n > max_items {
-        return Err(ApiError::invalid(
-            "/problems",
-            format!("{n} problems exceed the limit of {max_items} per request"),
-        ));
-    }
-    let mut points = 0usize;
-    for (i, slot) in slots.iter().enumerate() {
-        if let Parsed::Valid(problem) = slot {
-            points = points.saturating_add(point_count(problem));
-            if points > max_items {
-                return Err(ApiError::invalid(
-                    format!("/problems/{i}/source"),
-                    format!(
-                        "the problems up to this one carry {points} points, more than the limit \
-                         of {max_items} per request"
-                    ),
-                ));
+/// 400 for a malformed body; 422 for a single problem of the wrong shape, or a list with keys
+/// besides `problems`.
+pub fn decode(input: Input<'_>) -> Result<OneOrMany<FitProblem>, ApiError> {
+    Ok(
+        match input.decode_one_or_list::<FitProblem, FitList>("problems")? {
+            OneOrList::One(item) => OneOrMany::One { item, at: "" },
+            OneOrList::List(list) => OneOrMany::Many {
+                items: list.problems,
+                key: "problems",
+            },
+        },
+    )
+}
+
+/// Answers a fit request: one problem, or every problem of a list in parallel.
+///
+/// # Errors
+/// 422 for a single bad problem, an empty or too long list, or more points in the list than the
+/// limit.
+pub fn solve(
+    request: OneOrMany<FitProblem>,
+    max_items: usize,
+) -> Result<OneOrManyAnswer<FitResult>, ApiError> {
+    if let OneOrMany::Many { items, .. } = &request
+        && items.len() <= max_items
+    {
+        let mut points = 0usize;
+        for (i, slot) in items.0.iter().enumerate() {
+            if let super::pipeline::Parsed::Valid(problem) = slot {
+                points = points.saturating_add(point_count(problem));
+                if points > max_items {
+                    return Err(ApiError::invalid(
+                        format!("/problems/{i}/source"),
+                        format!(
+                            "the problems up to this one carry {points} points, more than the \
+                             limit of {max_items} per request"
+                        ),
+                    ));
+                }
             }
         }
     }
-    let slots = &slots;
-    let results = map_work(n, n + points, |i| match slots.get(i) {
-        None => {
-            FitEntry::Error(ApiError::invalid(format!("/problems/{i}"), "missing problem").into())
-        }
-        Some(Parsed::Valid(problem)) => {
-            match solve_problem(problem, &format!("/problems/{i}"), max_items) {
-                Ok(r) => FitEntry::Result(Box::new(r)),
-                Err(e) => FitEntry::Error(e.into()),
-            }
-        }
-        Some(Parsed::Invalid(e)) => {
-            FitEntry::Error(rebase(e.clone(), &format!("/problems/{i}")).into())
-        }
-    });
-    Ok(FitResponse::Batch(FitResults { results }))
+    request.solve(max_items, point_count, |p| solve_problem(p, max_items))
+}
+
+/// Decodes and answers a fit request (the benchmarks call this).
+///
+/// # Errors
+/// As [`decode`] and [`solve`].
+pub fn compute_fit(
+    input: Input<'_>,
+    max_items: usize,
+) -> Result<OneOrManyAnswer<FitResult>, ApiError> {
+    solve(decode(input)?, max_items)
 }
 
 /// Fits the rotation (and translation and scale when asked) that best maps source points onto
@@ -559,14 +432,48 @@ pub fn compute_fit(body: impl AsRef<[u8]>, max_items: usize) -> Result<FitRespon
     request_body(content = FitRequest, description = "One fitting problem, or {\"problems\": [...]}", content_type = "application/json",
         example = json!({"source": [[0, 0, 0], [1, 0, 0], [0, 2, 0], [0, 0, 3]], "target": [[1, 2, 3], [1, 3, 3], [-1, 2, 3], [1, 2, 6]], "method": "svd", "translation": true, "scale": false})),
     responses(
-        (status = 200, description = "The fitted rotation and its diagnostics, or one entry per problem (a result or {\"error\": problem}) for a list", body = FitResponse),
+        (status = 200, description = "The fitted rotation and its diagnostics, or one entry per problem (a result or {\"error\": problem}) for a list", body = OneOrManyAnswer<FitResult>),
         ErrorResponses
     )
 )]
-pub async fn fit(State(state): State<AppState>, headers: HeaderMap, body: RequestBody) -> Response {
-    let max_items = state.config.max_items;
-    run_bytes(&state, &headers, body, move |bytes: Bytes| {
-        compute_fit(bytes, max_items)
-    })
-    .await
+pub async fn fit(call: Call) -> Response {
+    call.run(DATA, decode, |request, ctx| solve(request, ctx.max_items()))
+        .await
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn each_method_has_one_spelling_that_serde_reads_and_writes_and_reaches_its_solver() {
+        let spelled = [
+            ("svd", Method::Svd, geometry::FitMethod::Svd),
+            ("polar", Method::Polar, geometry::FitMethod::Polar),
+            (
+                "quaternion",
+                Method::Quaternion,
+                geometry::FitMethod::Quaternion,
+            ),
+        ];
+        for (name, method, solver) in spelled {
+            assert_eq!(serde_json::to_value(method).unwrap(), json!(name));
+            assert_eq!(
+                serde_json::from_value::<Method>(json!(name)).unwrap(),
+                method
+            );
+            assert_eq!(geometry::FitMethod::from(method), solver);
+        }
+        for solver in geometry::FitMethod::ALL {
+            assert!(spelled.iter().any(|(_, _, s)| *s == solver), "{solver:?}");
+        }
+        assert_eq!(Method::default(), Method::Svd);
+        for wrong in ["SVD", "Polar", "horn", ""] {
+            assert!(
+                serde_json::from_value::<Method>(json!(wrong)).is_err(),
+                "{wrong}"
+            );
+        }
+    }
 }

@@ -3,25 +3,24 @@
 //! contour plot, over [`crate::geometry::contour`] and [`crate::render::svg`].
 
 use super::error::{ApiError, ErrorResponses, Problem};
-use super::extract::RequestBody;
-use super::extract::{Encoded, negotiate, run_encoded};
-use super::state::AppState;
+use super::pipeline::{Call, Counted, Footprint, Format, Profile, Rendered, decode};
+use super::wire::AngleUnit;
 use crate::geometry::contour::{
-    Axis, ContourError, ContourLine, DEFAULT_STEPS, IsoErrorGrid, default_levels, iso_error_grid,
-    validate_levels,
+    Axis, ContourLine, DEFAULT_STEPS, IsoErrorGrid, default_levels, iso_error_grid, validate_levels,
 };
 use crate::render::svg::iso_error_svg;
-use axum::extract::State;
-use axum::http::{HeaderMap, HeaderValue, header};
-use axum::response::{IntoResponse, Response};
+use axum::response::Response;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use utoipa::ToSchema;
 
-/// The media types this operation answers with, in the order preferred on a tie.
-const OFFERED: [&str; 2] = [JSON, SVG];
-const JSON: &str = "application/json";
-const SVG: &str = "image/svg+xml";
+/// JSON or the SVG plot; always off the async runtime, since the grid can hold 10⁶ values
+/// whatever the body's length.
+const PROFILE: Profile = Profile {
+    offers: &[Format::Json, Format::Svg],
+    always_blocking: true,
+    memory_per_body_byte: 2.0,
+};
 
 /// One sampled axis: `steps` equally spaced values from `min` to `max`, both included. Each
 /// field left out takes the axis's default.
@@ -59,6 +58,20 @@ pub struct IsoErrorRequest {
     pub levels: Option<Vec<f64>>,
 }
 
+/// Bytes a grid value takes at most while in flight: the f64, its JSON text and its share of
+/// the contour lines or the SVG paths.
+const BYTES_PER_GRID_VALUE: usize = 64;
+
+impl Footprint for IsoErrorRequest {
+    /// The grid is steps × steps values whatever the body's length.
+    fn extra_bytes(&self) -> usize {
+        let steps = |a: &Option<AxisRequest>| a.and_then(|a| a.steps).unwrap_or(DEFAULT_STEPS);
+        steps(&self.deviation)
+            .saturating_mul(steps(&self.difference))
+            .saturating_mul(BYTES_PER_GRID_VALUE)
+    }
+}
+
 /// One contour polyline.
 #[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
 pub struct ContourOut {
@@ -87,6 +100,12 @@ pub struct IsoErrorResponse {
     pub contours: Vec<ContourOut>,
 }
 
+impl Counted for IsoErrorResponse {
+    fn item_count(&self) -> usize {
+        self.values.iter().map(Vec::len).sum()
+    }
+}
+
 /// A request converted to radians and computed: the grid, its levels and contour lines.
 struct Computed {
     theta0: f64,
@@ -103,15 +122,12 @@ struct Computed {
 
 /// Converts the request to radians, checks it and computes the grid and its contours.
 fn compute(req: &IsoErrorRequest) -> Result<Computed, ApiError> {
-    let (unit, half_turn) = if req.degrees {
-        (PI / 180.0, 180.0)
-    } else {
-        (1.0, PI)
-    };
+    let unit = AngleUnit::degrees(req.degrees);
+    let half_turn = if unit.is_degrees() { 180.0 } else { PI };
     let theta0_given = req.theta0.ok_or_else(|| {
         ApiError::invalid("/theta0", "theta0, the true rotation's angle, is required")
     })?;
-    let theta0 = theta0_given * unit;
+    let theta0 = unit.to_radians(theta0_given);
     let dev = req.deviation.unwrap_or_default();
     let diff = req.difference.unwrap_or_default();
     let default_dev = Axis::default_deviation();
@@ -123,8 +139,8 @@ fn compute(req: &IsoErrorRequest) -> Result<Computed, ApiError> {
         steps: given.steps.unwrap_or(DEFAULT_STEPS),
     };
     let radians = |given: AxisRequest, default: Axis| Axis {
-        min: given.min.map_or(default.min, |x| x * unit),
-        max: given.max.map_or(default.max, |x| x * unit),
+        min: given.min.map_or(default.min, |x| unit.to_radians(x)),
+        max: given.max.map_or(default.max, |x| unit.to_radians(x)),
         steps: given.steps.unwrap_or(DEFAULT_STEPS),
     };
     // [Huynh09 Thm 3, §5.1]: Φ6 depends on the axes only through arccos(u·v).
@@ -133,7 +149,7 @@ fn compute(req: &IsoErrorRequest) -> Result<Computed, ApiError> {
         &radians(dev, default_dev),
         &radians(diff, default_diff),
     )
-    .map_err(contour_error)?;
+    .map_err(ApiError::from)?;
     // In radians the axes are the geometry's samples. In degrees they are computed from the
     // request's own bounds, so 0–180° in 181 steps reads 0, 1, …, 180 rather than carrying the
     // last-bit noise of a degree → radian → degree round trip (they differ from the samples
@@ -152,15 +168,15 @@ fn compute(req: &IsoErrorRequest) -> Result<Computed, ApiError> {
     };
     let (levels, levels_rad) = match &req.levels {
         Some(given) => {
-            let rad: Vec<f64> = given.iter().map(|l| l * unit).collect();
-            validate_levels(&rad).map_err(contour_error)?;
+            let rad: Vec<f64> = given.iter().map(|l| unit.to_radians(*l)).collect();
+            validate_levels(&rad).map_err(ApiError::from)?;
             (given.clone(), rad)
         }
         None => {
             let rad = default_levels(&grid);
-            let shown = if req.degrees {
+            let shown = if unit.is_degrees() {
                 rad.iter()
-                    .map(|l| round_trip_tidy(l.to_degrees()))
+                    .map(|l| round_trip_tidy(unit.from_radians(*l)))
                     .collect()
             } else {
                 rad.clone()
@@ -178,16 +194,6 @@ fn compute(req: &IsoErrorRequest) -> Result<Computed, ApiError> {
         levels_rad,
         lines,
     })
-}
-
-/// A geometry error as a 422 at its pointer. Its message opens with the field's path
-/// ("deviation/steps: …"), which the pointer already gives, so that is dropped.
-fn contour_error(e: ContourError) -> ApiError {
-    let pointer = e.pointer();
-    let message = e.to_string();
-    let path = format!("{}: ", pointer.trim_start_matches('/'));
-    let message = message.strip_prefix(&path).unwrap_or(&message).to_owned();
-    ApiError::invalid(pointer, message)
 }
 
 /// The samples of an axis already checked by the geometry, `min + (max − min)·k / (steps − 1)`
@@ -223,8 +229,8 @@ fn round_trip_tidy(x: f64) -> f64 {
 }
 
 /// The JSON answer, every angle back in the request's unit.
-fn json_response(c: Computed, degrees: bool) -> IsoErrorResponse {
-    let out = |x: f64| if degrees { x.to_degrees() } else { x };
+fn json_response(c: Computed, unit: AngleUnit) -> IsoErrorResponse {
+    let out = |x: f64| unit.from_radians(x);
     let contours = c
         .lines
         .into_iter()
@@ -254,26 +260,30 @@ fn json_response(c: Computed, degrees: bool) -> IsoErrorResponse {
     }
 }
 
-/// Computes an iso-error request in the representation `media_type` (JSON or SVG).
+/// Computes an iso-error request in the representation `format` (JSON or SVG).
 ///
 /// # Errors
 /// 422 when `theta0` is missing, or for the geometry's checks (steps outside 2–1000, an empty
 /// or too narrow range, a deviation outside 0–π, too many levels), each with its pointer.
-pub fn compute_iso_error(req: IsoErrorRequest, media_type: &str) -> Result<Encoded, ApiError> {
+pub fn compute_iso_error(
+    req: IsoErrorRequest,
+    format: Format,
+) -> Result<Rendered<IsoErrorResponse>, ApiError> {
     let computed = compute(&req)?;
-    if media_type == SVG {
+    if format == Format::Svg {
         let svg = iso_error_svg(
             &computed.grid,
             &computed.lines,
             computed.theta0,
             req.degrees,
         );
-        return Ok(Encoded {
-            content_type: SVG,
-            body: svg.into_bytes(),
-        });
+        let items = computed.grid.values.iter().map(Vec::len).sum();
+        return Ok(Rendered::Svg { svg, items });
     }
-    Encoded::json(&json_response(computed, req.degrees))
+    Ok(Rendered::Data(json_response(
+        computed,
+        AngleUnit::degrees(req.degrees),
+    )))
 }
 
 /// The geodesic error Φ6(R0, R1) between R0 = exp(θ0 [u]×) and R1 = exp(θ1 [v]×) over a grid of
@@ -301,22 +311,9 @@ pub fn compute_iso_error(req: IsoErrorRequest, media_type: &str) -> Result<Encod
         ErrorResponses
     )
 )]
-pub async fn iso_error(
-    State(state): State<AppState>,
-    headers: HeaderMap,
-    body: RequestBody,
-) -> Response {
-    let mut resp = match negotiate(&headers, &OFFERED) {
-        Err(e) => e.into_response(),
-        // The grid can hold 10⁶ values whatever the body's length: always off the runtime.
-        Ok(media_type) => {
-            run_encoded(&state, &headers, body, true, move |req: IsoErrorRequest| {
-                compute_iso_error(req, media_type)
-            })
-            .await
-        }
-    };
-    resp.headers_mut()
-        .insert(header::VARY, HeaderValue::from_static("accept"));
-    resp
+pub async fn iso_error(call: Call) -> Response {
+    call.run(PROFILE, decode::<IsoErrorRequest>, |req, ctx| {
+        compute_iso_error(req, ctx.format)
+    })
+    .await
 }

@@ -2,29 +2,36 @@
 //! the OpenAPI document generated from the code.
 
 pub mod batch;
+pub mod binary;
+pub mod budget;
 pub mod convert;
 pub mod covariance;
 pub mod distances;
 pub mod error;
 pub mod essential;
-pub mod extract;
 pub mod fit;
+pub mod geometry_errors;
 pub mod health;
 pub mod iso_error;
 pub mod ops;
-pub mod problems;
+pub mod pipeline;
 pub mod schema;
+pub mod settings;
 pub mod state;
+pub mod wire;
 
 use axum::Router;
+use axum::error_handling::HandleErrorLayer;
 use axum::extract::DefaultBodyLimit;
 use axum::http::{Request, Uri};
 use axum::response::IntoResponse;
 use error::ApiError;
 use state::AppState;
+use tower_http::compression::{CompressionLayer, Predicate};
 use tower_http::cors::{AllowOrigin, CorsLayer};
+use tower_http::decompression::RequestDecompressionLayer;
 use tower_http::request_id::{PropagateRequestIdLayer, SetRequestIdLayer};
-use tower_http::trace::TraceLayer;
+use tower_http::trace::{DefaultOnFailure, TraceLayer};
 use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -54,8 +61,9 @@ the covariance of a fitted rotation after Kanatani (1994). Angles are radians un
 )]
 pub struct ApiDoc;
 
-fn routes() -> OpenApiRouter<AppState> {
-    OpenApiRouter::with_openapi(ApiDoc::openapi())
+/// The `/v1` operations: behind the API keys and the load guard.
+fn v1_routes() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
         .routes(routes!(distances::distances))
         .routes(routes!(distances::metrics_catalog))
         .routes(routes!(convert::convert))
@@ -63,6 +71,11 @@ fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(iso_error::iso_error))
         .routes(routes!(fit::fit))
         .routes(routes!(essential::decompose))
+}
+
+/// Health, readiness and metrics: always open, never shed.
+fn ops_routes() -> OpenApiRouter<AppState> {
+    OpenApiRouter::with_openapi(ApiDoc::openapi())
         .routes(routes!(health::healthz))
         .routes(routes!(health::readyz))
         .routes(routes!(ops::metrics))
@@ -70,7 +83,7 @@ fn routes() -> OpenApiRouter<AppState> {
 
 /// The OpenAPI document the service serves at `/openapi.json`.
 pub fn openapi() -> utoipa::openapi::OpenApi {
-    routes().split_for_parts().1
+    ops_routes().merge(v1_routes()).split_for_parts().1
 }
 
 /// The OpenAPI document as pretty JSON, exactly as committed in `openapi/openapi.json`.
@@ -102,50 +115,85 @@ async fn method_not_allowed() -> impl IntoResponse {
 /// The whole service as a router, ready to serve (tests call it with a port-0 listener).
 ///
 /// Layers, outermost first: CORS (when configured), request id (accepted from `x-request-id` or
-/// generated, echoed in the response), a trace span per request carrying the id, metrics, and
-/// the `/v1` guard (API keys, concurrency limit with shedding, request timeout).
+/// generated, echoed in the response), a trace span per request carrying the id, metrics; and
+/// on the `/v1` routes the API keys (401), load shedding at the concurrency limit (503 +
+/// `Retry-After`) and the request timeout (503).
 pub fn app(state: AppState) -> Router {
-    let (mut router, spec) = routes().split_for_parts();
-    if state.config.metrics_bind.is_some() {
+    let (v1, _) = v1_routes().split_for_parts();
+    let (mut router, _) = ops_routes().split_for_parts();
+    let spec = openapi();
+    if !state.settings.metrics_on_main_listener {
         // /metrics lives on its own listener (see [`metrics_app`]); answer 404 here.
         router = router.route("/metrics", axum::routing::get(not_found));
     }
-    let body_limit = state.config.body_limit;
+    let shed_state = state.clone();
+    let load_guard = tower::ServiceBuilder::new()
+        .layer(HandleErrorLayer::new(move |error: tower::BoxError| {
+            let state = shed_state.clone();
+            async move { ops::overload_response(&state, &error) }
+        }))
+        .load_shed()
+        .layer(tower::limit::GlobalConcurrencyLimitLayer::with_semaphore(
+            state.limiter.clone(),
+        ))
+        .timeout(state.settings.request_timeout);
+    let v1 = v1
+        .route_layer(RequestDecompressionLayer::new().gzip(true).zstd(true))
+        .route_layer(axum::middleware::from_fn(ops::check_content_encoding))
+        .route_layer(load_guard)
+        .route_layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            ops::authenticate,
+        ));
+    let body_limit = state.settings.body_limit;
     let router = router
+        .merge(v1)
         .merge(SwaggerUi::new("/docs").url("/openapi.json", spec))
         .fallback(not_found)
         .method_not_allowed_fallback(method_not_allowed)
         .layer(DefaultBodyLimit::max(body_limit))
         .layer(axum::middleware::from_fn_with_state(
             state.clone(),
-            ops::guard,
-        ))
-        .layer(axum::middleware::from_fn_with_state(
-            state.clone(),
             ops::record_metrics,
         ))
         .layer(PropagateRequestIdLayer::x_request_id())
         .layer(
-            TraceLayer::new_for_http().make_span_with(|req: &Request<_>| {
-                let path = req
-                    .extensions()
-                    .get::<axum::extract::MatchedPath>()
-                    .map_or_else(|| req.uri().path(), |p| p.as_str());
-                let id = req
-                    .headers()
-                    .get("x-request-id")
-                    .and_then(|v| v.to_str().ok())
-                    .unwrap_or("");
-                tracing::info_span!(
-                    "request",
-                    method = req.method().as_str(),
-                    path,
-                    request_id = id
-                )
-            }),
+            TraceLayer::new_for_http()
+                // A 5xx here is a 503 of load shedding, the timeout or the memory budget:
+                // expected under load, so a warning rather than an error.
+                .on_failure(DefaultOnFailure::new().level(tracing::Level::WARN))
+                .make_span_with(|req: &Request<_>| {
+                    let path = req
+                        .extensions()
+                        .get::<axum::extract::MatchedPath>()
+                        .map_or_else(|| req.uri().path(), |p| p.as_str());
+                    let id = req
+                        .headers()
+                        .get("x-request-id")
+                        .and_then(|v| v.to_str().ok())
+                        .unwrap_or("");
+                    tracing::info_span!(
+                        "request",
+                        method = req.method().as_str(),
+                        path,
+                        request_id = id
+                    )
+                }),
         )
-        .layer(SetRequestIdLayer::x_request_id(ops::MakeId::default()));
-    let router = match cors_layer(&state.config.cors_origins) {
+        .layer(SetRequestIdLayer::x_request_id(ops::MakeId::default()))
+        .layer(
+            CompressionLayer::new()
+                .gzip(true)
+                .zstd(true)
+                .quality(tower_http::CompressionLevel::Fastest)
+                .compress_when(
+                    tower_http::compression::predicate::SizeAbove::new(
+                        state.settings.compress_min_bytes,
+                    )
+                    .and(tower_http::compression::predicate::NotForContentType::GRPC),
+                ),
+        );
+    let router = match cors_layer(&state.settings.cors_origins) {
         Some(cors) => router.layer(cors),
         None => router,
     };

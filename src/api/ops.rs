@@ -1,17 +1,24 @@
-//! Operations middleware: request ids, Prometheus metrics, API keys, load shedding and the
-//! request timeout.
+//! Operations middleware: request ids, Prometheus metrics (prometheus-client), API keys
+//! (constant-time, `subtle`), and for `/v1` the concurrency limit with load shedding and the
+//! request timeout (tower's `GlobalConcurrencyLimit`, `LoadShed` and `Timeout`).
 
+use super::budget::MemoryBudget;
 use super::error::ApiError;
+use super::pipeline::ItemCount;
 use super::state::AppState;
 use axum::extract::{MatchedPath, Request, State};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
-use std::collections::BTreeMap;
-use std::fmt::Write as _;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
-use std::time::{Duration, Instant};
+use prometheus_client::encoding::EncodeLabelSet;
+use prometheus_client::metrics::counter::Counter;
+use prometheus_client::metrics::family::Family;
+use prometheus_client::metrics::gauge::Gauge;
+use prometheus_client::metrics::histogram::Histogram;
+use prometheus_client::registry::Registry;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+use subtle::ConstantTimeEq;
 use tower_http::request_id::{MakeRequestId, RequestId};
 
 /// Upper bounds (seconds) of the latency histogram buckets.
@@ -24,155 +31,160 @@ const ITEM_BUCKETS: [f64; 8] = [1.0, 10.0, 100.0, 1e3, 1e4, 1e5, 1e6, 1e7];
 /// Seconds suggested to a client whose request was shed.
 pub const RETRY_AFTER_SECS: u64 = 1;
 
-/// How many items a response carries (rotations, pairs, problems, matrices, frames): recorded
-/// in the `rotsvc_items_per_request` histogram.
-#[derive(Debug, Clone, Copy)]
-pub struct ItemCount(pub usize);
-
-/// A response type that knows its item count.
-pub trait Counted {
-    /// The number of items of the batch.
-    fn item_count(&self) -> usize;
+#[derive(Debug, Clone, Hash, PartialEq, Eq, EncodeLabelSet)]
+struct RequestLabels {
+    route: String,
+    method: String,
+    status: u16,
 }
 
-#[derive(Debug, Default, Clone)]
-struct Histogram {
-    counts: Vec<u64>,
-    sum: f64,
-    total: u64,
+#[derive(Debug, Clone, Hash, PartialEq, Eq, EncodeLabelSet)]
+struct RouteLabels {
+    route: String,
 }
 
-impl Histogram {
-    fn observe(&mut self, bounds: &[f64], x: f64) {
-        if self.counts.len() != bounds.len() {
-            self.counts = vec![0; bounds.len()];
-        }
-        for (c, b) in self.counts.iter_mut().zip(bounds) {
-            if x <= *b {
-                *c += 1;
-            }
-        }
-        self.sum += x;
-        self.total += 1;
-    }
+type HistogramFamily = Family<RouteLabels, Histogram, fn() -> Histogram>;
 
-    fn render(&self, out: &mut String, name: &str, labels: &str, bounds: &[f64]) {
-        for (c, b) in self.counts.iter().zip(bounds) {
-            let _ = writeln!(out, "{name}_bucket{{{labels},le=\"{b}\"}} {c}");
-        }
-        let _ = writeln!(out, "{name}_bucket{{{labels},le=\"+Inf\"}} {}", self.total);
-        let _ = writeln!(out, "{name}_sum{{{labels}}} {}", self.sum);
-        let _ = writeln!(out, "{name}_count{{{labels}}} {}", self.total);
-    }
+fn latency_histogram() -> Histogram {
+    Histogram::new(LATENCY_BUCKETS)
 }
 
-/// The value under `key`, inserted as the default when it is missing (always `Some`; an
-/// `Option` only because the borrow checker cannot return the first lookup's borrow).
-fn entry<'m, V: Default>(map: &'m mut BTreeMap<String, V>, key: &str) -> Option<&'m mut V> {
-    if !map.contains_key(key) {
-        map.insert(key.to_owned(), V::default());
-    }
-    map.get_mut(key)
+fn items_histogram() -> Histogram {
+    Histogram::new(ITEM_BUCKETS)
 }
 
-#[derive(Debug, Default)]
-struct Tables {
-    /// route → method → status → count
-    requests: BTreeMap<String, BTreeMap<String, BTreeMap<u16, u64>>>,
-    latency: BTreeMap<String, Histogram>,
-    items: BTreeMap<String, Histogram>,
-}
-
-/// The service's Prometheus metrics.
-#[derive(Debug, Default)]
+/// The service's Prometheus metrics. The names and meanings are part of the operations
+/// contract (README "Operations"): `rotsvc_requests_total{route,method,status}`,
+/// `rotsvc_request_duration_seconds{route}`, `rotsvc_items_per_request{route}`,
+/// `rotsvc_in_flight_requests`, `rotsvc_shed_requests_total`, `rotsvc_timed_out_requests_total`.
+#[derive(Debug)]
 pub struct Metrics {
-    tables: Mutex<Tables>,
-    in_flight: AtomicI64,
+    registry: Registry,
+    budget: MemoryBudget,
+    memory_budget: Gauge,
+    memory_reserved: Gauge,
+    requests: Family<RequestLabels, Counter>,
+    latency: HistogramFamily,
+    items: HistogramFamily,
+    in_flight: Gauge,
+    /// Requests shed at the concurrency limit.
+    pub shed: Counter,
+    /// Requests answered 503 at the request timeout.
+    pub timed_out: Counter,
     started: AtomicU64,
-    shed: AtomicU64,
-    timed_out: AtomicU64,
+}
+
+impl Metrics {
+    /// The metrics of a service with this memory budget (its size, reservations and counters
+    /// are exported too).
+    pub fn new(budget: &MemoryBudget) -> Self {
+        let requests = Family::<RequestLabels, Counter>::default();
+        let latency = HistogramFamily::new_with_constructor(latency_histogram);
+        let items = HistogramFamily::new_with_constructor(items_histogram);
+        let in_flight = Gauge::default();
+        let shed = Counter::default();
+        let timed_out = Counter::default();
+        let mut registry = Registry::default();
+        registry.register(
+            "rotsvc_requests",
+            "Requests answered, by route, method and status",
+            requests.clone(),
+        );
+        registry.register(
+            "rotsvc_request_duration_seconds",
+            "Request latency, by route",
+            latency.clone(),
+        );
+        registry.register(
+            "rotsvc_items_per_request",
+            "Items (rotations, pairs, problems, matrices, frames) per request, by route",
+            items.clone(),
+        );
+        registry.register(
+            "rotsvc_in_flight_requests",
+            "Requests being processed",
+            in_flight.clone(),
+        );
+        registry.register(
+            "rotsvc_shed_requests",
+            "Requests refused with 503 because the concurrency limit was reached",
+            shed.clone(),
+        );
+        registry.register(
+            "rotsvc_timed_out_requests",
+            "Requests answered with 503 at the request timeout",
+            timed_out.clone(),
+        );
+        let memory_budget = Gauge::default();
+        let memory_reserved = Gauge::default();
+        registry.register(
+            "rotsvc_memory_budget_bytes",
+            "Bytes that in-flight /v1 requests may hold at once",
+            memory_budget.clone(),
+        );
+        registry.register(
+            "rotsvc_memory_reserved_bytes",
+            "Bytes reserved by in-flight /v1 requests",
+            memory_reserved.clone(),
+        );
+        registry.register(
+            "rotsvc_memory_waited_requests",
+            "Requests that waited for room in the memory budget",
+            budget.stats().waited.clone(),
+        );
+        registry.register(
+            "rotsvc_memory_shed_requests",
+            "Requests answered 503 because the memory budget had no room within the wait",
+            budget.stats().shed.clone(),
+        );
+        Self {
+            registry,
+            budget: budget.clone(),
+            memory_budget,
+            memory_reserved,
+            requests,
+            latency,
+            items,
+            in_flight,
+            shed,
+            timed_out,
+            started: AtomicU64::new(0),
+        }
+    }
 }
 
 impl Metrics {
     /// Requests in flight now, and requests started since the server started: together they tell
     /// whether the server has been idle since an earlier look.
     pub fn activity(&self) -> (i64, u64) {
-        (
-            self.in_flight.load(Ordering::Relaxed),
-            self.started.load(Ordering::Relaxed),
-        )
+        (self.in_flight.get(), self.started.load(Ordering::Relaxed))
     }
 
     fn record(&self, method: &str, route: &str, status: u16, seconds: f64, items: Option<usize>) {
-        let mut t = match self.tables.lock() {
-            Ok(t) => t,
-            Err(poisoned) => poisoned.into_inner(),
+        self.requests
+            .get_or_create(&RequestLabels {
+                route: route.to_owned(),
+                method: method.to_owned(),
+                status,
+            })
+            .inc();
+        let route = RouteLabels {
+            route: route.to_owned(),
         };
-        // Looked up by the borrowed names; a String is allocated only for a new label value.
-        if let Some(by_status) = entry(&mut t.requests, route).and_then(|m| entry(m, method)) {
-            *by_status.entry(status).or_default() += 1;
-        }
-        if let Some(h) = entry(&mut t.latency, route) {
-            h.observe(&LATENCY_BUCKETS, seconds);
-        }
-        if let Some(n) = items
-            && let Some(h) = entry(&mut t.items, route)
-        {
-            h.observe(&ITEM_BUCKETS, n as f64);
+        self.latency.get_or_create(&route).observe(seconds);
+        if let Some(n) = items {
+            self.items.get_or_create(&route).observe(n as f64);
         }
     }
 
     /// The Prometheus text exposition (format 0.0.4).
     pub fn render(&self) -> String {
-        let t = match self.tables.lock() {
-            Ok(t) => t,
-            Err(poisoned) => poisoned.into_inner(),
-        };
+        let gauge = |bytes: usize| i64::try_from(bytes).unwrap_or(i64::MAX);
+        self.memory_budget.set(gauge(self.budget.total()));
+        self.memory_reserved.set(gauge(self.budget.reserved()));
         let mut out = String::new();
-        out.push_str("# HELP rotsvc_requests_total Requests answered, by route, method and status.\n# TYPE rotsvc_requests_total counter\n");
-        for (route, by_method) in &t.requests {
-            for (method, by_status) in by_method {
-                for (status, n) in by_status {
-                    let _ = writeln!(
-                        out,
-                        "rotsvc_requests_total{{route=\"{route}\",method=\"{method}\",status=\"{status}\"}} {n}"
-                    );
-                }
-            }
-        }
-        out.push_str("# HELP rotsvc_request_duration_seconds Request latency, by route.\n# TYPE rotsvc_request_duration_seconds histogram\n");
-        for (route, h) in &t.latency {
-            h.render(
-                &mut out,
-                "rotsvc_request_duration_seconds",
-                &format!("route=\"{route}\""),
-                &LATENCY_BUCKETS,
-            );
-        }
-        out.push_str("# HELP rotsvc_items_per_request Items (rotations, pairs, problems, matrices, frames) per request, by route.\n# TYPE rotsvc_items_per_request histogram\n");
-        for (route, h) in &t.items {
-            h.render(
-                &mut out,
-                "rotsvc_items_per_request",
-                &format!("route=\"{route}\""),
-                &ITEM_BUCKETS,
-            );
-        }
-        let _ = writeln!(
-            out,
-            "# HELP rotsvc_in_flight_requests Requests being processed.\n# TYPE rotsvc_in_flight_requests gauge\nrotsvc_in_flight_requests {}",
-            self.in_flight.load(Ordering::Relaxed)
-        );
-        let _ = writeln!(
-            out,
-            "# HELP rotsvc_shed_requests_total Requests refused with 503 because the concurrency limit was reached.\n# TYPE rotsvc_shed_requests_total counter\nrotsvc_shed_requests_total {}",
-            self.shed.load(Ordering::Relaxed)
-        );
-        let _ = writeln!(
-            out,
-            "# HELP rotsvc_timed_out_requests_total Requests answered with 503 at the request timeout.\n# TYPE rotsvc_timed_out_requests_total counter\nrotsvc_timed_out_requests_total {}",
-            self.timed_out.load(Ordering::Relaxed)
-        );
+        // Writing into a String cannot fail.
+        let _ = prometheus_client::encoding::prometheus_text::encode(&mut out, &self.registry);
         out
     }
 }
@@ -212,12 +224,12 @@ impl MakeRequestId for MakeId {
 pub async fn record_metrics(State(state): State<AppState>, req: Request, next: Next) -> Response {
     let route = req.extensions().get::<MatchedPath>().cloned();
     let method = req.method().clone();
-    let metrics = state.metrics.clone();
-    metrics.in_flight.fetch_add(1, Ordering::Relaxed);
+    let metrics = &state.metrics;
+    metrics.in_flight.inc();
     metrics.started.fetch_add(1, Ordering::Relaxed);
     let start = Instant::now();
     let resp = next.run(req).await;
-    metrics.in_flight.fetch_sub(1, Ordering::Relaxed);
+    metrics.in_flight.dec();
     let items = resp.extensions().get::<ItemCount>().map(|c| c.0);
     metrics.record(
         method.as_str(),
@@ -229,16 +241,8 @@ pub async fn record_metrics(State(state): State<AppState>, req: Request, next: N
     resp
 }
 
-/// Compares two byte strings in time that depends only on their lengths.
-fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
-    if a.len() != b.len() {
-        return false;
-    }
-    a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
-}
-
-/// Whether the request carries one of the configured keys (checked against every key, so the
-/// time does not tell which one matched).
+/// Whether the request carries one of the configured keys. Every key is compared, in time that
+/// depends only on the lengths, so the time tells neither whether nor which key matched.
 fn authorized(state: &AppState, req: &Request) -> bool {
     let Some(value) = req.headers().get(header::AUTHORIZATION) else {
         return false;
@@ -250,47 +254,82 @@ fn authorized(state: &AppState, req: &Request) -> bool {
     state
         .api_keys
         .iter()
-        .fold(false, |ok, k| constant_time_eq(k.as_bytes(), token) | ok)
+        .fold(subtle::Choice::from(0), |ok, k| {
+            ok | k.as_bytes().ct_eq(token)
+        })
+        .into()
 }
 
-/// For `/v1` routes: API keys (401), the concurrency limit (503 + Retry-After when full, instead
-/// of an unbounded queue) and the request timeout (503). Health, readiness, metrics and the
-/// spec stay open and are never shed.
-pub async fn guard(State(state): State<AppState>, req: Request, next: Next) -> Response {
-    if !req.uri().path().starts_with("/v1/") {
+/// API keys for `/v1` routes (401 with `WWW-Authenticate: Bearer`). Health, readiness, metrics
+/// and the spec stay open.
+pub async fn authenticate(State(state): State<AppState>, req: Request, next: Next) -> Response {
+    if state.api_keys.is_empty() || authorized(&state, &req) {
         return next.run(req).await;
     }
-    if !state.api_keys.is_empty() && !authorized(&state, &req) {
-        let mut resp = ApiError::unauthorized().into_response();
-        resp.headers_mut()
-            .insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
-        return resp;
-    }
-    let Ok(permit) = state.limiter.clone().try_acquire_owned() else {
-        state.metrics.shed.fetch_add(1, Ordering::Relaxed);
-        return ApiError::unavailable(
+    let mut resp = ApiError::unauthorized().into_response();
+    resp.headers_mut()
+        .insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
+    resp
+}
+
+/// The request content codings the service decompresses (tower-http's `RequestDecompression`).
+pub const REQUEST_ENCODINGS: [&str; 2] = ["gzip", "zstd"];
+
+/// For `/v1` routes: a request body in a content coding other than gzip, zstd or identity is a
+/// 415 naming it (with `Accept-Encoding` listing what is read). A supported coding spelled in
+/// another case or with spaces is rewritten to its canonical name for the decompression layer,
+/// which compares bytes.
+pub async fn check_content_encoding(mut req: Request, next: Next) -> Response {
+    let Some(value) = req.headers().get(header::CONTENT_ENCODING) else {
+        return next.run(req).await;
+    };
+    let coding = value.to_str().unwrap_or("").trim().to_ascii_lowercase();
+    let canonical = match coding.as_str() {
+        "gzip" | "x-gzip" => "gzip",
+        "zstd" => "zstd",
+        "identity" | "" => "identity",
+        _ => {
+            let mut resp = ApiError::unsupported_encoding(&coding).into_response();
+            resp.headers_mut().insert(
+                header::ACCEPT_ENCODING,
+                HeaderValue::from_static("gzip, zstd"),
+            );
+            return resp;
+        }
+    };
+    req.headers_mut().insert(
+        header::CONTENT_ENCODING,
+        HeaderValue::from_static(canonical),
+    );
+    next.run(req).await
+}
+
+/// The answer to an error of the load guard: 503 + `Retry-After` for shedding and for the
+/// timeout, each counted; anything else (never expected) is a 500.
+pub fn overload_response(state: &AppState, error: &tower::BoxError) -> Response {
+    let e = if error.is::<tower::load_shed::error::Overloaded>() {
+        state.metrics.shed.inc();
+        ApiError::unavailable(
             format!(
                 "the service is at its limit of {} concurrent requests",
-                state.config.concurrency_limit
+                state.settings.concurrency_limit
             ),
             RETRY_AFTER_SECS,
         )
-        .into_response();
+    } else if error.is::<tower::timeout::error::Elapsed>() {
+        state.metrics.timed_out.inc();
+        ApiError::unavailable(
+            format!(
+                "the request took longer than {} ms",
+                state.settings.request_timeout.as_millis()
+            ),
+            RETRY_AFTER_SECS,
+        )
+    } else {
+        tracing::error!(%error, "request failed in the load guard");
+        return (StatusCode::INTERNAL_SERVER_ERROR, "internal error").into_response();
     };
-    let timeout = Duration::from_millis(state.config.request_timeout_ms);
-    let resp = match tokio::time::timeout(timeout, next.run(req)).await {
-        Ok(resp) => resp,
-        Err(_) => {
-            state.metrics.timed_out.fetch_add(1, Ordering::Relaxed);
-            ApiError::unavailable(
-                format!("the request took longer than {} ms", timeout.as_millis()),
-                RETRY_AFTER_SECS,
-            )
-            .into_response()
-        }
-    };
-    drop(permit);
-    resp
+    e.into_response()
 }
 
 /// `GET /metrics`: Prometheus text.
@@ -300,7 +339,7 @@ pub async fn metrics(State(state): State<AppState>) -> Response {
     let mut resp = (StatusCode::OK, state.metrics.render()).into_response();
     resp.headers_mut().insert(
         header::CONTENT_TYPE,
-        HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"),
+        HeaderValue::from_static(prometheus_client::encoding::prometheus_text::CONTENT_TYPE),
     );
     resp
 }
@@ -310,16 +349,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn constant_time_comparison_is_equality() {
-        assert!(constant_time_eq(b"secret", b"secret"));
-        assert!(!constant_time_eq(b"secret", b"secreT"));
-        assert!(!constant_time_eq(b"secret", b"secret2"));
-        assert!(constant_time_eq(b"", b""));
-    }
-
-    #[test]
-    fn histograms_are_cumulative() {
-        let m = Metrics::default();
+    fn histograms_are_cumulative_and_named_as_before() {
+        let m = Metrics::new(&MemoryBudget::new(1 << 30, std::time::Duration::ZERO));
         m.record("POST", "/v1/distances", 200, 0.002, Some(1000));
         m.record("POST", "/v1/distances", 422, 0.02, None);
         let text = m.render();
@@ -332,6 +363,23 @@ mod tests {
         assert!(text.contains(
             "rotsvc_request_duration_seconds_bucket{route=\"/v1/distances\",le=\"0.025\"} 2"
         ));
+        assert!(text.contains(
+            "rotsvc_request_duration_seconds_bucket{route=\"/v1/distances\",le=\"+Inf\"} 2"
+        ));
         assert!(text.contains("rotsvc_items_per_request_count{route=\"/v1/distances\"} 1"));
+        assert!(
+            text.contains(
+                "rotsvc_items_per_request_bucket{route=\"/v1/distances\",le=\"100.0\"} 0"
+            ) || text
+                .contains("rotsvc_items_per_request_bucket{route=\"/v1/distances\",le=\"100\"} 0")
+        );
+        assert!(
+            text.contains(
+                "# TYPE rotsvc_shed_requests_total counter\nrotsvc_shed_requests_total 0\n"
+            )
+        );
+        assert!(
+            text.contains("# TYPE rotsvc_in_flight_requests gauge\nrotsvc_in_flight_requests 0\n")
+        );
     }
 }

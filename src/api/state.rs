@@ -1,28 +1,32 @@
 //! Shared state of the handlers.
 
+use super::budget::MemoryBudget;
 use super::ops::Metrics;
+use super::settings::Settings;
 use crate::config::Config;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use tokio::sync::Semaphore;
 
-/// What every handler can see: the configuration, the readiness flag, the metrics, the API keys
-/// and the concurrency limiter. One shared allocation: cloning it (every layer and extractor
-/// does, on every request) is one reference-count increment.
+/// What every handler can see: the settings, the readiness flag, the metrics, the API keys and
+/// the concurrency limiter. One shared allocation: cloning it (every layer and extractor does,
+/// on every request) is one reference-count increment.
 #[derive(Debug, Clone)]
 pub struct AppState(Arc<Shared>);
 
-/// The contents of [`AppState`] (reached through `Deref`: `state.config`, `state.metrics`, …).
+/// The contents of [`AppState`] (reached through `Deref`: `state.settings`, `state.metrics`, …).
 #[derive(Debug)]
 pub struct Shared {
-    /// The configuration the service was started with.
-    pub config: Arc<Config>,
+    /// The limits and switches of the HTTP layer.
+    pub settings: Arc<Settings>,
     /// The Prometheus metrics.
     pub metrics: Arc<Metrics>,
     /// Accepted API keys (empty: no authentication).
     pub api_keys: Arc<Vec<String>>,
-    /// Permits for concurrent `/v1` requests.
+    /// Permits for concurrent `/v1` requests, shared by every route's load guard.
     pub limiter: Arc<Semaphore>,
+    /// The memory budget of in-flight `/v1` requests.
+    pub budget: MemoryBudget,
     ready: AtomicBool,
 }
 
@@ -32,28 +36,31 @@ impl AppState {
     ///
     /// # Errors
     /// The API key file cannot be read.
-    pub fn try_new(config: Config) -> std::io::Result<Self> {
+    pub fn try_new(config: &Config) -> std::io::Result<Self> {
         let keys = config.load_api_keys()?;
-        Ok(Self::with_keys(config, keys))
+        Ok(Self::with_keys(Settings::from(config), keys))
     }
 
     /// State with the keys given on the command line or in the environment only (the key file,
     /// if any, is ignored: use [`AppState::try_new`] to read it).
-    pub fn new(config: Config) -> Self {
+    pub fn new(config: &Config) -> Self {
         let keys = config
             .api_keys
             .iter()
             .map(|k| k.trim().to_owned())
             .filter(|k| !k.is_empty())
             .collect();
-        Self::with_keys(config, keys)
+        Self::with_keys(Settings::from(config), keys)
     }
 
-    fn with_keys(config: Config, keys: Vec<String>) -> Self {
-        let permits = config.concurrency_limit.max(1);
+    /// State with these settings and keys.
+    pub fn with_keys(settings: Settings, keys: Vec<String>) -> Self {
+        let permits = settings.concurrency_limit.max(1);
+        let budget = MemoryBudget::new(settings.memory_budget, settings.memory_wait);
         Self(Arc::new(Shared {
-            config: Arc::new(config),
-            metrics: Arc::new(Metrics::default()),
+            metrics: Arc::new(Metrics::new(&budget)),
+            budget,
+            settings: Arc::new(settings),
             api_keys: Arc::new(keys),
             limiter: Arc::new(Semaphore::new(permits)),
             ready: AtomicBool::new(true),

@@ -6,7 +6,7 @@
 //! every piece of text is XML-escaped, so the output is well-formed XML in the SVG namespace and
 //! the same input always gives the same bytes.
 // Indexing here is over fixed-size 3×3 / 4×4 arrays and constant tables with loop counters and
-// internal indices, never with request data (which reaches this module as typed fixed-size
+// internal indices, never with input data (which reaches this module as typed fixed-size
 // values): the crate-wide `indexing_slicing` lint is relaxed for this module only.
 #![allow(clippy::indexing_slicing)]
 
@@ -28,7 +28,7 @@ const TARGET_TICKS: f64 = 9.0;
 const TICK_LENGTH: f64 = 5.0;
 /// Decimals of pixel coordinates: 0.01 px is far below what any renderer resolves.
 const COORD_DECIMALS: usize = 2;
-/// Decimals of the `data-level` attribute (in the request's units).
+/// Decimals of the `data-level` attribute (in the plot's angle unit).
 const DATA_DECIMALS: usize = 6;
 /// A contour label is kept at least this far (pixels) inside the plot frame.
 const LABEL_INSET: f64 = 14.0;
@@ -227,23 +227,20 @@ fn write_axes(out: &mut String, frame: &Frame, units: Units) {
     let to_radians = |v: f64| if units.degrees { v.to_radians() } else { v };
 
     out.push_str("<g class=\"grid\" stroke=\"#e4e4e4\" stroke-width=\"1\">\n");
-    for &(value, _) in &x_ticks {
-        let x = num(frame.px(to_radians(value)), COORD_DECIMALS);
+    let mut grid_line = |[x1, y1]: [f64; 2], [x2, y2]: [f64; 2]| {
+        let [x1, y1, x2, y2] = [x1, y1, x2, y2].map(|c| num(c, COORD_DECIMALS));
         let _ = writeln!(
             out,
-            "<line x1=\"{x}\" y1=\"{}\" x2=\"{x}\" y2=\"{}\"/>",
-            num(frame.top, COORD_DECIMALS),
-            num(frame.bottom, COORD_DECIMALS)
+            "<line x1=\"{x1}\" y1=\"{y1}\" x2=\"{x2}\" y2=\"{y2}\"/>"
         );
+    };
+    for &(value, _) in &x_ticks {
+        let x = frame.px(to_radians(value));
+        grid_line([x, frame.top], [x, frame.bottom]);
     }
     for &(value, _) in &y_ticks {
-        let y = num(frame.py(to_radians(value)), COORD_DECIMALS);
-        let _ = writeln!(
-            out,
-            "<line x1=\"{}\" y1=\"{y}\" x2=\"{}\" y2=\"{y}\"/>",
-            num(frame.left, COORD_DECIMALS),
-            num(frame.right, COORD_DECIMALS)
-        );
+        let y = frame.py(to_radians(value));
+        grid_line([frame.left, y], [frame.right, y]);
     }
     out.push_str("</g>\n");
 
@@ -539,34 +536,43 @@ fn escape(text: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::contour::{Axis, iso_error_grid};
+    use crate::geometry::contour::{Axis, iso_error, iso_error_grid};
+    use crate::geometry::testing::huynh_fig_2a;
     use std::f64::consts::PI;
 
     const SVG_NS: &str = "http://www.w3.org/2000/svg";
 
-    /// Huynh Fig. 2(a): θ0 = 40°, deviation 0–180°, difference −40°..140°.
-    fn fig_2a() -> (IsoErrorGrid, Vec<ContourLine>, f64) {
-        let theta0 = 40f64.to_radians();
-        let grid = iso_error_grid(
-            theta0,
-            &Axis {
-                min: 0.0,
-                max: PI,
-                steps: 181,
-            },
-            &Axis {
-                min: (-40f64).to_radians(),
-                max: 140f64.to_radians(),
-                steps: 181,
-            },
-        )
-        .unwrap();
-        let levels: Vec<f64> = [10.0f64, 20.0, 30.0, 40.0, 60.0, 80.0]
+    /// The levels of Huynh's Fig. 2(a), 10° to 80°.
+    fn fig_2a_levels() -> Vec<f64> {
+        [10.0f64, 20.0, 30.0, 40.0, 60.0, 80.0]
             .iter()
             .map(|l| l.to_radians())
-            .collect();
-        let lines = grid.contour_lines(&levels);
+            .collect()
+    }
+
+    /// Huynh Fig. 2(a): θ0 = 40°, deviation 0–180°, difference −40°..140°, and its lines.
+    fn fig_2a() -> (IsoErrorGrid, Vec<ContourLine>, f64) {
+        let (grid, theta0) = huynh_fig_2a();
+        let lines = grid.contour_lines(&fig_2a_levels());
         (grid, lines, theta0)
+    }
+
+    /// The plot of [`fig_2a`], angles in degrees or radians.
+    fn fig_2a_svg(degrees: bool) -> String {
+        let (grid, lines, theta0) = fig_2a();
+        iso_error_svg(&grid, &lines, theta0, degrees)
+    }
+
+    /// The `d` of every contour path by its `data-level`, in document order.
+    fn contour_paths(svg: &str) -> Vec<(String, String)> {
+        let doc = roxmltree::Document::parse(svg).unwrap();
+        with_class(&doc, "path", "contour")
+            .iter()
+            .map(|p| {
+                let attribute = |name| p.attribute(name).unwrap().to_owned();
+                (attribute("data-level"), attribute("d"))
+            })
+            .collect()
     }
 
     fn with_class<'a>(
@@ -646,9 +652,8 @@ mod tests {
     }
 
     #[test]
-    fn axes_are_labelled_in_degrees_when_the_request_is_in_degrees() {
-        let (grid, lines, theta0) = fig_2a();
-        let svg = iso_error_svg(&grid, &lines, theta0, true);
+    fn axes_are_labelled_in_degrees_when_degrees_are_asked_for() {
+        let svg = fig_2a_svg(true);
         let doc = roxmltree::Document::parse(&svg).unwrap();
         let x: Vec<String> = (0..=9).map(|k| (20 * k).to_string()).collect();
         assert_eq!(tick_labels(&doc, "axis x"), x);
@@ -671,8 +676,7 @@ mod tests {
 
     #[test]
     fn axes_are_labelled_in_radians_otherwise() {
-        let (grid, lines, theta0) = fig_2a();
-        let svg = iso_error_svg(&grid, &lines, theta0, false);
+        let svg = fig_2a_svg(false);
         let doc = roxmltree::Document::parse(&svg).unwrap();
         let x: Vec<String> = (0..=6).map(|k| format!("{:.1}", 0.5 * k as f64)).collect();
         assert_eq!(tick_labels(&doc, "axis x"), x);
@@ -723,12 +727,58 @@ mod tests {
     }
 
     #[test]
-    fn the_same_input_gives_the_same_bytes() {
+    fn the_plot_is_a_function_of_the_grid_its_lines_and_theta0_alone() {
         let (grid, lines, theta0) = fig_2a();
-        assert_eq!(
-            iso_error_svg(&grid, &lines, theta0, true),
-            iso_error_svg(&grid, &lines, theta0, true)
+        // The same grid built independently, value by value through the single-point closed
+        // form, and its lines traced again: the same bytes.
+        let mut copy = IsoErrorGrid {
+            deviation: grid.deviation.clone(),
+            difference: grid.difference.clone(),
+            values: grid
+                .difference
+                .iter()
+                .map(|&d| {
+                    grid.deviation
+                        .iter()
+                        .map(|&x| iso_error(theta0, x, d))
+                        .collect()
+                })
+                .collect(),
+        };
+        let svg = iso_error_svg(&grid, &lines, theta0, true);
+        let copy_svg = iso_error_svg(&copy, &copy.contour_lines(&fig_2a_levels()), theta0, true);
+        assert!(
+            svg == copy_svg,
+            "independently built grids give different plots"
         );
+        // A different input gives a different plot, where it differs: raising one value on the
+        // 30° contour by 1° moves that contour's path and no other.
+        let thirty = lines
+            .iter()
+            .find(|l| (l.level.to_degrees() - 30.0).abs() < 1e-9)
+            .unwrap();
+        let [x, y] = thirty.points[thirty.points.len() / 2];
+        let nearest = |axis: &[f64], v: f64| {
+            (0..axis.len())
+                .min_by(|&a, &b| (axis[a] - v).abs().total_cmp(&(axis[b] - v).abs()))
+                .unwrap()
+        };
+        let (i, j) = (nearest(&grid.difference, y), nearest(&grid.deviation, x));
+        copy.values[i][j] += 1f64.to_radians();
+        let moved_svg = iso_error_svg(&copy, &copy.contour_lines(&fig_2a_levels()), theta0, true);
+        let (before, after) = (contour_paths(&svg), contour_paths(&moved_svg));
+        assert_eq!(before.len(), after.len());
+        for ((level, d), (level_after, d_after)) in before.iter().zip(&after) {
+            assert_eq!(level, level_after);
+            if level.parse::<f64>().unwrap() == 30.0 {
+                assert_ne!(d, d_after, "the 30° contour did not move");
+            } else {
+                assert_eq!(d, d_after, "the {level}° contour moved");
+            }
+        }
+        // And the angle and the unit are part of the input.
+        assert_ne!(iso_error_svg(&grid, &lines, theta0 + 1e-3, true), svg);
+        assert_ne!(iso_error_svg(&grid, &lines, theta0, false), svg);
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! validation error with its status and pointer.
 
 use crate::helpers::{assert_problem, f64s, spawn_app, spawn_app_with};
+use crate::support::rows_of as matrix;
 use serde_json::{Value, json};
 
 /// Kanatani 1994 eq 67 as printed (3 decimals).
@@ -42,10 +43,6 @@ fn kanatani() -> Value {
 fn with(mut body: Value, key: &str, value: Value) -> Value {
     body[key] = value;
     body
-}
-
-fn matrix(v: &Value) -> Vec<Vec<f64>> {
-    v.as_array().unwrap().iter().map(f64s).collect()
 }
 
 fn assert_close(got: &[f64], want: &[f64], tol: f64, what: &str) {
@@ -309,17 +306,36 @@ async fn each_invalid_single_frame_is_a_422_naming_the_element() {
             "/vectors",
         ),
         ("an empty batch", json!({"frames": []}), "/frames"),
-        (
-            "a string in a frame of a batch",
-            json!({"frames": [k(), string_entry_frame()]}),
-            "/frames/1/vectors/0/1",
-        ),
     ];
     for (what, body, pointer) in cases {
         let resp = app.post_json("/v1/covariance", &body).await;
         eprintln!("{what}");
         assert_problem(&resp, 422, pointer);
     }
+    // A frame of the wrong JSON shape (a string where a number belongs, a number out of range)
+    // spoils only itself: the other frames of the batch are answered.
+    let mut huge = kanatani();
+    huge["covariances"][2][1][1] = json!(12345.5);
+    let body = format!(
+        r#"{{"frames": [{}, {}, {}]}}"#,
+        kanatani(),
+        string_entry_frame(),
+        huge.to_string().replace("12345.5", "1e999")
+    );
+    let resp = app.post_raw("/v1/covariance", body.as_bytes()).await;
+    assert_eq!(resp.status, 200, "{}", resp.text());
+    let results = resp.json()["results"].as_array().unwrap().clone();
+    assert_eq!(results.len(), 3);
+    assert!(results[0]["rotation"].is_object(), "{}", results[0]);
+    let e = &results[1]["error"];
+    assert_eq!(e["status"], 422);
+    assert_eq!(e["errors"][0]["pointer"], "/frames/1/vectors/0/1");
+    let e = &results[2]["error"];
+    assert_eq!(e["status"], 422, "{}", results[2]);
+    assert_eq!(
+        e["errors"][0]["pointer"], "/frames/2/covariances/2/1/1",
+        "{e}"
+    );
     // An unknown field is named by its pointer.
     let resp = app
         .post_json("/v1/covariance", &with(k(), "weight", json!([1, 1, 1])))

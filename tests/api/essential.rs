@@ -3,6 +3,10 @@
 //! docs, lists with bad matrices, and the errors with their pointers.
 
 use crate::helpers::{TestApp, assert_problem, f64s, spawn_app};
+use crate::support::{
+    json_rows as rows, matrix_of as matrix, random_rotation_within, random_unit,
+    vector_of as vector,
+};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -10,43 +14,8 @@ use serde_json::{Value, json};
 
 const PATH: &str = "/v1/essential/decompose";
 
-fn matrix(v: &Value) -> Matrix3<f64> {
-    let rows: Vec<Vec<f64>> = v.as_array().unwrap().iter().map(f64s).collect();
-    Matrix3::from_fn(|r, c| rows[r][c])
-}
-
-fn vector(v: &Value) -> Vector3<f64> {
-    let x = f64s(v);
-    Vector3::new(x[0], x[1], x[2])
-}
-
-fn rows(m: &Matrix3<f64>) -> Value {
-    json!(
-        (0..3)
-            .map(|r| [m[(r, 0)], m[(r, 1)], m[(r, 2)]])
-            .collect::<Vec<_>>()
-    )
-}
-
-fn random_unit(rng: &mut ChaCha8Rng) -> Vector3<f64> {
-    loop {
-        let v = Vector3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        );
-        let n = v.norm();
-        if n > 0.1 && n <= 1.0 {
-            return v / n;
-        }
-    }
-}
-
 fn random_rotation(rng: &mut ChaCha8Rng) -> Matrix3<f64> {
-    let axis = random_unit(rng);
-    UnitQuaternion::from_scaled_axis(axis * rng.random_range(0.0..3.1))
-        .to_rotation_matrix()
-        .into_inner()
+    random_rotation_within(rng, 3.1)
 }
 
 /// G = h × R [Kanatani94 eq 40].
@@ -291,6 +260,16 @@ async fn a_bad_matrix_in_a_list_spoils_only_itself() {
     assert_eq!(e["errors"][0]["pointer"], "/matrices/1");
     let e = &results[3]["error"];
     assert_eq!(e["errors"][0]["pointer"], "/matrices/3/1/1");
+    // A number out of range in one matrix spoils only that matrix.
+    let body = format!(r#"{{"matrices": [{g}, [[0, 0, 0], [1, 1e999, 0], [0, 0, 0]], {g}]}}"#);
+    let resp = app.post_raw(PATH, body.as_bytes()).await;
+    assert_eq!(resp.status, 200, "{}", resp.text());
+    let results = resp.json()["results"].as_array().unwrap().clone();
+    assert!(results[0]["solutions"].is_array() && results[2]["solutions"].is_array());
+    assert_eq!(
+        results[1]["error"]["errors"][0]["pointer"],
+        "/matrices/1/1/1"
+    );
     // Alone, the zero matrix is a plain 422.
     let resp = app.post_json(PATH, &json!({"matrix": zero})).await;
     assert_problem(&resp, 422, "/matrix");

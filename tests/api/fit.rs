@@ -3,6 +3,9 @@
 //! and every error with its pointer.
 
 use crate::helpers::{TestApp, assert_problem, f64s, spawn_app, spawn_app_with};
+use crate::support::{
+    json_points as points_json, matrix_of as matrix, random_rotation, vector_of as vector,
+};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -14,41 +17,8 @@ fn reference() -> Value {
     serde_json::from_str(include_str!("../data/fit.json")).unwrap()
 }
 
-fn matrix(v: &Value) -> Matrix3<f64> {
-    let rows: Vec<Vec<f64>> = v.as_array().unwrap().iter().map(f64s).collect();
-    Matrix3::from_fn(|r, c| rows[r][c])
-}
-
-fn vector(v: &Value) -> Vector3<f64> {
-    let x = f64s(v);
-    Vector3::new(x[0], x[1], x[2])
-}
-
-fn random_rotation(rng: &mut ChaCha8Rng) -> Matrix3<f64> {
-    let axis = Vector3::new(
-        rng.random_range(-1.0..1.0),
-        rng.random_range(-1.0..1.0),
-        rng.random_range(-1.0..1.0),
-    );
-    UnitQuaternion::from_scaled_axis(axis * 3.0)
-        .to_rotation_matrix()
-        .into_inner()
-}
-
 fn random_points(rng: &mut ChaCha8Rng, n: usize) -> Vec<Vector3<f64>> {
-    (0..n)
-        .map(|_| {
-            Vector3::new(
-                rng.random_range(-2.0..2.0),
-                rng.random_range(-2.0..2.0),
-                rng.random_range(-2.0..2.0),
-            )
-        })
-        .collect()
-}
-
-fn points_json(p: &[Vector3<f64>]) -> Value {
-    json!(p.iter().map(|v| [v.x, v.y, v.z]).collect::<Vec<_>>())
+    crate::support::random_points(rng, n, 2.0)
 }
 
 /// The quaternion of the result is the canonical quaternion of its matrix.
@@ -330,6 +300,20 @@ async fn a_bad_problem_in_a_list_spoils_only_itself() {
     assert_problem(&resp, 422, "/weights/7");
     let resp = app.post_json("/v1/fit", &list["problems"][3]).await;
     assert_problem(&resp, 422, "/source/0/1");
+    // A number out of range (no f64 holds 1e999) in one problem spoils only that problem.
+    let mut huge = good.clone();
+    huge["target"][2][0] = json!(12345.5);
+    let body = format!(r#"{{"problems": [{good}, {huge}, {good}]}}"#).replace("12345.5", "1e999");
+    let resp = app.post_raw("/v1/fit", body.as_bytes()).await;
+    assert_eq!(resp.status, 200, "{}", resp.text());
+    let results = resp.json()["results"].as_array().unwrap().clone();
+    assert_matches_reference(&results[0], &data["problems"][0]);
+    assert_matches_reference(&results[2], &data["problems"][0]);
+    assert_eq!(results[1]["error"]["status"], 422);
+    assert_eq!(
+        results[1]["error"]["errors"][0]["pointer"],
+        "/problems/1/target/2/0"
+    );
 }
 
 #[tokio::test]

@@ -1,17 +1,24 @@
-//! Test helpers: spawn the real service on 127.0.0.1:0 and talk HTTP/1.1 to it.
+//! Test helpers: spawn the real service on 127.0.0.1:0 and talk HTTP to it with hyper's client.
 
 #![allow(dead_code)]
 
+pub use crate::support::f64s;
+use bytes::Bytes;
+use http_body_util::{BodyExt, Full};
+use hyper_util::client::legacy::Client;
+use hyper_util::client::legacy::connect::HttpConnector;
+use hyper_util::rt::TokioExecutor;
+use rotation_service::server::ServeOptions;
 use rotation_service::{AppState, Config, app};
 use serde_json::Value;
 use std::net::SocketAddr;
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
-use tokio::net::TcpStream;
+use std::time::Duration;
 
 /// A running service; stopped when dropped.
 pub struct TestApp {
     pub addr: SocketAddr,
     pub state: AppState,
+    client: Client<HttpConnector, Full<Bytes>>,
     handle: tokio::task::JoinHandle<()>,
 }
 
@@ -45,6 +52,15 @@ impl TestResponse {
     pub fn text(&self) -> String {
         String::from_utf8_lossy(&self.body).into_owned()
     }
+
+    /// The start of the body, for assertion messages.
+    pub fn short(&self) -> String {
+        let text = self.text();
+        match text.char_indices().nth(400) {
+            Some((i, _)) => format!("{}… ({} bytes)", &text[..i], self.body.len()),
+            None => text,
+        }
+    }
 }
 
 /// Starts the service with the default configuration changed by `tweak`.
@@ -54,25 +70,34 @@ pub async fn spawn_app_with(tweak: impl FnOnce(&mut Config)) -> TestApp {
         ..Default::default()
     };
     tweak(&mut config);
-    let state = AppState::new(config);
+    let state = AppState::new(&config);
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     let router = app(state.clone());
     let serve_state = state.clone();
+    let options = ServeOptions {
+        drain: Duration::ZERO,
+        grace: Duration::from_secs(1),
+        ..ServeOptions::from(&config)
+    };
     let handle = tokio::spawn(async move {
         let _ = rotation_service::server::serve(
             listener,
             router,
             serve_state,
             std::future::pending::<()>(),
-            std::time::Duration::ZERO,
-            std::time::Duration::from_secs(1),
+            options,
         )
         .await;
     });
+    // One connection per request, as a pipeline's client or curl would use.
+    let client = Client::builder(TokioExecutor::new())
+        .pool_max_idle_per_host(0)
+        .build_http();
     TestApp {
         addr,
         state,
+        client,
         handle,
     }
 }
@@ -83,7 +108,7 @@ pub async fn spawn_app() -> TestApp {
 }
 
 impl TestApp {
-    /// Sends one request (Connection: close) and reads the whole response.
+    /// Sends one request and reads the whole response.
     pub async fn request(
         &self,
         method: &str,
@@ -91,22 +116,39 @@ impl TestApp {
         headers: &[(&str, &str)],
         body: &[u8],
     ) -> TestResponse {
-        let mut stream = TcpStream::connect(self.addr).await.unwrap();
-        let mut head = format!(
-            "{method} {path} HTTP/1.1\r\nHost: {}\r\nConnection: close\r\nContent-Length: {}\r\n",
-            self.addr,
-            body.len()
-        );
+        let mut req = hyper::Request::builder()
+            .method(method)
+            .uri(format!("http://{}{path}", self.addr));
         for (k, v) in headers {
-            head.push_str(&format!("{k}: {v}\r\n"));
+            req = req.header(*k, *v);
         }
-        head.push_str("\r\n");
-        stream.write_all(head.as_bytes()).await.unwrap();
-        // The server may answer (413) and close before the whole body is sent.
-        let _ = stream.write_all(body).await;
-        let mut raw = Vec::new();
-        let _ = stream.read_to_end(&mut raw).await;
-        parse_response(&raw)
+        let req = req
+            .body(Full::new(Bytes::copy_from_slice(body)))
+            .expect("a valid request");
+        let resp = self.client.request(req).await.expect("a response");
+        let status = resp.status().as_u16();
+        let headers = resp
+            .headers()
+            .iter()
+            .map(|(k, v)| {
+                (
+                    k.as_str().to_owned(),
+                    String::from_utf8_lossy(v.as_bytes()).into_owned(),
+                )
+            })
+            .collect();
+        let body = resp
+            .into_body()
+            .collect()
+            .await
+            .expect("a whole body")
+            .to_bytes()
+            .to_vec();
+        TestResponse {
+            status,
+            headers,
+            body,
+        }
     }
 
     pub async fn get(&self, path: &str) -> TestResponse {
@@ -124,59 +166,24 @@ impl TestApp {
     }
 }
 
-fn parse_response(raw: &[u8]) -> TestResponse {
-    let split = raw
-        .windows(4)
-        .position(|w| w == b"\r\n\r\n")
-        .expect("a complete HTTP response head");
-    let head = String::from_utf8_lossy(&raw[..split]).into_owned();
-    let mut lines = head.split("\r\n");
-    let status_line = lines.next().unwrap();
-    let status: u16 = status_line.split(' ').nth(1).unwrap().parse().unwrap();
-    let headers: Vec<(String, String)> = lines
-        .filter_map(|l| l.split_once(':'))
-        .map(|(k, v)| (k.trim().to_ascii_lowercase(), v.trim().to_owned()))
-        .collect();
-    let mut body = raw[split + 4..].to_vec();
-    if headers
-        .iter()
-        .any(|(k, v)| k == "transfer-encoding" && v.contains("chunked"))
-    {
-        body = dechunk(&body);
-    }
-    TestResponse {
-        status,
-        headers,
-        body,
-    }
-}
-
-fn dechunk(mut b: &[u8]) -> Vec<u8> {
-    let mut out = Vec::new();
-    while let Some(pos) = b.windows(2).position(|w| w == b"\r\n") {
-        let size =
-            usize::from_str_radix(std::str::from_utf8(&b[..pos]).unwrap().trim(), 16).unwrap_or(0);
-        if size == 0 {
-            break;
-        }
-        out.extend_from_slice(&b[pos + 2..pos + 2 + size]);
-        b = &b[pos + 2 + size + 2..];
-    }
-    out
-}
-
-/// Asserts a problem+json answer with `status` whose first error has `pointer`.
-pub fn assert_problem(resp: &TestResponse, status: u16, pointer: &str) -> Value {
-    assert_eq!(resp.status, status, "{}", resp.text());
+/// Asserts a problem+json answer with `status`; returns the problem.
+pub fn problem_of(resp: &TestResponse, status: u16) -> Value {
+    assert_eq!(resp.status, status, "{}", resp.short());
     assert_eq!(
         resp.header("content-type"),
         Some("application/problem+json"),
         "{}",
-        resp.text()
+        resp.short()
     );
     let v = resp.json();
     assert_eq!(v["status"], status);
     assert!(v["type"].is_string() && v["title"].is_string() && v["detail"].is_string());
+    v
+}
+
+/// Asserts a problem+json answer with `status` whose first error has `pointer`.
+pub fn assert_problem(resp: &TestResponse, status: u16, pointer: &str) -> Value {
+    let v = problem_of(resp, status);
     let pointers: Vec<&str> = v["errors"]
         .as_array()
         .unwrap()
@@ -189,13 +196,4 @@ pub fn assert_problem(resp: &TestResponse, status: u16, pointer: &str) -> Value 
         resp.text()
     );
     v
-}
-
-/// Reads an f64 array out of a JSON value.
-pub fn f64s(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
 }

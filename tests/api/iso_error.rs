@@ -2,6 +2,7 @@
 //! the bounds of the request.
 
 use crate::helpers::{TestApp, TestResponse, assert_problem, f64s, spawn_app};
+use crate::support::rows_of as rows;
 use serde_json::{Value, json};
 
 /// The request of api.md (Huynh Fig. 2 for θ0 = 40°).
@@ -24,10 +25,6 @@ async fn post_accepting(app: &TestApp, accept: Option<&str>, body: &Value) -> Te
         &serde_json::to_vec(body).unwrap(),
     )
     .await
-}
-
-fn rows(v: &Value) -> Vec<Vec<f64>> {
-    v.as_array().unwrap().iter().map(f64s).collect()
 }
 
 /// Checks the two exact lines of Huynh §5.1 on a JSON answer: where θ1 = 0 (difference = −θ0)

@@ -1,7 +1,10 @@
 //! One integration-test binary: the real router on a port-0 listener, one file per resource.
 
 mod helpers;
+#[path = "../../src/test_support.rs"]
+mod support;
 
+mod budget;
 mod convert;
 mod covariance;
 mod distances;

@@ -44,6 +44,42 @@ async fn metrics_count_requests_by_route_and_status_with_histograms() {
 }
 
 #[tokio::test]
+async fn every_operation_records_its_items_per_request() {
+    let app = spawn_app().await;
+    let v = json!([[1e-4, 0, 0], [0, 1e-4, 0], [0, 0, 1e-4]]);
+    let k = json!({"vectors": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "covariances": [v, v, v]});
+    let g = json!([[0, -1, 0], [1, 0, 0], [0, 0, 0]]);
+    let fit = json!({"source": [[0, 0, 0], [1, 0, 0], [0, 1, 0]], "target": [[0, 0, 0], [1, 0, 0], [0, 1, 0]]});
+    let calls = [
+        ("/v1/fit", json!({"problems": [fit, fit, fit]}), 3),
+        ("/v1/essential/decompose", json!({"matrices": [g, g]}), 2),
+        ("/v1/covariance", json!({"frames": [k, k, k, k]}), 4),
+        (
+            "/v1/rotations/convert",
+            json!({"rotations": {"quaternions": vec![[1, 0, 0, 0]; 5]}}),
+            5,
+        ),
+        (
+            "/v1/iso-error",
+            json!({"theta0": 1.0, "deviation": {"steps": 3}, "difference": {"steps": 4}}),
+            12,
+        ),
+    ];
+    for (route, body, _) in &calls {
+        let r = app.post_json(route, body).await;
+        assert_eq!(r.status, 200, "{route}: {}", r.text());
+    }
+    let text = app.get("/metrics").await.text();
+    for (route, _, items) in calls {
+        let line = format!("rotsvc_items_per_request_sum{{route=\"{route}\"}} {items}");
+        assert!(
+            text.contains(&line) || text.contains(&format!("{line}.0")),
+            "{line} not in\n{text}"
+        );
+    }
+}
+
+#[tokio::test]
 async fn request_ids_are_echoed_or_generated() {
     let app = spawn_app().await;
     let r = app

@@ -1,0 +1,341 @@
+//! Lists of independent problems (`problems`, `matrices`, `frames`): the list field that recovers
+//! each bad item as its own error, the one-item-or-list request, the list entry (a result or
+//! `{"error"}`), and the one parallel map that solves them.
+//!
+//! One bad problem never loses the others: an item of the wrong shape, an item with a number out
+//! of range and an item the geometry rejects each become that item's `{"error": problem}`, with
+//! pointers into the whole request (`/problems/3/weights/7`).
+
+use super::super::error::{ApiError, FieldError, Problem};
+use super::parallel::{PARALLEL_THRESHOLD, map_indexed};
+use axum::http::StatusCode;
+use serde::de::{DeserializeOwned, SeqAccess, Visitor};
+use serde::{Deserialize, Deserializer, Serialize};
+use utoipa::ToSchema;
+
+/// One item of a list as read: the item, or why it could not be read (pointers relative to the
+/// item).
+#[derive(Debug, Clone)]
+pub enum Parsed<T> {
+    /// The item was read.
+    Valid(T),
+    /// The item is well-formed JSON of the wrong shape.
+    Invalid(ApiError),
+}
+
+/// The items of a list field (in the OpenAPI schema a plain array: give the field
+/// `#[schema(value_type = Vec<Item>)]`). Read strictly (every item valid) on the fast path; when the JSON
+/// decoder rereads a body that failed, each item is captured as raw text and read on its own
+/// (see [`super::json`]), so that a bad item is [`Parsed::Invalid`] and the others stay valid.
+#[derive(Debug, Clone)]
+pub struct Items<T>(pub Vec<Parsed<T>>);
+
+impl<T> Items<T> {
+    /// The number of items.
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+}
+
+impl<'de, T: DeserializeOwned> Deserialize<'de> for Items<T> {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct ItemsVisitor<T>(std::marker::PhantomData<T>);
+        impl<'de, T: DeserializeOwned> Visitor<'de> for ItemsVisitor<T> {
+            type Value = Items<T>;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a list")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Items<T>, A::Error> {
+                // The hint is the exact count for in-memory decoders; bounded so that a hostile
+                // hint cannot reserve more than a few megabytes ahead of the data.
+                let cap = seq.size_hint().unwrap_or(0).min(1 << 16);
+                let mut items = Vec::with_capacity(cap);
+                if super::json::lenient_items() {
+                    while let Some(raw) = seq.next_element::<Box<serde_json::value::RawValue>>()? {
+                        items.push(match super::json::decode::<T>(raw.get().as_bytes()) {
+                            Ok(item) => Parsed::Valid(item),
+                            Err(e) => Parsed::Invalid(e),
+                        });
+                    }
+                } else {
+                    while let Some(item) = seq.next_element::<T>()? {
+                        items.push(Parsed::Valid(item));
+                    }
+                }
+                Ok(Items(items))
+            }
+        }
+        deserializer.deserialize_seq(ItemsVisitor(std::marker::PhantomData))
+    }
+}
+
+/// A request for one item or a list of them, as an operation hands it to [`OneOrMany::solve`].
+#[derive(Debug)]
+pub enum OneOrMany<T> {
+    /// One item; `at` is its pointer in the request (`""` when the body is the item,
+    /// `"/matrix"`).
+    One {
+        /// The item.
+        item: T,
+        /// Its pointer.
+        at: &'static str,
+    },
+    /// A list; `key` is the list's field (`problems`, `matrices`, `frames`).
+    Many {
+        /// The items as read.
+        items: Items<T>,
+        /// The list's field.
+        key: &'static str,
+    },
+}
+
+/// The answer to a [`OneOrMany`] request: one result, or `{"results": [...]}`.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[serde(untagged)]
+pub enum OneOrManyAnswer<R> {
+    /// The result of the one item.
+    One(R),
+    /// One entry per item, in order.
+    Many(Results<R>),
+}
+
+/// The entries of a list answer.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct Results<R> {
+    /// One entry per item, in order: a result, or `{"error": problem}`.
+    pub results: Vec<Entry<R>>,
+}
+
+/// One entry of a list answer.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[serde(untagged)]
+pub enum Entry<R> {
+    /// The item's result.
+    Result(R),
+    /// Why the item has no result.
+    Error(ErrorEntry),
+}
+
+/// The entry that stands for one bad item.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+pub struct ErrorEntry {
+    /// Why this item has no result: the problem object of a 422 answer, with pointers into the
+    /// whole request (e.g. `/problems/3/weights/7`).
+    pub error: Problem,
+}
+
+impl<R> Entry<R> {
+    fn failed(error: ApiError) -> Self {
+        Entry::Error(ErrorEntry {
+            error: error.into_problem(),
+        })
+    }
+}
+
+impl<R> super::Counted for OneOrManyAnswer<R> {
+    fn item_count(&self) -> usize {
+        match self {
+            OneOrManyAnswer::One(_) => 1,
+            OneOrManyAnswer::Many(r) => r.results.len(),
+        }
+    }
+}
+
+impl<T: Sync> OneOrMany<T> {
+    /// Solves the one item (its error is the request's), or every item of the list, in order, on
+    /// all cores when the total `work` (items plus what they carry, e.g. points) reaches the
+    /// parallel threshold; each failure becomes that item's entry.
+    ///
+    /// # Errors
+    /// The error of the one item; for a list, 422 when it is empty or longer than `max_items`.
+    pub fn solve<R: Send>(
+        self,
+        max_items: usize,
+        work: impl Fn(&T) -> usize,
+        solve: impl Fn(&T) -> Result<R, ApiError> + Sync,
+    ) -> Result<OneOrManyAnswer<R>, ApiError> {
+        let (items, key) = match self {
+            OneOrMany::One { item, at } => {
+                return solve(&item)
+                    .map(OneOrManyAnswer::One)
+                    .map_err(|e| rebase(e, at));
+            }
+            OneOrMany::Many { items, key } => (items.0, key),
+        };
+        let n = items.len();
+        if n == 0 {
+            return Err(ApiError::invalid(
+                format!("/{key}"),
+                "empty list: at least one item is needed",
+            ));
+        }
+        if n > max_items {
+            return Err(ApiError::invalid(
+                format!("/{key}"),
+                format!("{n} items exceed the limit of {max_items} per request"),
+            ));
+        }
+        let total = items.iter().fold(n, |acc, item| match item {
+            Parsed::Valid(t) => acc.saturating_add(work(t)),
+            Parsed::Invalid(_) => acc,
+        });
+        let results = map_indexed(&items, total >= PARALLEL_THRESHOLD, |i, item| {
+            let at = format!("/{key}/{i}");
+            match item {
+                Parsed::Valid(t) => match solve(t) {
+                    Ok(r) => Entry::Result(r),
+                    Err(e) => Entry::failed(rebase(e, &at)),
+                },
+                Parsed::Invalid(e) => Entry::failed(rebase(e.clone(), &at)),
+            }
+        });
+        Ok(OneOrManyAnswer::Many(Results { results }))
+    }
+}
+
+/// `error` with every pointer prefixed by `base` (the item's pointer in the whole request, e.g.
+/// `/problems/3`); the detail is rebuilt from the new pointers. Errors other than 422 are
+/// returned as they are.
+pub fn rebase(error: ApiError, base: &str) -> ApiError {
+    if base.is_empty() || error.status != StatusCode::UNPROCESSABLE_ENTITY {
+        return error;
+    }
+    let errors = error
+        .into_problem()
+        .errors
+        .into_iter()
+        .map(|e| FieldError {
+            pointer: format!("{base}{}", e.pointer),
+            message: e.message,
+        })
+        .collect();
+    ApiError::invalid_many(errors)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Item {
+        x: f64,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct List {
+        items: Items<Item>,
+    }
+
+    fn list(body: &[u8]) -> Result<Vec<Parsed<Item>>, ApiError> {
+        super::super::json::decode::<List>(body).map(|l| l.items.0)
+    }
+
+    #[test]
+    fn a_bad_item_spoils_only_itself() {
+        let items =
+            list(br#"{"items": [{"x": 1}, {"x": "two"}, {"x": 3}, {"x": 1e999}]}"#).unwrap();
+        assert!(matches!(&items[0], Parsed::Valid(Item { x }) if *x == 1.0));
+        assert!(matches!(&items[2], Parsed::Valid(Item { x }) if *x == 3.0));
+        let Parsed::Invalid(e) = &items[1] else {
+            panic!("item 1 is invalid");
+        };
+        let e = rebase(e.clone(), "/items/1");
+        assert_eq!(e.problem.errors[0].pointer, "/items/1/x");
+        assert!(e.problem.detail.starts_with("/items/1/x: "));
+        let Parsed::Invalid(e) = &items[3] else {
+            panic!("item 3 (a number out of range) is invalid");
+        };
+        assert_eq!(e.problem.errors[0].pointer, "/x");
+    }
+
+    #[test]
+    fn a_valid_list_is_read_strictly_and_a_broken_body_keeps_its_status() {
+        let items = list(br#"{"items": [{"x": 1}, {"x": 2}]}"#).unwrap();
+        assert!(items.iter().all(|i| matches!(i, Parsed::Valid(_))));
+        let e = list(br#"{"items": [{"x": 1}"#).unwrap_err();
+        assert_eq!(e.status, StatusCode::BAD_REQUEST);
+        let e = list(br#"{"items": 7}"#).unwrap_err();
+        assert_eq!(e.status, StatusCode::UNPROCESSABLE_ENTITY);
+        assert_eq!(e.problem.errors[0].pointer, "/items");
+        let e = list(br#"{"items": [], "other": 1}"#).unwrap_err();
+        assert_eq!(e.problem.errors[0].pointer, "/other");
+    }
+
+    fn halve(x: &f64) -> Result<f64, ApiError> {
+        if *x < 0.0 {
+            Err(ApiError::invalid("/x", "negative"))
+        } else {
+            Ok(x / 2.0)
+        }
+    }
+
+    #[test]
+    fn each_item_of_a_list_is_solved_in_order_and_fails_alone() {
+        for n in [3, PARALLEL_THRESHOLD + 5] {
+            let items = Items(
+                (0..n)
+                    .map(|i| {
+                        if i == 1 {
+                            Parsed::Invalid(ApiError::invalid("/x", "not a number"))
+                        } else {
+                            Parsed::Valid(if i == 2 { -1.0 } else { i as f64 })
+                        }
+                    })
+                    .collect(),
+            );
+            let answer = OneOrMany::Many {
+                items,
+                key: "problems",
+            }
+            .solve(usize::MAX, |_| 0, halve)
+            .unwrap();
+            let OneOrManyAnswer::Many(Results { results }) = answer else {
+                panic!("a list answers with results");
+            };
+            assert_eq!(results.len(), n);
+            for (i, entry) in results.iter().enumerate() {
+                match (i, entry) {
+                    (1, Entry::Error(e)) => assert_eq!(e.error.errors[0].pointer, "/problems/1/x"),
+                    (2, Entry::Error(e)) => {
+                        assert_eq!(e.error.errors[0].pointer, "/problems/2/x");
+                        assert_eq!(e.error.errors[0].message, "negative");
+                    }
+                    (i, Entry::Result(r)) if i > 2 || i == 0 => assert_eq!(*r, i as f64 / 2.0),
+                    (i, e) => panic!("entry {i}: {e:?}"),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn one_item_fails_the_request_at_its_own_pointer_and_lists_are_bounded() {
+        let e = OneOrMany::One {
+            item: -1.0,
+            at: "/matrix",
+        }
+        .solve(10, |_| 0, halve)
+        .unwrap_err();
+        assert_eq!(e.problem.errors[0].pointer, "/matrix/x");
+        let e = OneOrMany::<f64>::Many {
+            items: Items(vec![]),
+            key: "frames",
+        }
+        .solve(10, |_| 0, halve)
+        .unwrap_err();
+        assert_eq!(e.problem.errors[0].pointer, "/frames");
+        let e = OneOrMany::Many {
+            items: Items(vec![Parsed::Valid(1.0); 3]),
+            key: "frames",
+        }
+        .solve(2, |_| 0, halve)
+        .unwrap_err();
+        assert_eq!(e.problem.errors[0].pointer, "/frames");
+    }
+}
