@@ -208,6 +208,31 @@ def main():
         if es.get("cv2_s"):
             t.ratio_row("e2e essential batch 1e5 vs cv2 loop (scaled)", "total", es["seconds"], "cv2", es["cv2_s"])
 
+    # --- binary arrays (NPY in, NPZ out) -------------------------------------------------------
+    b = load_jsonl(os.path.join(args.out, "binary.jsonl"))
+    g = b.get("npy_geodesic_1e6")
+    if g is None or g.get("skipped"):
+        t.skip("NPY geodesic 1e6 pairs", (g or {}).get("skipped", "no result (see bench/out/binary.jsonl)"))
+    else:
+        t.ratio_row("NPY parts + NPZ answer, geodesic 1e6 pairs: total / JSON parse floor", "total",
+                    g["seconds"], "JSON parse floor", g["parse_floor_s"], 0.15, faster=False)
+        t.ratio_row("NPY parts + NPZ answer, geodesic 1e6 pairs: total / accurate numpy on the client",
+                    "total", g["seconds"], "numpy 1 thread", g["numpy_s"], 0.5, faster=False)
+    rss = b.get("rss_npy_geodesic_1e6")
+    if rss:
+        r = rss["hwm_after"] / rss["body_bytes"]
+        t.add("peak RSS / body size, 1e6-pair geodesic as NPY, fresh server",
+              f"VmHWM {fmt_bytes(rss['hwm_after'])} (idle {fmt_bytes(rss['hwm_before'])})",
+              f"body {fmt_bytes(rss['body_bytes'])}", f"{r:.2f}×", "≤ 2×", r <= 2)
+    f = b.get("npy_fit_1e5x10")
+    if f:
+        t.ratio_row("fit batch 1e5 × 10 points: NPY (P, N, 3) vs its JSON form, end to end", "NPY",
+                    f["npy_seconds"], "JSON", f["json_seconds"], 5)
+    es = b.get("npy_essential_1e5")
+    if es:
+        t.ratio_row("essential batch 1e5: NPY (P, 3, 3) vs its JSON form, end to end", "NPY",
+                    es["npy_seconds"], "JSON", es["json_seconds"])
+
     # --- small requests -----------------------------------------------------------------------
     if s.get("small", {}).get("skipped"):
         t.skip("one-pair requests", s["small"]["skipped"])

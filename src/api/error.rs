@@ -82,6 +82,17 @@ impl ApiError {
         e
     }
 
+    /// 400: the body is not well-formed `multipart/form-data` (no boundary, a broken part, no
+    /// closing boundary).
+    pub fn malformed_multipart(detail: impl Into<String>) -> Self {
+        Self::new(
+            StatusCode::BAD_REQUEST,
+            "malformed-multipart",
+            "Malformed multipart body",
+            detail.into(),
+        )
+    }
+
     /// 413: the body is larger than the configured limit.
     pub fn too_large(limit: usize) -> Self {
         Self::new(

@@ -17,7 +17,7 @@ use utoipa::ToSchema;
 /// JSON or the SVG plot; always off the async runtime, since the grid can hold 10⁶ values
 /// whatever the body's length.
 const PROFILE: Profile = Profile {
-    offers: &[Format::Json, Format::Svg],
+    offers: &[Format::Json, Format::Svg, Format::Npz],
     always_blocking: true,
     memory_per_body_byte: 2.0,
 };

@@ -197,3 +197,86 @@ pub fn assert_problem(resp: &TestResponse, status: u16, pointer: &str) -> Value 
     );
     v
 }
+
+/// One part of a `multipart/form-data` request.
+#[derive(Debug, Clone)]
+pub struct Part {
+    pub name: String,
+    pub filename: Option<String>,
+    pub content_type: &'static str,
+    pub bytes: Vec<u8>,
+}
+
+impl Part {
+    /// The `request` part: JSON.
+    pub fn request(json: &Value) -> Self {
+        Self {
+            name: "request".into(),
+            filename: None,
+            content_type: "application/json",
+            bytes: serde_json::to_vec(json).unwrap(),
+        }
+    }
+
+    /// An NPY part named by its dotted JSON place.
+    pub fn npy(name: &str, bytes: Vec<u8>) -> Self {
+        Self {
+            name: name.into(),
+            filename: Some(format!("{name}.npy")),
+            content_type: "application/octet-stream",
+            bytes,
+        }
+    }
+
+    /// A text file part (a trajectory file).
+    pub fn file(name: &str, filename: &str, text: &str) -> Self {
+        Self {
+            name: name.into(),
+            filename: Some(filename.into()),
+            content_type: "text/plain",
+            bytes: text.as_bytes().to_vec(),
+        }
+    }
+}
+
+/// The `Content-Type` and the body of a multipart request of `parts`, as `curl -F` frames it.
+pub fn multipart_body(parts: &[Part]) -> (String, Vec<u8>) {
+    let boundary = "------------------------rotsvc7c0ffee";
+    let mut body = Vec::new();
+    for p in parts {
+        body.extend_from_slice(format!("--{boundary}\r\n").as_bytes());
+        let filename = p
+            .filename
+            .as_ref()
+            .map(|f| format!("; filename=\"{f}\""))
+            .unwrap_or_default();
+        body.extend_from_slice(
+            format!(
+                "Content-Disposition: form-data; name=\"{}\"{filename}\r\nContent-Type: {}\r\n\r\n",
+                p.name, p.content_type
+            )
+            .as_bytes(),
+        );
+        body.extend_from_slice(&p.bytes);
+        body.extend_from_slice(b"\r\n");
+    }
+    body.extend_from_slice(format!("--{boundary}--\r\n").as_bytes());
+    (format!("multipart/form-data; boundary={boundary}"), body)
+}
+
+impl TestApp {
+    /// Posts `parts` as `multipart/form-data`, with an `Accept` header when given.
+    pub async fn post_multipart(
+        &self,
+        path: &str,
+        parts: &[Part],
+        accept: Option<&str>,
+    ) -> TestResponse {
+        let (content_type, body) = multipart_body(parts);
+        let mut headers = vec![("Content-Type", content_type.as_str())];
+        if let Some(accept) = accept {
+            headers.push(("Accept", accept));
+        }
+        self.request("POST", path, &headers, &body).await
+    }
+}

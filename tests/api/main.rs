@@ -4,6 +4,7 @@ mod helpers;
 #[path = "../../src/test_support.rs"]
 mod support;
 
+mod binary;
 mod budget;
 mod convert;
 mod covariance;

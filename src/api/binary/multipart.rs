@@ -294,7 +294,7 @@ fn poll_now<F: Future>(future: F) -> Option<F::Output> {
 }
 
 fn malformed(e: impl std::fmt::Display) -> ApiError {
-    ApiError::malformed(format!("malformed multipart/form-data body: {e}"), None)
+    ApiError::malformed_multipart(format!("malformed multipart/form-data body: {e}"))
 }
 
 fn ended_early() -> ApiError {

@@ -12,6 +12,9 @@ use axum::http::{HeaderMap, header};
 pub enum BodyKind {
     /// `application/json` or any `application/*+json`.
     Json,
+    /// `multipart/form-data` (NPY parts and files): the whole `Content-Type` value, whose
+    /// `boundary` parameter delimits the parts.
+    Multipart(String),
 }
 
 /// The kind of body the `Content-Type` header declares.
@@ -33,6 +36,8 @@ pub fn body_kind(headers: &HeaderMap) -> Result<BodyKind, ApiError> {
         || (essence.starts_with("application/") && essence.ends_with("+json"))
     {
         Ok(BodyKind::Json)
+    } else if essence == "multipart/form-data" {
+        Ok(BodyKind::Multipart(text.to_owned()))
     } else {
         Err(ApiError::unsupported_media_type(Some(text)))
     }

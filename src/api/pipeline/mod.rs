@@ -21,6 +21,7 @@ pub mod parallel;
 pub use list::{Entry, ErrorEntry, Items, OneOrMany, OneOrManyAnswer, Parsed, Results, rebase};
 pub use negotiate::Format;
 
+use super::binary;
 use super::error::ApiError;
 use super::settings::Settings;
 use super::state::AppState;
@@ -69,6 +70,20 @@ impl Encoded {
     }
 }
 
+impl Encoded {
+    /// `value` as an NPZ archive (`application/x-npz`): its numeric arrays as `<f8` members
+    /// named by their JSON place, the rest in `response.json` (see [`binary::npz`]).
+    ///
+    /// # Errors
+    /// 422 (never expected) when serialisation fails.
+    pub fn npz<T: Serialize>(value: &T) -> Result<Self, ApiError> {
+        Ok(Self {
+            content_type: Format::Npz.media_type(),
+            body: binary::encode_npz(value)?,
+        })
+    }
+}
+
 /// What a solver returns: its answer as data, encoded in the negotiated format.
 pub trait Answer: Send + 'static {
     /// The number of items, for the metrics.
@@ -85,9 +100,14 @@ impl<T: Serialize + Counted + Send + 'static> Answer for T {
         Counted::item_count(self)
     }
 
-    fn encode(self, _format: Format) -> Result<Encoded, ApiError> {
-        let items = Counted::item_count(&self);
-        Encoded::json(&self, items)
+    fn encode(self, format: Format) -> Result<Encoded, ApiError> {
+        match format {
+            Format::Npz => Encoded::npz(&self),
+            Format::Json | Format::Svg => {
+                let items = Counted::item_count(&self);
+                Encoded::json(&self, items)
+            }
+        }
     }
 }
 
@@ -130,7 +150,15 @@ impl<T: Serialize + Counted + Send + 'static> Answer for Rendered<T> {
 pub enum Input<'a> {
     /// A JSON document.
     Json(&'a [u8]),
+    /// A `multipart/form-data` body taken apart: the `request` JSON part, NPY arrays and files
+    /// at their dotted places (api.md "Binary arrays"), read by the overlay deserializer into
+    /// the same typed requests as JSON.
+    Multipart(&'a binary::Parts),
 }
+
+/// The top-level keys whose NPY parts carry independent problems on a leading axis
+/// (`problems.source` (P, N, 3), `frames.vectors` (P, 3, 3)).
+const LIST_KEYS: &[&str] = &["problems", "frames"];
 
 /// The typed request of any encoding: [`Input::decode`] as a function, for [`Call::run`].
 ///
@@ -158,6 +186,7 @@ impl Input<'_> {
     pub fn decode<T: DeserializeOwned>(self) -> Result<T, ApiError> {
         match self {
             Input::Json(bytes) => json::decode(bytes),
+            Input::Multipart(parts) => binary::decode(parts, LIST_KEYS),
         }
     }
 
@@ -172,6 +201,13 @@ impl Input<'_> {
     ) -> Result<OneOrList<O, L>, ApiError> {
         match self {
             Input::Json(bytes) => json::decode_one_or_many(bytes, key),
+            Input::Multipart(parts) => {
+                if binary::has_key(parts, key) {
+                    binary::decode(parts, LIST_KEYS).map(OneOrList::List)
+                } else {
+                    binary::decode(parts, LIST_KEYS).map(OneOrList::One)
+                }
+            }
         }
     }
 }
@@ -206,12 +242,17 @@ pub struct Profile {
     pub memory_per_body_byte: f64,
 }
 
-/// JSON answers, computed off the async runtime when the body is large.
+/// JSON (or NPZ on request) answers, computed off the async runtime when the body is large.
 pub const DATA: Profile = Profile {
-    offers: &[Format::Json],
+    offers: &[Format::Json, Format::Npz],
     always_blocking: false,
     memory_per_body_byte: 2.0,
 };
+
+/// Bytes held per byte of a multipart body at its peak: the body (whose NPY payloads the
+/// decoder reads in place), the decoded arrays (up to twice the payload for `<f4`) and the
+/// answer.
+const MULTIPART_PER_BODY_BYTE: f64 = 3.5;
 
 /// Working memory of a typed request that does not grow with its body (a cross product of two
 /// short batches, a fine grid), reserved from the memory budget before it is solved.
@@ -303,13 +344,14 @@ impl Call {
         let checks = async {
             let format = negotiate::negotiate(&headers, profile.offers)?;
             let kind = body::body_kind(&headers)?;
-            let reading = body::Reading::start(
-                &headers,
-                &settings,
-                &state.budget,
-                profile.memory_per_body_byte,
-            )
-            .await?;
+            let per_byte = match kind {
+                BodyKind::Json => profile.memory_per_body_byte,
+                // NPY payloads decode to at least their own size (twice it for `<f4`), where
+                // JSON text decodes to a fraction of it.
+                BodyKind::Multipart(_) => profile.memory_per_body_byte.max(MULTIPART_PER_BODY_BYTE),
+            };
+            let reading =
+                body::Reading::start(&headers, &settings, &state.budget, per_byte).await?;
             Ok::<_, ApiError>((format, kind, reading))
         };
         let (format, kind, mut reading) = match checks.await {
@@ -326,6 +368,10 @@ impl Call {
         let request = run_job(
             move || match kind {
                 BodyKind::Json => decode(Input::Json(&bytes)),
+                BodyKind::Multipart(content_type) => {
+                    let parts = binary::parse_multipart(bytes, &content_type)?;
+                    decode(Input::Multipart(&parts))
+                }
             },
             blocking,
         )

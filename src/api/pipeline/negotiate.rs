@@ -11,6 +11,9 @@ pub enum Format {
     Json,
     /// `image/svg+xml`: a plot of the answer.
     Svg,
+    /// `application/x-npz`: the numeric arrays of the answer as `<f8` NPY members named by
+    /// their JSON place, the rest in `response.json` (api.md "Binary arrays").
+    Npz,
 }
 
 impl Format {
@@ -19,6 +22,7 @@ impl Format {
         match self {
             Format::Json => "application/json",
             Format::Svg => "image/svg+xml",
+            Format::Npz => "application/x-npz",
         }
     }
 }
