@@ -488,7 +488,7 @@ async fn each_bad_part_is_a_422_naming_the_part_or_its_element() {
     assert_problem(&resp, 422, "/a/quaternions");
     // NaN and infinity in a part: the element, as for JSON.
     for bad in [f64::NAN, f64::INFINITY] {
-        let mut q = vec![1.0, 0.0, 0.0, 0.0].repeat(20);
+        let mut q = [1.0, 0.0, 0.0, 0.0].repeat(20);
         q[17 * 4 + 2] = bad;
         let resp = post(vec![
             identity_pair_request(),
@@ -500,7 +500,7 @@ async fn each_bad_part_is_a_422_naming_the_part_or_its_element() {
         assert!(pointer.starts_with("/a/quaternions/17"), "{v}");
     }
     // A zero quaternion in a part, as for JSON.
-    let mut q = vec![1.0, 0.0, 0.0, 0.0].repeat(4);
+    let mut q = [1.0, 0.0, 0.0, 0.0].repeat(4);
     q[8..12].fill(0.0);
     let resp = post(vec![
         identity_pair_request(),
