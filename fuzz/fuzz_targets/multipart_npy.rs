@@ -7,7 +7,7 @@
 use libfuzzer_sys::fuzz_target;
 use rotation_service::api::binary::{decode, encode_npz, has_key, parse_multipart};
 use rotation_service::api::distances::DistancesRequest;
-use rotation_service::api::fit::FitBatch;
+use rotation_service::api::fit::FitList;
 
 const CONTENT_TYPE: &str = "multipart/form-data; boundary=fuzzbnd";
 
@@ -24,7 +24,7 @@ fuzz_target!(|data: &[u8]| {
         }
     };
     let typed = if has_key(&parts, "problems") {
-        decode::<FitBatch>(&parts, &["problems"]).map(|_| ())
+        decode::<FitList>(&parts, &["problems"]).map(|_| ())
     } else {
         decode::<DistancesRequest>(&parts, &[]).map(|_| ())
     };
