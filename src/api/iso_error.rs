@@ -22,6 +22,12 @@ const PROFILE: Profile = Profile {
     memory_per_body_byte: 2.0,
 };
 
+/// The SVG plot only (`POST /v1/iso-error/svg`), for clients that cannot negotiate.
+const SVG_PROFILE: Profile = Profile {
+    offers: &[Format::Svg],
+    ..PROFILE
+};
+
 /// One sampled axis: `steps` equally spaced values from `min` to `max`, both included. Each
 /// field left out takes the axis's default.
 #[derive(Debug, Clone, Copy, Default, Deserialize, ToSchema)]
@@ -314,6 +320,30 @@ pub fn compute_iso_error(
 pub async fn iso_error(call: Call) -> Response {
     call.run(PROFILE, decode::<IsoErrorRequest>, |req, ctx| {
         compute_iso_error(req, ctx.format)
+    })
+    .await
+}
+
+/// The contour plot of [`iso_error`] as `image/svg+xml` whatever `Accept` prefers (an `Accept`
+/// that excludes SVG is a 406): the same request and the same picture as `POST /v1/iso-error`
+/// with `Accept: image/svg+xml`, for generated clients, which read one media type per answer.
+#[utoipa::path(
+    post,
+    path = "/v1/iso-error/svg",
+    tag = "iso-error",
+    request_body(content = IsoErrorRequest, description = "θ0, the two axes and the contour levels", content_type = "application/json",
+        example = json!({"theta0": 40, "degrees": true, "levels": [10, 20, 30, 40, 60, 80]})),
+    responses(
+        (status = 200, description = "The contour plot of the grid (SVG), axes labelled as in Huynh's Fig. 2", content(
+            (String = "image/svg+xml")
+        )),
+        (status = 406, description = "`Accept` does not allow image/svg+xml", body = Problem, content_type = "application/problem+json"),
+        ErrorResponses
+    )
+)]
+pub async fn iso_error_plot(call: Call) -> Response {
+    call.run(SVG_PROFILE, decode::<IsoErrorRequest>, |req, _| {
+        compute_iso_error(req, Format::Svg)
     })
     .await
 }

@@ -13,6 +13,7 @@ pub mod fit;
 pub mod geometry_errors;
 pub mod health;
 pub mod iso_error;
+pub mod openapi;
 pub mod ops;
 pub mod pipeline;
 pub mod schema;
@@ -69,6 +70,7 @@ fn v1_routes() -> OpenApiRouter<AppState> {
         .routes(routes!(convert::convert))
         .routes(routes!(covariance::covariance))
         .routes(routes!(iso_error::iso_error))
+        .routes(routes!(iso_error::iso_error_plot))
         .routes(routes!(fit::fit))
         .routes(routes!(essential::decompose))
 }
@@ -81,14 +83,28 @@ fn ops_routes() -> OpenApiRouter<AppState> {
         .routes(routes!(ops::metrics))
 }
 
-/// The OpenAPI document the service serves at `/openapi.json`.
+/// The OpenAPI document as utoipa derives it from the handlers, before [`openapi::complete`].
 pub fn openapi() -> utoipa::openapi::OpenApi {
     ops_routes().merge(v1_routes()).split_for_parts().1
 }
 
-/// The OpenAPI document as pretty JSON, exactly as committed in `openapi/openapi.json`.
+/// The OpenAPI document the service serves at `/openapi.json`: the derived one, completed with
+/// what the derive attributes cannot say ([`openapi::complete`]).
+///
+/// # Errors
+/// When the derived document lacks a schema that the completion rewrites (a test checks it).
+pub fn openapi_document() -> Result<serde_json::Value, openapi::SpecError> {
+    openapi::complete(serde_json::to_value(openapi()).map_err(|e| e.to_string())?)
+}
+
+/// The OpenAPI document as pretty JSON, exactly as committed in `openapi/openapi.json` and
+/// served at `/openapi.json`.
 pub fn openapi_json() -> String {
-    let mut s = openapi().to_pretty_json().unwrap_or_default();
+    let doc = openapi_document().unwrap_or_else(|e| {
+        tracing::error!(error = %e, "the OpenAPI document could not be completed");
+        serde_json::to_value(openapi()).unwrap_or_default()
+    });
+    let mut s = serde_json::to_string_pretty(&doc).unwrap_or_default();
     s.push('\n');
     s
 }
@@ -121,7 +137,7 @@ async fn method_not_allowed() -> impl IntoResponse {
 pub fn app(state: AppState) -> Router {
     let (v1, _) = v1_routes().split_for_parts();
     let (mut router, _) = ops_routes().split_for_parts();
-    let spec = openapi();
+    let spec = bytes::Bytes::from(openapi_json());
     if !state.settings.metrics_on_main_listener {
         // /metrics lives on its own listener (see [`metrics_app`]); answer 404 here.
         router = router.route("/metrics", axum::routing::get(not_found));
@@ -148,7 +164,19 @@ pub fn app(state: AppState) -> Router {
     let body_limit = state.settings.body_limit;
     let router = router
         .merge(v1)
-        .merge(SwaggerUi::new("/docs").url("/openapi.json", spec))
+        .route(
+            "/openapi.json",
+            axum::routing::get(move || {
+                let spec = spec.clone();
+                async move {
+                    (
+                        [(axum::http::header::CONTENT_TYPE, "application/json")],
+                        spec,
+                    )
+                }
+            }),
+        )
+        .merge(SwaggerUi::new("/docs").config(utoipa_swagger_ui::Config::from("/openapi.json")))
         .fallback(not_found)
         .method_not_allowed_fallback(method_not_allowed)
         .layer(DefaultBodyLimit::max(body_limit))
