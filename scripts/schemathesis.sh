@@ -34,7 +34,10 @@ cleanup() {
 }
 trap cleanup EXIT INT TERM
 
-ROTSVC_BIND=127.0.0.1:$port ROTSVC_LOG=warn "$bin" >"$workdir/server.log" 2>&1 &
+# With an API key, as the spec's bearer scheme says: schemathesis sends it, and checks that /v1
+# refuses requests without it (401) while the public operations answer.
+api_key=$(python3 -c 'import secrets; print(secrets.token_hex(16))')
+ROTSVC_API_KEYS=$api_key ROTSVC_BIND=127.0.0.1:$port ROTSVC_LOG=warn "$bin" >"$workdir/server.log" 2>&1 &
 server_pid=$!
 wait_http "http://127.0.0.1:$port/openapi.json" 30 "$server_pid" || { cat "$workdir/server.log" >&2; exit 1; }
 log "server pid $server_pid on 127.0.0.1:$port; schemathesis $("$venv/bin/schemathesis" --version | awk '{print $NF}')"
@@ -45,6 +48,7 @@ config_args=()
 [[ -n "${ST_CONFIG:-}" ]] && config_args=(--config-file "$ST_CONFIG")
 timeout --signal=INT --kill-after=10 "${ST_TIMEOUT:-290}" \
     "$venv/bin/schemathesis" "${config_args[@]}" run "http://127.0.0.1:$port/openapi.json" \
+    --header "Authorization: Bearer $api_key" \
     --checks "${ST_CHECKS:-all}" \
     --mode "${ST_MODE:-all}" \
     --phases examples,coverage,fuzzing \

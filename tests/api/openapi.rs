@@ -705,7 +705,8 @@ async fn the_svg_operation_answers_only_svg_and_the_spec_says_so() {
         .await;
     assert_eq!(svg.status, 200, "{}", svg.short());
     assert_eq!(svg.header("content-type"), Some("image/svg+xml"));
-    let doc = roxmltree::Document::parse(&svg.text()).unwrap();
+    let text = svg.text();
+    let doc = roxmltree::Document::parse(&text).unwrap();
     assert_eq!(doc.root_element().tag_name().name(), "svg");
     // The same picture as the negotiated operation's.
     let negotiated = app
@@ -731,7 +732,14 @@ async fn the_svg_operation_answers_only_svg_and_the_spec_says_so() {
             &body,
         )
         .await;
-    crate::helpers::assert_problem(&json_only, 406, "");
+    let refused = crate::helpers::problem_of(&json_only, 406);
+    assert!(
+        refused["detail"]
+            .as_str()
+            .unwrap()
+            .contains("image/svg+xml"),
+        "{refused}"
+    );
     let bad = app
         .request(
             "POST",
@@ -945,6 +953,7 @@ fn every_fixed_size_wire_value_has_its_exact_length_in_the_spec() {
         }
     }
     // Every operation's fixed-size fields were seen (rotation batches, fit problems and results,
-    // essential results, covariance results): not a vacuous pass.
-    assert!(checked >= 20, "only {checked} fixed-size fields found");
+    // essential results, covariance requests and results): not a vacuous pass. Each is counted
+    // once: the answers' unions refer to their result schemas instead of inlining copies.
+    assert!(checked >= 16, "only {checked} fixed-size fields found");
 }
