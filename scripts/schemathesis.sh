@@ -3,7 +3,7 @@
 # binary on 127.0.0.1. Fixed seed and bounded examples (well under 5 minutes on 2 cores).
 #
 #   ST_SEED (20260101)  ST_MAX_EXAMPLES (100 per operation)  ST_TIMEOUT (290 s hard stop)
-#   ST_CHECKS (all)  ST_MODE (all: positive and negative data)  ST_WORKERS (2)
+#   ST_CHECKS (every check)  ST_MODE (all: positive and negative data)  ST_WORKERS (2)
 #   ST_REPORT_DIR (report folder; default a temp dir, removed on exit)  ROTSVC_BIN
 #   ST_EXTRA_ARGS (more `schemathesis run` arguments, split on spaces)
 #   ST_CONFIG (a schemathesis.toml, e.g. to let positive_data_acceptance expect 422 as well)
@@ -46,10 +46,14 @@ read -r -a extra_args <<<"${ST_EXTRA_ARGS:-}"
 status=0
 config_args=()
 [[ -n "${ST_CONFIG:-}" ]] && config_args=(--config-file "$ST_CONFIG")
+# Every check runs by default; `--checks` on the command line would override the per-operation
+# settings of the config file (schemathesis.toml), so it is passed only when ST_CHECKS is set.
+checks_args=()
+[[ -n "${ST_CHECKS:-}" ]] && checks_args=(--checks "$ST_CHECKS")
 timeout --signal=INT --kill-after=10 "${ST_TIMEOUT:-290}" \
     "$venv/bin/schemathesis" "${config_args[@]}" run "http://127.0.0.1:$port/openapi.json" \
     --header "Authorization: Bearer $api_key" \
-    --checks "${ST_CHECKS:-all}" \
+    "${checks_args[@]}" \
     --mode "${ST_MODE:-all}" \
     --phases examples,coverage,fuzzing \
     --max-examples "${ST_MAX_EXAMPLES:-100}" \
