@@ -85,7 +85,16 @@ pub struct ConvertResponse {
     pub euler_sequence: Option<String>,
 }
 
-impl Footprint for ConvertRequest {}
+/// Working memory per rotation beyond the body's share: the answer in every representation
+/// and its JSON (measured: ≈ 1,160 bytes per rotation for the five default representations,
+/// `bench/memory_factors.py`).
+const BYTES_PER_ROTATION: usize = 1400;
+
+impl Footprint for ConvertRequest {
+    fn extra_bytes(&self) -> usize {
+        self.rotations.len().saturating_mul(BYTES_PER_ROTATION)
+    }
+}
 
 impl Counted for ConvertResponse {
     fn item_count(&self) -> usize {

@@ -60,7 +60,16 @@ pub struct CovarianceRequest {
     pub degrees: bool,
 }
 
-impl Footprint for CovarianceRequest {}
+/// Working memory per frame beyond the body's share: the result and its JSON (≈ 700 bytes of
+/// JSON per frame; the same allowance per answer byte as for essential matrices).
+const BYTES_PER_FRAME: usize = 1500;
+
+impl Footprint for CovarianceRequest {
+    fn extra_bytes(&self) -> usize {
+        let frames = self.frames.as_ref().map_or(1, Items::len);
+        frames.saturating_mul(BYTES_PER_FRAME)
+    }
+}
 
 /// The result of one frame.
 #[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]

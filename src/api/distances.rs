@@ -62,15 +62,15 @@ pub struct DistancesRequest {
     pub summary: bool,
 }
 
-/// Bytes an answer value takes at most while in flight: the f64 and its JSON text.
-const BYTES_PER_VALUE: usize = 8 + 26;
+/// Bytes an answer value takes at its peak: the f64, its JSON text (or NPZ slot) and the
+/// encoder's buffer growth (measured: 42 bytes per value of a 1e6-pair "all" answer,
+/// `bench/memory_factors.py`).
+const BYTES_PER_VALUE: usize = 48;
 
 impl Footprint for DistancesRequest {
-    /// A cross product's answer grows with len(a) × len(b), not with the body.
+    /// The answer: one value per pair and metric, len(a) × len(b) pairs for a cross product
+    /// (which grows with neither side's body).
     fn extra_bytes(&self) -> usize {
-        if self.pairing != Pairing::Cross {
-            return 0;
-        }
         let all = Metric::ALL.len();
         let metrics = match &self.metrics {
             None => 1,
@@ -79,9 +79,12 @@ impl Footprint for DistancesRequest {
             Some(MetricSelection::Many(names)) if names.iter().any(|n| n == "all") => all,
             Some(MetricSelection::Many(names)) => names.len().min(all),
         };
-        self.a
-            .len()
-            .saturating_mul(self.b.len())
+        let pairs = if self.pairing == Pairing::Cross {
+            self.a.len().saturating_mul(self.b.len())
+        } else {
+            self.a.len().max(self.b.len())
+        };
+        pairs
             .saturating_mul(metrics)
             .saturating_mul(BYTES_PER_VALUE)
     }

@@ -55,7 +55,17 @@ pub struct EssentialRequest {
     pub correspondences: Option<CorrespondencesDto>,
 }
 
-impl Footprint for EssentialRequest {}
+/// Working memory per matrix beyond the body's share: the twisted pair, the selection and their
+/// encoding (measured: ≈ 2,500 bytes per matrix for a JSON body, 2,700 for NPY parts,
+/// `bench/memory_factors.py`).
+const BYTES_PER_MATRIX: usize = 3000;
+
+impl Footprint for EssentialRequest {
+    fn extra_bytes(&self) -> usize {
+        let matrices = self.matrices.as_ref().map_or(1, Items::len);
+        matrices.saturating_mul(BYTES_PER_MATRIX)
+    }
+}
 
 /// A motion: the second camera's position h (unit) and orientation R in the first camera's frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, ToSchema)]

@@ -5,7 +5,9 @@
 //! Kanatani's letters mα = target, m′α = source.
 
 use super::error::{ApiError, ErrorResponses};
-use super::pipeline::{Call, DATA, Input, Items, OneOrList, OneOrMany, OneOrManyAnswer};
+use super::pipeline::{
+    Call, DATA, Input, ItemFootprint, Items, OneOrList, OneOrMany, OneOrManyAnswer,
+};
 use super::wire::{AngleUnit, Mat3, Rotation, Vec3, components, matrix, present_fields, rows};
 use crate::geometry::fit::{
     self as geometry, NonUnique, PointFit, PointNoise, PointProblem, RotationFit, fit_points,
@@ -78,6 +80,13 @@ pub struct FitProblem {
     /// Give `rms_angle` in degrees (`covariance` stays in rad²).
     #[serde(default)]
     pub degrees: bool,
+}
+
+/// Working memory per problem beyond the body's share: the result and its encoding (measured:
+/// covered by the body's share for JSON, ≈ 380 bytes per problem for NPY parts,
+/// `bench/memory_factors.py`).
+impl ItemFootprint for FitProblem {
+    const BYTES_PER_ITEM: usize = 800;
 }
 
 /// A list of independent fitting problems.

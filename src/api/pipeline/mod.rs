@@ -263,7 +263,23 @@ pub trait Footprint {
     }
 }
 
-impl<T> Footprint for OneOrMany<T> {}
+/// Working memory that each item of a list holds beyond its share of the body: its answer and
+/// the answer's encoding (measured per operation by `bench/memory_factors.py`; README "Memory
+/// budget").
+pub trait ItemFootprint {
+    /// Bytes per item.
+    const BYTES_PER_ITEM: usize = 0;
+}
+
+impl<T: ItemFootprint> Footprint for OneOrMany<T> {
+    fn extra_bytes(&self) -> usize {
+        let items = match self {
+            OneOrMany::One { .. } => 1,
+            OneOrMany::Many { items, .. } => items.len(),
+        };
+        items.saturating_mul(T::BYTES_PER_ITEM)
+    }
+}
 
 /// One `POST /v1` request as the pipeline receives it: the state, the headers and the body, not
 /// read yet (it is read only once its memory is reserved).
