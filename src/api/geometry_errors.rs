@@ -12,6 +12,7 @@ use crate::geometry::covariance::{CovarianceError, FrameField};
 use crate::geometry::essential::{EssentialError, EssentialField};
 use crate::geometry::fit::{FitError, FitField};
 use crate::geometry::location::Location;
+use crate::geometry::trajectory::{EvaluationOption, ParseError, PoseDataError, TrajectoryError};
 use std::fmt::Write;
 
 /// `path` (the field's pointer, `""` for the item itself) followed by the location's indices.
@@ -98,6 +99,66 @@ geometry_error_into_api_error! {
     ContourError => contour_member, reason;
 }
 
+/// A trajectory evaluation error at its pointer within the request: options at their member
+/// (`/association/max_difference`, `/orientation_weight`, `/delta`, …), an error relation at
+/// `/errors/{index}`, the association's failures at `/association` (no match) or `/estimate`
+/// (pose counts that cannot pair by index), the alignment's at `/alignment` (degenerate) or
+/// the trajectory without spread (`/reference`, `/estimate`), no RPE pair at `/delta`.
+impl From<TrajectoryError> for ApiError {
+    fn from(e: TrajectoryError) -> Self {
+        let pointer = match e {
+            TrajectoryError::InvalidOption { option, .. } => match option {
+                EvaluationOption::MaxDifference => "/association/max_difference".to_owned(),
+                EvaluationOption::Offset => "/association/offset".to_owned(),
+                EvaluationOption::OrientationWeight => "/orientation_weight".to_owned(),
+                EvaluationOption::AlignPoses => "/align_poses".to_owned(),
+                EvaluationOption::Delta => "/delta".to_owned(),
+                EvaluationOption::Tolerance => "/tolerance".to_owned(),
+            },
+            TrajectoryError::NoErrorRelations => "/errors".to_owned(),
+            TrajectoryError::MissingEulerSequence { index } => format!("/errors/{index}"),
+            TrajectoryError::PoseCountMismatch { .. } => "/estimate".to_owned(),
+            TrajectoryError::NoMatches { .. } => "/association".to_owned(),
+            TrajectoryError::DegenerateAlignment { .. } => "/alignment".to_owned(),
+            TrajectoryError::ZeroSpread { trajectory } => format!("/{}", trajectory.name()),
+            TrajectoryError::NoPairs { .. } => "/delta".to_owned(),
+        };
+        let message = match e {
+            TrajectoryError::MissingEulerSequence { .. } => {
+                format!("{e}: give euler_sequence (e.g. \"ZYX\")")
+            }
+            _ => e.to_string(),
+        };
+        ApiError::invalid(pointer, message)
+    }
+}
+
+/// Trajectory data that is not a trajectory, at its pointer within the trajectory object:
+/// `/timestamps/7`, `/positions/3/2`, `/orientations` (a length mismatch), `/positions` (none).
+impl From<PoseDataError> for ApiError {
+    fn from(e: PoseDataError) -> Self {
+        let mut pointer = match e.field() {
+            Some(field) => format!("/{}", field.name()),
+            None => "/positions".to_owned(),
+        };
+        if let Some(index) = e.index() {
+            let _ = write!(pointer, "/{index}");
+        }
+        if let PoseDataError::NonFinitePosition { component, .. } = e {
+            let _ = write!(pointer, "/{component}");
+        }
+        ApiError::invalid(pointer, e.to_string())
+    }
+}
+
+/// A trajectory text that cannot be read, at `/text` of its trajectory object; the message
+/// names the line and column (`line 17: expected 8 numbers, found 7`).
+impl From<ParseError> for ApiError {
+    fn from(e: ParseError) -> Self {
+        ApiError::invalid("/text", e.to_string())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -175,5 +236,57 @@ mod tests {
         .into();
         assert_eq!(e.problem.errors[0].pointer, "/levels/3");
         assert_eq!(e.problem.errors[0].message, "must be a finite number");
+    }
+
+    #[test]
+    fn trajectory_errors_point_at_the_option_or_the_trajectory_they_are_about() {
+        use crate::geometry::trajectory::{ParseErrorKind, Role};
+        assert_eq!(
+            pointer_of(TrajectoryError::InvalidOption {
+                option: EvaluationOption::MaxDifference,
+                value: -1.0
+            }),
+            "/association/max_difference"
+        );
+        assert_eq!(
+            pointer_of(TrajectoryError::MissingEulerSequence { index: 2 }),
+            "/errors/2"
+        );
+        assert_eq!(
+            pointer_of(TrajectoryError::ZeroSpread {
+                trajectory: Role::Estimate
+            }),
+            "/estimate"
+        );
+        assert_eq!(
+            pointer_of(PoseDataError::NonFinitePosition {
+                index: 4,
+                component: 2
+            }),
+            "/positions/4/2"
+        );
+        assert_eq!(
+            pointer_of(PoseDataError::DecreasingTimestamp {
+                index: 3,
+                value: 1.0,
+                previous: 2.0
+            }),
+            "/timestamps/3"
+        );
+        let e: ApiError = ParseError {
+            line: Some(17),
+            column: None,
+            kind: ParseErrorKind::ColumnCount {
+                expected: 8,
+                at_least: false,
+                found: 7,
+            },
+        }
+        .into();
+        assert_eq!(e.problem.errors[0].pointer, "/text");
+        assert_eq!(
+            e.problem.errors[0].message,
+            "line 17: expected 8 numbers, found 7"
+        );
     }
 }

@@ -18,6 +18,7 @@ pub mod pipeline;
 pub mod schema;
 pub mod settings;
 pub mod state;
+pub mod trajectory;
 pub mod wire;
 
 use axum::Router;
@@ -55,6 +56,7 @@ the covariance of a fitted rotation after Kanatani (1994). Angles are radians un
         (name = "iso-error", description = "Huynh 2009 §5.1: iso-error grids and contour plots of Φ6"),
         (name = "fitting", description = "Kanatani 1994 §II: weighted rotation fitting (SVD, polar, quaternion), translation, scale, uniqueness and covariance"),
         (name = "essential", description = "Kanatani 1994 §III–IV: essential-matrix decomposition G = h × R, the twisted pair and the positive-depth choice"),
+        (name = "trajectories", description = "evo's APE and RPE of an estimated trajectory against a reference, with Huynh's metrics on the rotation part"),
         (name = "operations", description = "Health and readiness")
     ),
     components(schemas(error::Problem, error::FieldError))
@@ -71,6 +73,8 @@ fn v1_routes() -> OpenApiRouter<AppState> {
         .routes(routes!(iso_error::iso_error))
         .routes(routes!(fit::fit))
         .routes(routes!(essential::decompose))
+        .routes(routes!(trajectory::ape))
+        .routes(routes!(trajectory::rpe))
 }
 
 /// Health, readiness and metrics: always open, never shed.

@@ -436,7 +436,7 @@ fn colour(level: f64, levels: &[f64]) -> String {
 }
 
 /// Tick values (display units) and their labels for the range [lo, hi].
-fn ticks(lo: f64, hi: f64, degrees: bool) -> Vec<(f64, String)> {
+pub(super) fn ticks(lo: f64, hi: f64, degrees: bool) -> Vec<(f64, String)> {
     let span = hi - lo;
     if !(span.is_finite() && span > 0.0) {
         return Vec::new();
@@ -483,7 +483,7 @@ fn decimals_for(step: f64) -> usize {
 }
 
 /// `value` with exactly `decimals` decimals (ASCII, for attributes and path data), never "-0".
-fn num(value: f64, decimals: usize) -> String {
+pub(super) fn num(value: f64, decimals: usize) -> String {
     if !value.is_finite() {
         return "0".to_owned();
     }
@@ -495,7 +495,7 @@ fn num(value: f64, decimals: usize) -> String {
 }
 
 /// `value` with at most `decimals` decimals, trailing zeros (and a bare point) dropped.
-fn trimmed(value: f64, decimals: usize) -> String {
+pub(super) fn trimmed(value: f64, decimals: usize) -> String {
     let text = num(value, decimals);
     if text.contains('.') {
         text.trim_end_matches('0').trim_end_matches('.').to_owned()
@@ -518,7 +518,7 @@ fn typographic(text: String) -> String {
 }
 
 /// Escapes the five XML special characters.
-fn escape(text: &str) -> String {
+pub(super) fn escape(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
     for c in text.chars() {
         match c {

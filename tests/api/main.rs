@@ -15,3 +15,4 @@ mod iso_error;
 mod openapi;
 mod operations;
 mod ops;
+mod trajectory;

@@ -1,0 +1,232 @@
+//! `POST /v1/trajectories/ape` and `POST /v1/trajectories/rpe`: the absolute and relative pose
+//! errors of an estimated trajectory against a reference as evo computes them (evo 1.38.1
+//! `core.sync`, `core.trajectory`, `core.metrics`), over [`crate::geometry::trajectory`], as
+//! JSON or as an `evo_ape --plot` style SVG figure ([`crate::render::series`]).
+//!
+//! ```text
+//! APE   Eᵢ  = Pᵢ⁻¹ P′ᵢ                    over the associated poses, P′ aligned
+//! RPE   Eᵢⱼ = (Pᵢ⁻¹ Pⱼ)⁻¹ (P′ᵢ⁻¹ P′ⱼ)      over the pairs chosen on the aligned estimate
+//! ```
+
+pub mod request;
+pub mod response;
+
+pub use request::{
+    AlignmentMethod, ApeRequest, AssociationRequest, DeltaUnit, RpeRequest, TrajectoryFormat,
+    TrajectoryInput,
+};
+pub use response::{AlignmentOut, ApeResponse, AssociationOut, RpeResponse, StatisticsOut};
+
+use super::error::{ApiError, ErrorResponses, Problem};
+use super::pipeline::{Call, Format, Profile, Rendered, decode};
+use super::wire::AngleUnit;
+use crate::geometry::trajectory::{
+    self as geometry, ApeOptions, RpeOptions, evaluate_ape, evaluate_rpe,
+};
+use axum::response::Response;
+use request::{Common, options, relations, to_trajectory};
+use response::{maps, named, plot};
+
+/// JSON or the plot. Bytes held per body byte: the body, the decoded text or arrays (~1 each),
+/// and the parsed and associated poses (64 bytes a pose each, against ~70 bytes of TUM text or
+/// ~120 of JSON arrays a pose: ~2); the series of the answer are the request's `Footprint`.
+const PROFILE: Profile = Profile {
+    offers: &[Format::Json, Format::Svg],
+    always_blocking: false,
+    memory_per_body_byte: 4.0,
+};
+
+/// The two trajectories, the relations by name and the shared options of a request.
+struct Prepared {
+    reference: geometry::Trajectory,
+    estimate: geometry::Trajectory,
+    names: Vec<(String, geometry::ErrorRelation)>,
+    unit: AngleUnit,
+    alignment: &'static str,
+    association: geometry::AssociationOptions,
+    alignment_options: geometry::AlignmentOptions,
+    euler: Option<crate::geometry::euler::EulerSequence>,
+}
+
+fn prepare(c: Common, max_items: usize) -> Result<Prepared, ApiError> {
+    let unit = AngleUnit::degrees(c.degrees);
+    let (association, alignment_options, euler) = options(&c)?;
+    let names = relations(c.errors)?;
+    let reference = to_trajectory(c.reference, "/reference", unit, max_items)?;
+    let estimate = to_trajectory(c.estimate, "/estimate", unit, max_items)?;
+    Ok(Prepared {
+        reference,
+        estimate,
+        names,
+        unit,
+        alignment: alignment_options.method.name(),
+        association,
+        alignment_options,
+        euler,
+    })
+}
+
+/// Computes an APE request in the negotiated format.
+///
+/// # Errors
+/// 422 with the pointer of the bad element: a missing trajectory, arrays and text together, a
+/// bad line of a file (`/estimate/text`, line and column in the message), an unknown relation
+/// (`/errors/1`), `euler` without `euler_sequence`, options out of range, no timestamps in
+/// common (`/association`), a degenerate alignment (`/alignment`).
+pub fn solve_ape(
+    req: ApeRequest,
+    format: Format,
+    max_items: usize,
+) -> Result<Rendered<ApeResponse>, ApiError> {
+    let p = prepare(req.into(), max_items)?;
+    let options = ApeOptions {
+        association: p.association,
+        alignment: p.alignment_options,
+        errors: p.names.iter().map(|(_, r)| *r).collect(),
+        euler_sequence: p.euler,
+    };
+    let r = evaluate_ape(&p.reference, &p.estimate, &options)?;
+    let series = named(&p.names, r.errors, p.unit.per_radian());
+    if format == Format::Svg {
+        let first = series
+            .first()
+            .ok_or_else(|| ApiError::invalid("/errors", "at least one error relation is needed"))?;
+        let svg = plot(
+            "APE",
+            p.alignment,
+            first,
+            r.timestamps.as_deref(),
+            p.unit.is_degrees(),
+        );
+        return Ok(Rendered::Svg {
+            svg,
+            items: first.values.len(),
+        });
+    }
+    let count = r.association.matched;
+    let (errors, statistics) = maps(series);
+    Ok(Rendered::Data(ApeResponse {
+        count,
+        timestamps: r.timestamps,
+        errors,
+        statistics,
+        alignment: r.alignment.as_ref().map(Into::into),
+        association: r.association.into(),
+    }))
+}
+
+/// Computes an RPE request in the negotiated format.
+///
+/// # Errors
+/// As [`solve_ape`], and `/delta` or `/tolerance` out of range for the unit, no pair (`/delta`).
+pub fn solve_rpe(
+    req: RpeRequest,
+    format: Format,
+    max_items: usize,
+) -> Result<Rendered<RpeResponse>, ApiError> {
+    let (common, pairs) = req.split();
+    let p = prepare(common, max_items)?;
+    let options = RpeOptions {
+        association: p.association,
+        alignment: p.alignment_options,
+        errors: p.names.iter().map(|(_, r)| *r).collect(),
+        euler_sequence: p.euler,
+        pairs,
+    };
+    let r = evaluate_rpe(&p.reference, &p.estimate, &options)?;
+    let series = named(&p.names, r.errors, p.unit.per_radian());
+    if format == Format::Svg {
+        let first = series
+            .first()
+            .ok_or_else(|| ApiError::invalid("/errors", "at least one error relation is needed"))?;
+        let svg = plot(
+            "RPE",
+            p.alignment,
+            first,
+            r.timestamps.as_deref(),
+            p.unit.is_degrees(),
+        );
+        return Ok(Rendered::Svg {
+            svg,
+            items: first.values.len(),
+        });
+    }
+    let count = r.pairs.len();
+    let (errors, statistics) = maps(series);
+    Ok(Rendered::Data(RpeResponse {
+        count,
+        timestamps: r.timestamps,
+        errors,
+        statistics,
+        alignment: r.alignment.as_ref().map(Into::into),
+        association: r.association.into(),
+        pairs: r.pairs.into_iter().map(|(i, j)| [i, j]).collect(),
+    }))
+}
+
+/// The absolute pose error of an estimated trajectory against a reference, as evo's
+/// `evo_ape` computes it: association by timestamps, an optional alignment (Umeyama se3/sim3,
+/// scale, origin; optionally weighted by the orientations), then Eᵢ = Pᵢ⁻¹ P′ᵢ with the
+/// translation, full and any Huynh metric of the rotation part, and their statistics.
+///
+/// Trajectories come as arrays or as a TUM, KITTI or EuRoC file's text. `Accept:
+/// image/svg+xml` answers the figure of `evo_ape --plot`: the first error over time with its
+/// rmse, median, mean and the band mean ± std. Errors are `application/problem+json`.
+#[utoipa::path(
+    post,
+    path = "/v1/trajectories/ape",
+    tag = "trajectories",
+    request_body(content = ApeRequest, description = "The two trajectories, the association, the alignment and the error relations", content_type = "application/json",
+        example = json!({
+            "reference": {"format": "tum", "text": "0.0 0 0 0 0 0 0 1\n1.0 1 0 0 0 0 0 1\n2.0 1 1 0 0 0 0 1\n"},
+            "estimate": {"timestamps": [0.0, 1.0, 2.0], "positions": [[0, 0, 0], [1.1, 0, 0], [1, 0.9, 0]],
+                "orientations": {"quaternions": [[1, 0, 0, 0], [1, 0, 0, 0.01], [1, 0, 0, 0.02]]}},
+            "alignment": "se3", "errors": ["translation", "geodesic"], "degrees": true})),
+    responses(
+        (status = 200, description = "The errors and their statistics (JSON), or the plot of the first error (SVG), as `Accept` asks", content(
+            (ApeResponse = "application/json"),
+            (String = "image/svg+xml")
+        )),
+        (status = 406, description = "`Accept` allows neither application/json nor image/svg+xml", body = Problem, content_type = "application/problem+json"),
+        ErrorResponses
+    )
+)]
+pub async fn ape(call: Call) -> Response {
+    let max_items = call.settings().max_items;
+    call.run(PROFILE, decode::<ApeRequest>, move |req, ctx| {
+        solve_ape(req, ctx.format, max_items)
+    })
+    .await
+}
+
+/// The relative pose error of an estimated trajectory against a reference, as evo's
+/// `evo_rpe` computes it: pairs (i, j) chosen on the aligned estimate by frames, path length
+/// or rotation angle (consecutive, or all pairs), then Eᵢⱼ = (Pᵢ⁻¹ Pⱼ)⁻¹ (P′ᵢ⁻¹ P′ⱼ).
+///
+/// As APE otherwise; the answer adds the pairs, and its timestamps are those of each pair's
+/// first pose. `Accept: image/svg+xml` answers the `evo_rpe --plot` figure.
+#[utoipa::path(
+    post,
+    path = "/v1/trajectories/rpe",
+    tag = "trajectories",
+    request_body(content = RpeRequest, description = "The two trajectories, the options of APE and the pair selection", content_type = "application/json",
+        example = json!({
+            "reference": {"format": "tum", "text": "0.0 0 0 0 0 0 0 1\n1.0 1 0 0 0 0 0 1\n2.0 1 1 0 0 0 0 1\n"},
+            "estimate": {"format": "tum", "text": "0.0 0 0 0 0 0 0 1\n1.0 1.1 0 0 0 0 0.01 1\n2.0 1 0.9 0 0 0 0.02 1\n"},
+            "errors": ["translation", "geodesic"], "delta": 1, "delta_unit": "frames"})),
+    responses(
+        (status = 200, description = "The errors over the pairs and their statistics (JSON), or the plot of the first error (SVG), as `Accept` asks", content(
+            (RpeResponse = "application/json"),
+            (String = "image/svg+xml")
+        )),
+        (status = 406, description = "`Accept` allows neither application/json nor image/svg+xml", body = Problem, content_type = "application/problem+json"),
+        ErrorResponses
+    )
+)]
+pub async fn rpe(call: Call) -> Response {
+    let max_items = call.settings().max_items;
+    call.run(PROFILE, decode::<RpeRequest>, move |req, ctx| {
+        solve_rpe(req, ctx.format, max_items)
+    })
+    .await
+}

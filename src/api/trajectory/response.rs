@@ -1,0 +1,280 @@
+//! The answers of the trajectory endpoints: the error series under the names the request
+//! used, their statistics, the alignment, the association summary (and RPE's pairs), and the
+//! `evo_ape --plot` style figure of the first series.
+
+use crate::api::pipeline::Counted;
+use crate::api::wire::{Rotation, Vec3, components};
+use crate::geometry::trajectory::{
+    Alignment, AssociationSummary, ErrorRelation, ErrorSeries, Statistics,
+};
+use crate::render::series::{SeriesPlot, SeriesStatistics, error_series_svg};
+use serde::ser::SerializeMap;
+use serde::{Serialize, Serializer};
+use utoipa::ToSchema;
+
+/// rmse, mean, median, std (population), min, max and sse of one error series (numpy's
+/// definitions, as evo's `get_all_statistics`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, ToSchema)]
+pub struct StatisticsOut {
+    /// √(sse / n).
+    pub rmse: f64,
+    /// Mean.
+    pub mean: f64,
+    /// Median (mean of the two middle values for an even count).
+    pub median: f64,
+    /// Population standard deviation.
+    pub std: f64,
+    /// Smallest value.
+    pub min: f64,
+    /// Largest value.
+    pub max: f64,
+    /// Sum of squares.
+    pub sse: f64,
+}
+
+impl From<Statistics> for StatisticsOut {
+    fn from(s: Statistics) -> Self {
+        Self {
+            rmse: s.rmse,
+            mean: s.mean,
+            median: s.median,
+            std: s.std,
+            min: s.min,
+            max: s.max,
+            sse: s.sse,
+        }
+    }
+}
+
+/// The similarity applied to the estimate: positions p′ ↦ R (s p′) + t, orientations
+/// R′ ↦ R R′.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, ToSchema)]
+pub struct AlignmentOut {
+    /// R.
+    pub rotation: Rotation,
+    /// t.
+    #[schema(value_type = crate::api::schema::Vector3)]
+    pub translation: Vec3,
+    /// s (1 for `se3` and `origin`).
+    pub scale: f64,
+}
+
+impl From<&Alignment> for AlignmentOut {
+    fn from(a: &Alignment) -> Self {
+        Self {
+            rotation: Rotation::of_quat(&a.rotation),
+            translation: components(&a.translation),
+            scale: a.scale,
+        }
+    }
+}
+
+/// How many poses were matched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, ToSchema)]
+pub struct AssociationOut {
+    /// Matched pose pairs.
+    pub matched: usize,
+    /// Poses of the reference.
+    pub reference_poses: usize,
+    /// Poses of the estimate.
+    pub estimate_poses: usize,
+}
+
+impl From<AssociationSummary> for AssociationOut {
+    fn from(a: AssociationSummary) -> Self {
+        Self {
+            matched: a.matched,
+            reference_poses: a.reference_poses,
+            estimate_poses: a.estimate_poses,
+        }
+    }
+}
+
+/// Relation name (as the request spelled it) → value, in the request's order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ByName<T>(pub Vec<(String, T)>);
+
+impl<T: Serialize> Serialize for ByName<T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(Some(self.0.len()))?;
+        for (name, value) in &self.0 {
+            map.serialize_entry(name, value)?;
+        }
+        map.end()
+    }
+}
+
+/// The APE answer.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+pub struct ApeResponse {
+    /// Associated poses (values per series).
+    pub count: usize,
+    /// The reference's stamps of the associated poses (the estimate's when only it has
+    /// stamps); null when neither trajectory has stamps.
+    pub timestamps: Option<Vec<f64>>,
+    /// Per relation name: one error per associated pose (angles in radians, or degrees).
+    #[schema(value_type = std::collections::BTreeMap<String, Vec<f64>>)]
+    pub errors: ByName<Vec<f64>>,
+    /// Per relation name: the statistics of its errors.
+    #[schema(value_type = std::collections::BTreeMap<String, StatisticsOut>)]
+    pub statistics: ByName<StatisticsOut>,
+    /// The alignment applied to the estimate; null for `none`.
+    pub alignment: Option<AlignmentOut>,
+    /// Matched, reference and estimate pose counts.
+    pub association: AssociationOut,
+}
+
+impl Counted for ApeResponse {
+    fn item_count(&self) -> usize {
+        self.count
+    }
+}
+
+/// The RPE answer.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+pub struct RpeResponse {
+    /// Pose pairs (values per series).
+    pub count: usize,
+    /// The stamp of each pair's first pose (the reference's, else the estimate's); null when
+    /// neither trajectory has stamps.
+    pub timestamps: Option<Vec<f64>>,
+    /// Per relation name: one error per pair.
+    #[schema(value_type = std::collections::BTreeMap<String, Vec<f64>>)]
+    pub errors: ByName<Vec<f64>>,
+    /// Per relation name: the statistics of its errors.
+    #[schema(value_type = std::collections::BTreeMap<String, StatisticsOut>)]
+    pub statistics: ByName<StatisticsOut>,
+    /// The alignment applied to the estimate; null for `none`.
+    pub alignment: Option<AlignmentOut>,
+    /// Matched, reference and estimate pose counts.
+    pub association: AssociationOut,
+    /// The pairs `[i, j]`, indices into the associated poses.
+    #[schema(value_type = Vec<Vec<usize>>)]
+    pub pairs: Vec<[usize; 2]>,
+}
+
+impl Counted for RpeResponse {
+    fn item_count(&self) -> usize {
+        self.count
+    }
+}
+
+/// A series in the answer's units: its name, relation, values and statistics.
+pub struct Named {
+    /// The name the request used.
+    pub name: String,
+    /// The relation.
+    pub relation: ErrorRelation,
+    /// Values, angles converted.
+    pub values: Vec<f64>,
+    /// Their statistics, angles converted.
+    pub statistics: Statistics,
+}
+
+/// The series with the request's names, angle-valued ones scaled by `per_radian`; a name given
+/// twice is answered once.
+pub fn named(
+    names: &[(String, ErrorRelation)],
+    series: Vec<ErrorSeries>,
+    per_radian: f64,
+) -> Vec<Named> {
+    let mut out: Vec<Named> = Vec::with_capacity(series.len());
+    for ((name, _), s) in names.iter().zip(series) {
+        if out.iter().any(|n| n.name == *name) {
+            continue;
+        }
+        let factor = if s.relation.is_angle() {
+            per_radian
+        } else {
+            1.0
+        };
+        let mut values = s.values;
+        if factor != 1.0 {
+            values.iter_mut().for_each(|v| *v *= factor);
+        }
+        out.push(Named {
+            name: name.clone(),
+            relation: s.relation,
+            values,
+            statistics: s.statistics.scaled(factor),
+        });
+    }
+    out
+}
+
+/// The `errors` and `statistics` maps of an answer.
+pub fn maps(series: Vec<Named>) -> (ByName<Vec<f64>>, ByName<StatisticsOut>) {
+    let statistics = series
+        .iter()
+        .map(|s| (s.name.clone(), s.statistics.into()))
+        .collect();
+    let errors = series.into_iter().map(|s| (s.name, s.values)).collect();
+    (ByName(errors), ByName(statistics))
+}
+
+/// The unit of a relation's values: metres for translations (the trajectories' unit; TUM,
+/// KITTI and EuRoC are in metres), the angle unit for angles, none for the rest.
+fn unit_of(relation: ErrorRelation, degrees: bool) -> &'static str {
+    match relation {
+        ErrorRelation::Translation => "m",
+        _ if relation.is_angle() => {
+            if degrees {
+                "deg"
+            } else {
+                "rad"
+            }
+        }
+        _ => "",
+    }
+}
+
+/// The figure of the first series of an answer, `evo_ape --plot` / `evo_rpe --plot` style:
+/// the error against the seconds since the first stamp (the index without stamps).
+pub fn plot(
+    kind: &str,
+    alignment: &str,
+    first: &Named,
+    timestamps: Option<&[f64]>,
+    degrees: bool,
+) -> String {
+    let (x, x_label): (Vec<f64>, &str) = match timestamps {
+        Some(t) => {
+            let t0 = t.first().copied().unwrap_or(0.0);
+            (t.iter().map(|s| s - t0).collect(), "t (s)")
+        }
+        None => (
+            (0..first.values.len()).map(|i| i as f64).collect(),
+            if kind == "RPE" {
+                "pair index"
+            } else {
+                "pose index"
+            },
+        ),
+    };
+    let unit = unit_of(first.relation, degrees);
+    let with_unit = |text: String| {
+        if unit.is_empty() {
+            text
+        } else {
+            format!("{text} ({unit})")
+        }
+    };
+    let title = with_unit(format!("{kind} w.r.t. {}", first.name));
+    let title = format!("{title}, alignment: {alignment}");
+    let y_label = with_unit(format!("{kind} {}", first.name));
+    let s = first.statistics;
+    error_series_svg(&SeriesPlot {
+        title: &title,
+        x: &x,
+        x_label,
+        values: &first.values,
+        y_label: &y_label,
+        unit,
+        statistics: SeriesStatistics {
+            rmse: s.rmse,
+            mean: s.mean,
+            median: s.median,
+            std: s.std,
+        },
+    })
+}
