@@ -232,6 +232,31 @@ def main():
               f"{d['p99_us'] / max(h['p99_us'], 1):.2f} (p99 ratio)", "p99 < 5 ms" if conns == 64 else None,
               (p99 < 5) if conns == 64 else None)
 
+    # --- trajectories ---------------------------------------------------------------------
+    tr = load_jsonl(os.path.join(args.out, "trajectory.jsonl"))
+    if tr.get("trajectories", {}).get("skipped"):
+        t.skip("trajectories", tr["trajectories"]["skipped"])
+    sd, ed = tr.get("traj_fr2_desk"), tr.get("evo_fr2_desk")
+    if not sd or sd.get("skipped"):
+        t.skip("fr2/desk APE + RPE", (sd or {}).get("skipped", "no result"))
+    elif not ed or ed.get("skipped"):
+        t.skip("fr2/desk APE + RPE vs evo", (ed or {}).get("skipped", "no evo result"))
+    else:
+        t.ratio_row("fr2/desk APE se3 (translation, angle) + RPE 1 frame: service (HTTP, parses the text) vs evo read + evaluate",
+                    "service", sd["seconds"], "evo", ed["seconds"] + ed["read_seconds"])
+        t.ratio_row("fr2/desk APE se3 + RPE 1 frame: service vs evo evaluation alone (files already read)",
+                    "service", sd["seconds"], "evo", ed["seconds"])
+    sy, ey = tr.get("traj_synthetic_1e6"), tr.get("evo_synthetic_1e6")
+    if not sy or sy.get("skipped"):
+        t.skip("synthetic 1e6-pose APE", (sy or {}).get("skipped", "no result"))
+    elif ey and not ey.get("skipped"):
+        t.ratio_row(f"synthetic {sy['poses']}-pose APE se3 (translation, angle): service vs evo read + evaluate",
+                    "service", sy["seconds"], "evo", ey["seconds"])
+    else:
+        t.add(f"synthetic {sy['poses']}-pose APE se3 (translation, angle)",
+              f"service {fmt_time(sy['seconds'])} ({sy['microseconds_per_pose']:.2f} µs/pose, body {fmt_bytes(sy['body_bytes'])})",
+              "evo: " + (ey or {}).get("skipped", "not run"), "", None, None)
+
     # --- print --------------------------------------------------------------------------------
     out = []
     out.append("# rotation-service benchmark: ratios from one run on one machine\n")
