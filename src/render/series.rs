@@ -232,9 +232,12 @@ fn finite_span(values: impl Iterator<Item = f64>) -> (f64, f64) {
     }
 }
 
+/// A point (x, value) in data coordinates.
+type Point = (f64, f64);
+
 /// The points to draw: all of them when they fit, else the smallest and largest value of each
 /// pixel column in the order they occur (the min–max envelope, which keeps every peak).
-fn thinned(x: &[f64], values: &[f64], frame: &Frame) -> Vec<(f64, f64)> {
+fn thinned(x: &[f64], values: &[f64], frame: &Frame) -> Vec<Point> {
     let points = x
         .iter()
         .zip(values)
@@ -246,8 +249,8 @@ fn thinned(x: &[f64], values: &[f64], frame: &Frame) -> Vec<(f64, f64)> {
     }
     let mut out = Vec::with_capacity(columns * POINTS_PER_COLUMN);
     // (pixel column, its lowest point, its highest point)
-    let mut current: Option<(usize, (f64, f64), (f64, f64))> = None;
-    let flush = |out: &mut Vec<(f64, f64)>, lo: (f64, f64), hi: (f64, f64)| {
+    let mut current: Option<(usize, Point, Point)> = None;
+    let flush = |out: &mut Vec<Point>, lo: Point, hi: Point| {
         if lo.0 <= hi.0 {
             out.push(lo);
             if hi != lo {
