@@ -16,3 +16,4 @@ mod iso_error;
 mod openapi;
 mod operations;
 mod ops;
+mod trajectory;
