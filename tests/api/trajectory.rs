@@ -792,3 +792,60 @@ async fn the_svg_answer_plots_the_first_error_with_its_statistics_and_labelled_a
         .await;
     assert_problem(&resp, 422, "/reference/positions");
 }
+
+/// The README walkthrough: the files as multipart parts `reference` and `estimate`, the options
+/// in a `request` part, answered exactly as the same request with `{"format", "text"}`.
+#[tokio::test]
+async fn files_as_multipart_parts_give_the_json_answer_and_npz_on_request() {
+    use crate::helpers::Part;
+    let (reference, estimate) = match fr1_xyz() {
+        Ok(pair) => pair,
+        Err(why) => return eprintln!("skipped: {why}"),
+    };
+    let app = spawn_app().await;
+    let options = json!({"alignment": "se3", "errors": ["translation", "geodesic"]});
+    for kind in ["ape", "rpe"] {
+        let mut body = options.clone();
+        body["reference"] = reference.clone();
+        body["estimate"] = estimate.clone();
+        let from_json = post_ok(&app, kind, &body).await;
+        let parts = [
+            Part::file(
+                "reference",
+                "groundtruth.txt",
+                reference["text"].as_str().unwrap(),
+            ),
+            Part::file(
+                "estimate",
+                "estimate.txt",
+                estimate["text"].as_str().unwrap(),
+            ),
+            Part::request(&options),
+        ];
+        let path = format!("/v1/trajectories/{kind}");
+        let resp = app.post_multipart(&path, &parts, None).await;
+        assert_eq!(resp.status, 200, "{}", resp.short());
+        assert_eq!(resp.json(), from_json, "{kind}");
+        let resp = app
+            .post_multipart(&path, &parts, Some("application/x-npz"))
+            .await;
+        assert_eq!(resp.status, 200, "{}", resp.short());
+        assert_eq!(resp.header("content-type"), Some("application/x-npz"));
+        assert!(resp.body.starts_with(b"PK"), "an NPZ archive");
+    }
+    // A bad line in a file part is named as in JSON.
+    let bad = "0 0 0 0 0 0 0 1\n1 1 0 0 0 0 0 1\n2 1 1 0 0 0 1\n";
+    let parts = [
+        Part::file("reference", "gt.txt", reference["text"].as_str().unwrap()),
+        Part::file("estimate", "est.txt", bad),
+        Part::request(&json!({"reference": {"format": "tum"}, "estimate": {"format": "tum"}})),
+    ];
+    let resp = app
+        .post_multipart("/v1/trajectories/ape", &parts, None)
+        .await;
+    let p = assert_problem(&resp, 422, "/estimate/text");
+    assert_eq!(
+        p["errors"][0]["message"],
+        "line 3: expected 8 numbers, found 7"
+    );
+}
