@@ -12,6 +12,7 @@ use crate::geometry::covariance::{CovarianceError, FrameField};
 use crate::geometry::essential::{EssentialError, EssentialField};
 use crate::geometry::fit::{FitError, FitField};
 use crate::geometry::location::Location;
+use crate::geometry::mean::MeanError;
 use std::fmt::Write;
 
 /// `path` (the field's pointer, `""` for the item itself) followed by the location's indices.
@@ -98,6 +99,25 @@ geometry_error_into_api_error! {
     ContourError => contour_member, reason;
 }
 
+/// A mean error at its pointer within the set: `/weights/3` (a negative or non-finite
+/// weight), `/weights` (a count mismatch, all zero), `/rotations` (an empty set),
+/// `/euler_sequence` (the `euler` spread without a sequence).
+impl From<MeanError> for ApiError {
+    fn from(e: MeanError) -> Self {
+        let pointer = match e {
+            MeanError::Empty => "/rotations".to_owned(),
+            MeanError::WeightCountMismatch { .. } | MeanError::AllWeightsZero => {
+                "/weights".to_owned()
+            }
+            MeanError::NonFiniteWeight { index } | MeanError::NegativeWeight { index, .. } => {
+                format!("/weights/{index}")
+            }
+            MeanError::EulerSequenceRequired => "/euler_sequence".to_owned(),
+        };
+        ApiError::invalid(pointer, e.to_string())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -175,5 +195,29 @@ mod tests {
         .into();
         assert_eq!(e.problem.errors[0].pointer, "/levels/3");
         assert_eq!(e.problem.errors[0].message, "must be a finite number");
+        assert_eq!(
+            pointer_of(MeanError::NegativeWeight {
+                index: 3,
+                value: -1.0
+            }),
+            "/weights/3"
+        );
+        assert_eq!(
+            pointer_of(MeanError::NonFiniteWeight { index: 2 }),
+            "/weights/2"
+        );
+        assert_eq!(pointer_of(MeanError::AllWeightsZero), "/weights");
+        assert_eq!(
+            pointer_of(MeanError::WeightCountMismatch {
+                rotations: 3,
+                weights: 2
+            }),
+            "/weights"
+        );
+        assert_eq!(pointer_of(MeanError::Empty), "/rotations");
+        assert_eq!(
+            pointer_of(MeanError::EulerSequenceRequired),
+            "/euler_sequence"
+        );
     }
 }

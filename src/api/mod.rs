@@ -13,6 +13,7 @@ pub mod fit;
 pub mod geometry_errors;
 pub mod health;
 pub mod iso_error;
+pub mod mean;
 pub mod ops;
 pub mod pipeline;
 pub mod schema;
@@ -54,6 +55,7 @@ the covariance of a fitted rotation after Kanatani (1994). Angles are radians un
         (name = "covariance", description = "Kanatani 1994 §V: the best-fitting rotation to a noisy frame and its covariance"),
         (name = "iso-error", description = "Huynh 2009 §5.1: iso-error grids and contour plots of Φ6"),
         (name = "fitting", description = "Kanatani 1994 §II: weighted rotation fitting (SVD, polar, quaternion), translation, scale, uniqueness and covariance"),
+        (name = "means", description = "Rotation means and medians (chordal, Karcher, geodesic and chordal L1) with uniqueness and spread"),
         (name = "essential", description = "Kanatani 1994 §III–IV: essential-matrix decomposition G = h × R, the twisted pair and the positive-depth choice"),
         (name = "operations", description = "Health and readiness")
     ),
@@ -71,6 +73,7 @@ fn v1_routes() -> OpenApiRouter<AppState> {
         .routes(routes!(iso_error::iso_error))
         .routes(routes!(fit::fit))
         .routes(routes!(essential::decompose))
+        .routes(routes!(mean::mean))
 }
 
 /// Health, readiness and metrics: always open, never shed.

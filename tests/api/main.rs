@@ -12,6 +12,7 @@ mod errors;
 mod essential;
 mod fit;
 mod iso_error;
+mod mean;
 mod openapi;
 mod operations;
 mod ops;

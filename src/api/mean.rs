@@ -1,0 +1,455 @@
+//! `POST /v1/rotations/mean`: the chordal L2 mean (scipy's `Rotation.mean`, [Markley07]), the
+//! geodesic L2 (Karcher) mean and the geodesic and chordal L1 medians [Hartley13] of a weighted
+//! set of rotations, with the uniqueness verdict and the spread of the set about the result
+//! under Huynh's metrics, one set or a list of sets (over [`crate::geometry::mean`]).
+
+use super::batch::{RotationBatch, parse_sequence, to_rotations};
+use super::distances::ByMetric;
+use super::error::{ApiError, ErrorResponses};
+use super::pipeline::{Call, DATA, Input, Items, OneOrList, OneOrMany, OneOrManyAnswer, Parsed};
+use super::wire::{AngleUnit, Rotation, Vec3, components};
+use crate::geometry::distance::Metric;
+use crate::geometry::euler::EulerSequence;
+use crate::geometry::mean::{MeanMethod, MeanResult, NonUniqueMean, rotation_mean, spread};
+use axum::response::Response;
+use serde::{Deserialize, Serialize};
+use utoipa::openapi::RefOr;
+use utoipa::openapi::schema::{ObjectBuilder, Schema, Type};
+use utoipa::{PartialSchema, ToSchema};
+
+/// The name of a mean method in the OpenAPI document: the names [`MeanMethod`] parses, listed
+/// from [`MeanMethod::ALL`] so that the spec cannot drift from the parser.
+pub struct MethodName;
+
+impl PartialSchema for MethodName {
+    fn schema() -> RefOr<Schema> {
+        RefOr::T(Schema::Object(
+            ObjectBuilder::new()
+                .schema_type(Type::String)
+                .enum_values(Some(MeanMethod::ALL.map(MeanMethod::name)))
+                .description(Some(
+                    "chordal: argmin Σ wᵢ Φ5² (scipy's Rotation.mean, the dominant eigenvector \
+                     of Σ wᵢ qᵢqᵢᵀ); geodesic: argmin Σ wᵢ Φ6² (the Karcher mean); \
+                     geodesic_median: argmin Σ wᵢ Φ6 (Weiszfeld on SO(3)); chordal_median: \
+                     argmin Σ wᵢ Φ5.",
+                ))
+                .build(),
+        ))
+    }
+}
+
+impl ToSchema for MethodName {}
+
+/// The name of a spread metric in the OpenAPI document: the names and aliases
+/// [`Metric::parse`] reads, and `all`.
+pub struct SpreadMetricName;
+
+impl PartialSchema for SpreadMetricName {
+    fn schema() -> RefOr<Schema> {
+        let names = Metric::ALL
+            .into_iter()
+            .flat_map(|m| [m.name(), m.alias()])
+            .chain(["all"]);
+        RefOr::T(Schema::Object(
+            ObjectBuilder::new()
+                .schema_type(Type::String)
+                .enum_values(Some(names))
+                .description(Some(
+                    "A metric of Huynh 2009 by name or alias (as in /v1/distances), or all (the \
+                     six).",
+                ))
+                .build(),
+        ))
+    }
+}
+
+impl ToSchema for SpreadMetricName {}
+
+/// One set of rotations to average.
+///
+/// A set of a list that is invalid (a value of the wrong JSON type, a bad rotation, a bad
+/// weight, an unknown method) gets an `{"error": …}` entry in `results`; the other sets are
+/// answered.
+#[derive(Debug, Clone, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MeanProblem {
+    /// The rotations to average: a rotation batch (exactly one of `quaternions`, `matrices`,
+    /// `rotation_vectors`, `axis_angles`, `euler`), at least one rotation.
+    #[schema(value_type = RotationBatch, required = true,
+        example = json!({"quaternions": [[1, 0, 0, 0], [0.9950041652780258, 0.09983341664682815, 0, 0]]}))]
+    pub rotations: Option<RotationBatch>,
+    /// Weights wᵢ ≥ 0, one per rotation, not all zero (default: all 1). They count as
+    /// multiplicities: a weight of 2 is the rotation given twice, a zero weight removes it.
+    /// Only their ratios change the mean.
+    pub weights: Option<Vec<f64>>,
+    /// `chordal` (default), `geodesic`, `geodesic_median` or `chordal_median`.
+    #[schema(value_type = Option<MethodName>, default = "chordal")]
+    pub method: Option<String>,
+    /// The metrics of the spread of the set about the mean, by name or alias as in
+    /// `/v1/distances` (`euler`, `quaternion_difference`, `quaternion_angle`,
+    /// `quaternion_inner`, `frobenius`, `geodesic`, `phi1` … `phi6`), or `"all"` in the list
+    /// for the six. Default `["geodesic"]`.
+    #[schema(value_type = Option<Vec<SpreadMetricName>>, min_items = 1)]
+    pub spread: Option<Vec<String>>,
+    /// The Euler sequence whose canonical domain the `euler` spread (Φ1) uses; required for it
+    /// unless `rotations` is an `euler` batch, whose sequence is then used.
+    #[schema(example = "ZYX")]
+    pub euler_sequence: Option<String>,
+    /// Input angles and angle-valued results (the spreads under Φ1, Φ3, Φ6, the geodesic
+    /// objectives, the distance of another minimiser) in degrees.
+    #[serde(default)]
+    pub degrees: bool,
+}
+
+/// A list of independent sets.
+#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MeanList {
+    /// The sets, each answered in its place in `results`.
+    #[schema(value_type = Vec<MeanProblem>, min_items = 1)]
+    pub problems: Items<MeanProblem>,
+}
+
+/// A mean request: one set, or `{"problems": [...]}`.
+#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[serde(untagged)]
+#[allow(dead_code)] // only its derived OpenAPI description is used; see [`decode`]
+pub enum MeanRequest {
+    /// One set, answered with one result.
+    One(MeanProblem),
+    /// Several, answered with `{"results": [...]}` in order.
+    List(MeanList),
+}
+
+/// The spread of the set about the mean under one metric (weights count as multiplicities).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, ToSchema)]
+pub struct SpreadStats {
+    /// Σ wᵢ dᵢ / Σ wᵢ, dᵢ = Φ(mean, Rᵢ) (radians, or degrees, for the angle-valued Φ1, Φ3, Φ6).
+    pub mean: f64,
+    /// √(Σ wᵢ dᵢ² / Σ wᵢ).
+    pub rmse: f64,
+    /// The largest dᵢ over the rotations with a positive weight.
+    pub max: f64,
+}
+
+/// Why the minimiser is not unique, for programs (the sentence is `reason`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, ToSchema)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum NonUniqueSet {
+    /// The largest eigenvalue of Σ wᵢqᵢqᵢᵀ is `multiplicity`-fold: every unit quaternion of its
+    /// eigenspace is a chordal mean (e.g. two rotations π apart: a circle of them).
+    EigenvalueTie {
+        /// The dimension of the eigenspace (2, 3 or 4).
+        multiplicity: usize,
+        /// (λ₁ − λ₂)/λ₁ as computed (≤ 1e-10).
+        relative_gap: f64,
+    },
+    /// Another rotation, found from another start, attains the same objective.
+    DistinctMinimisers {
+        /// That other minimiser.
+        other: Rotation,
+        /// Its geodesic distance Φ6 from `mean` (radians, or degrees).
+        distance: f64,
+    },
+    /// The objective is flat to second order about `axis` at the mean: R·exp(t[axis]×) for
+    /// small t are minimisers too (e.g. the geodesic median of two rotations: the whole
+    /// segment between them).
+    FlatDirection {
+        /// Unit rotation axis in the mean's own frame.
+        #[schema(value_type = super::schema::Vector3)]
+        axis: Vec3,
+    },
+}
+
+/// The mean of one set.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+pub struct MeanAnswer {
+    /// The mean rotation: a minimiser of the method's objective (the minimiser when `unique`).
+    pub mean: Rotation,
+    /// The method that computed it.
+    #[schema(value_type = MethodName)]
+    pub method: &'static str,
+    /// Steps taken: 0 for the chordal mean (closed form); for the iterative methods the
+    /// accepted steps summed over every start tried; 0 or 1 for a single rotation.
+    pub iterations: usize,
+    /// True unless an iteration stopped at its limit (500 steps) without converging.
+    pub converged: bool,
+    /// Whether the minimiser is unique (as a rotation: q and −q are one).
+    pub unique: bool,
+    /// Why the minimiser is not unique, as a sentence (only when `unique` is false).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    /// The set of other minimisers, for programs (only when `unique` is false).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub non_unique: Option<NonUniqueSet>,
+    /// The objective at the mean with the weights as given: Σ wᵢ Φ5² (chordal), Σ wᵢ Φ6²
+    /// (geodesic; rad², or deg² with `"degrees": true`), Σ wᵢ Φ6 (geodesic_median; radians or
+    /// degrees) or Σ wᵢ Φ5 (chordal_median).
+    pub objective: f64,
+    /// Per metric name (in the order asked): the spread of the set about the mean.
+    #[schema(value_type = std::collections::BTreeMap<String, SpreadStats>,
+        example = json!({"geodesic": {"mean": 0.05, "rmse": 0.05, "max": 0.05}}))]
+    pub spread: ByMetric<SpreadStats>,
+}
+
+/// The spread metrics asked for (deduplicated, in request order; `"all"` in Huynh's order).
+fn spread_metrics(names: Option<&[String]>) -> Result<Vec<Metric>, ApiError> {
+    let Some(names) = names else {
+        return Ok(vec![Metric::Geodesic]);
+    };
+    if names.is_empty() {
+        return Err(ApiError::invalid(
+            "/spread",
+            "at least one metric is needed (the default is [\"geodesic\"])",
+        ));
+    }
+    let mut out = Vec::new();
+    for (i, name) in names.iter().enumerate() {
+        let metrics = if name == "all" {
+            Metric::ALL.to_vec()
+        } else {
+            vec![
+                Metric::parse(name)
+                    .map_err(|e| ApiError::invalid(format!("/spread/{i}"), e.to_string()))?,
+            ]
+        };
+        for m in metrics {
+            if !out.contains(&m) {
+                out.push(m);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The sequence of the `euler` spread: `euler_sequence`, else that of an `euler` batch.
+fn euler_sequence(
+    problem: &MeanProblem,
+    batch: &RotationBatch,
+) -> Result<Option<EulerSequence>, ApiError> {
+    if problem.euler_sequence.is_some() {
+        return parse_sequence(problem.euler_sequence.as_deref(), "/euler_sequence").map(Some);
+    }
+    Ok(batch.euler_sequence())
+}
+
+/// The wire form of why the mean is not unique, angles in the request's unit.
+fn non_unique(why: &NonUniqueMean, unit: AngleUnit) -> NonUniqueSet {
+    match why {
+        NonUniqueMean::EigenvalueTie {
+            multiplicity,
+            relative_gap,
+        } => NonUniqueSet::EigenvalueTie {
+            multiplicity: *multiplicity,
+            relative_gap: *relative_gap,
+        },
+        NonUniqueMean::DistinctMinimisers { other, distance } => NonUniqueSet::DistinctMinimisers {
+            other: Rotation::of_quat(other),
+            distance: unit.from_radians(*distance),
+        },
+        NonUniqueMean::FlatDirection { axis } => NonUniqueSet::FlatDirection {
+            axis: components(axis),
+        },
+    }
+}
+
+/// The objective in the request's unit: Φ6 is an angle, so Σ wᵢ Φ6 scales with the unit and
+/// Σ wᵢ Φ6² with its square; Φ5 is dimensionless.
+fn objective_in(result: &MeanResult, unit: AngleUnit) -> f64 {
+    let per = unit.per_radian();
+    match result.method {
+        MeanMethod::Chordal | MeanMethod::ChordalMedian => result.objective,
+        MeanMethod::Geodesic => result.objective * per * per,
+        MeanMethod::GeodesicMedian => result.objective * per,
+    }
+}
+
+/// Solves one set; pointers are relative to the set.
+///
+/// # Errors
+/// 422 naming the offending element: a missing `rotations`, an unknown `method` (`/method`), a
+/// bad rotation (`/rotations/quaternions/3`), an unknown spread metric (`/spread/1`), a missing
+/// or bad Euler sequence for the `euler` spread (`/euler_sequence`), and the weight errors of
+/// the geometry (`/weights`, `/weights/3`).
+pub fn solve_problem(problem: &MeanProblem, max_items: usize) -> Result<MeanAnswer, ApiError> {
+    let batch = problem.rotations.as_ref().ok_or_else(|| {
+        ApiError::invalid(
+            "/rotations",
+            "missing field rotations: a set needs its rotation batch",
+        )
+    })?;
+    let method = match problem.method.as_deref() {
+        None => MeanMethod::default(),
+        Some(name) => {
+            MeanMethod::parse(name).map_err(|e| ApiError::invalid("/method", e.to_string()))?
+        }
+    };
+    let metrics = spread_metrics(problem.spread.as_deref())?;
+    let sequence = if metrics.contains(&Metric::Euler) {
+        euler_sequence(problem, batch)?
+    } else {
+        None
+    };
+    let unit = AngleUnit::degrees(problem.degrees);
+    let rotations = to_rotations(batch, "/rotations", unit, max_items)?;
+    let weights = problem.weights.as_deref();
+    // [Markley07 eq 13] / [Hartley13 §6.1, §6.3]: see geometry::mean
+    let result = rotation_mean(&rotations, weights, method).map_err(ApiError::from)?;
+    // [Huynh09 eqs 17–23] about the mean
+    let spreads = spread(
+        &rotations,
+        weights,
+        &result.mean,
+        &metrics,
+        sequence.as_ref(),
+    )
+    .map_err(ApiError::from)?;
+    let spread = ByMetric(
+        spreads
+            .into_iter()
+            .map(|s| {
+                let scale = if s.metric.is_angle() {
+                    unit.per_radian()
+                } else {
+                    1.0
+                };
+                (
+                    s.metric,
+                    SpreadStats {
+                        mean: s.mean * scale,
+                        rmse: s.rmse * scale,
+                        max: s.max * scale,
+                    },
+                )
+            })
+            .collect(),
+    );
+    Ok(MeanAnswer {
+        mean: Rotation::of_quat(&result.mean),
+        method: result.method.name(),
+        iterations: result.iterations,
+        converged: result.converged,
+        unique: result.unique,
+        reason: result.reason.as_ref().map(ToString::to_string),
+        non_unique: result.reason.as_ref().map(|r| non_unique(r, unit)),
+        objective: objective_in(&result, unit),
+        spread,
+    })
+}
+
+/// The number of rotations a set carries.
+fn rotation_count(problem: &MeanProblem) -> usize {
+    problem.rotations.as_ref().map_or(0, RotationBatch::len)
+}
+
+/// The typed request: one set, or `{"problems": [...]}`.
+///
+/// # Errors
+/// 400 for a malformed body; 422 for a single set of the wrong shape, or a list with keys
+/// besides `problems`.
+pub fn decode(input: Input<'_>) -> Result<OneOrMany<MeanProblem>, ApiError> {
+    Ok(
+        match input.decode_one_or_list::<MeanProblem, MeanList>("problems")? {
+            OneOrList::One(item) => OneOrMany::One { item, at: "" },
+            OneOrList::List(list) => OneOrMany::Many {
+                items: list.problems,
+                key: "problems",
+            },
+        },
+    )
+}
+
+/// Answers a mean request: one set, or every set of a list in parallel.
+///
+/// # Errors
+/// 422 for a single bad set, an empty or too long list, or more rotations in the list than
+/// the limit (at the `rotations` of the set that passes it).
+pub fn solve(
+    request: OneOrMany<MeanProblem>,
+    max_items: usize,
+) -> Result<OneOrManyAnswer<MeanAnswer>, ApiError> {
+    if let OneOrMany::Many { items, .. } = &request
+        && items.len() <= max_items
+    {
+        let mut total = 0usize;
+        for (i, slot) in items.0.iter().enumerate() {
+            if let Parsed::Valid(problem) = slot {
+                total = total.saturating_add(rotation_count(problem));
+                if total > max_items {
+                    return Err(ApiError::invalid(
+                        format!("/problems/{i}/rotations"),
+                        format!(
+                            "the sets up to this one carry {total} rotations, more than the \
+                             limit of {max_items} per request"
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    request.solve(max_items, rotation_count, |p| solve_problem(p, max_items))
+}
+
+/// The mean (or median) of a weighted set of rotations — chordal (scipy's `Rotation.mean`),
+/// geodesic (Karcher), geodesic median, chordal median — with its uniqueness and the spread of
+/// the set about it, for one set or a list of sets.
+#[utoipa::path(
+    post,
+    path = "/v1/rotations/mean",
+    tag = "means",
+    request_body(content = MeanRequest, description = "One set of rotations, or {\"problems\": [...]}", content_type = "application/json",
+        example = json!({
+            "rotations": {"rotation_vectors": [[0.1, 0, 0], [0, 0.1, 0], [0, 0, 0.1], [2.5, 0, 0]]},
+            "method": "geodesic_median",
+            "spread": ["geodesic", "frobenius"]
+        })),
+    responses(
+        (status = 200, description = "The mean, its uniqueness and the spread about it, or one entry per set (a result or {\"error\": problem}) for a list", body = OneOrManyAnswer<MeanAnswer>),
+        ErrorResponses
+    )
+)]
+pub async fn mean(call: Call) -> Response {
+    call.run(DATA, decode, |request, ctx| solve(request, ctx.max_items()))
+        .await
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spread_metrics_default_to_geodesic_take_aliases_and_all_and_name_a_bad_one() {
+        assert_eq!(spread_metrics(None).unwrap(), vec![Metric::Geodesic]);
+        let names = ["phi6", "frobenius", "geodesic"].map(String::from);
+        assert_eq!(
+            spread_metrics(Some(&names[..])).unwrap(),
+            vec![Metric::Geodesic, Metric::Frobenius]
+        );
+        let names = ["frobenius", "all"].map(String::from);
+        let all = spread_metrics(Some(&names[..])).unwrap();
+        assert_eq!(all.len(), 6);
+        assert_eq!(all[0], Metric::Frobenius);
+        let names = ["geodesic", "manhattan"].map(String::from);
+        let e = spread_metrics(Some(&names[..])).unwrap_err();
+        assert_eq!(e.problem.errors[0].pointer, "/spread/1");
+        let e = spread_metrics(Some(&[][..])).unwrap_err();
+        assert_eq!(e.problem.errors[0].pointer, "/spread");
+    }
+
+    #[test]
+    fn the_schema_lists_exactly_the_method_names_the_parser_reads() {
+        let RefOr::T(Schema::Object(o)) = MethodName::schema() else {
+            panic!("a string schema");
+        };
+        let names: Vec<String> = o
+            .enum_values
+            .unwrap()
+            .into_iter()
+            .map(|v| v.as_str().unwrap().to_owned())
+            .collect();
+        assert_eq!(names.len(), 4);
+        for name in &names {
+            assert_eq!(MeanMethod::parse(name).unwrap().name(), name);
+        }
+    }
+}
