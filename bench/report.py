@@ -208,6 +208,18 @@ def main():
         if es.get("cv2_s"):
             t.ratio_row("e2e essential batch 1e5 vs cv2 loop (scaled)", "total", es["seconds"], "cv2", es["cv2_s"])
 
+    # --- rotation means ---------------------------------------------------------------------
+    mm = load_jsonl(os.path.join(args.out, "means.jsonl"))
+    for name, what in (
+        ("e2e_mean_1e5", "Rotation means: e2e chordal mean of 1e5 rotations vs scipy Rotation.mean"),
+        ("e2e_mean_loop_1e4x10", "Rotation means: e2e list of 1e4 sets of 10 vs a scipy Rotation.mean loop"),
+    ):
+        r = mm.get(name)
+        if r is None or r.get("skipped"):
+            t.skip(what, (r or {}).get("skipped", "no result (see bench/out/means.jsonl)"))
+        else:
+            t.ratio_row(what, "service", r["seconds"], "scipy", r["scipy_s"], faster=False)
+
     # --- small requests -----------------------------------------------------------------------
     if s.get("small", {}).get("skipped"):
         t.skip("one-pair requests", s["small"]["skipped"])
