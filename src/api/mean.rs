@@ -116,7 +116,7 @@ pub struct MeanList {
 #[allow(dead_code)] // only its derived OpenAPI description is used; see [`decode`]
 pub enum MeanRequest {
     /// One set, answered with one result.
-    One(MeanProblem),
+    One(Box<MeanProblem>),
     /// Several, answered with `{"results": [...]}` in order.
     List(MeanList),
 }
