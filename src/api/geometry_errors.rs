@@ -12,6 +12,7 @@ use crate::geometry::covariance::{CovarianceError, FrameField};
 use crate::geometry::essential::{EssentialError, EssentialField};
 use crate::geometry::fit::{FitError, FitField};
 use crate::geometry::location::Location;
+use crate::geometry::mean::MeanError;
 use crate::geometry::trajectory::{EvaluationOption, ParseError, PoseDataError, TrajectoryError};
 use std::fmt::Write;
 
@@ -151,6 +152,25 @@ impl From<PoseDataError> for ApiError {
     }
 }
 
+/// A mean error at its pointer within the set: `/weights/3` (a negative or non-finite
+/// weight), `/weights` (a count mismatch, all zero), `/rotations` (an empty set),
+/// `/euler_sequence` (the `euler` spread without a sequence).
+impl From<MeanError> for ApiError {
+    fn from(e: MeanError) -> Self {
+        let pointer = match e {
+            MeanError::Empty => "/rotations".to_owned(),
+            MeanError::WeightCountMismatch { .. } | MeanError::AllWeightsZero => {
+                "/weights".to_owned()
+            }
+            MeanError::NonFiniteWeight { index } | MeanError::NegativeWeight { index, .. } => {
+                format!("/weights/{index}")
+            }
+            MeanError::EulerSequenceRequired => "/euler_sequence".to_owned(),
+        };
+        ApiError::invalid(pointer, e.to_string())
+    }
+}
+
 /// A trajectory text that cannot be read, at `/text` of its trajectory object; the message
 /// names the line and column (`line 17: expected 8 numbers, found 7`).
 impl From<ParseError> for ApiError {
@@ -236,6 +256,30 @@ mod tests {
         .into();
         assert_eq!(e.problem.errors[0].pointer, "/levels/3");
         assert_eq!(e.problem.errors[0].message, "must be a finite number");
+        assert_eq!(
+            pointer_of(MeanError::NegativeWeight {
+                index: 3,
+                value: -1.0
+            }),
+            "/weights/3"
+        );
+        assert_eq!(
+            pointer_of(MeanError::NonFiniteWeight { index: 2 }),
+            "/weights/2"
+        );
+        assert_eq!(pointer_of(MeanError::AllWeightsZero), "/weights");
+        assert_eq!(
+            pointer_of(MeanError::WeightCountMismatch {
+                rotations: 3,
+                weights: 2
+            }),
+            "/weights"
+        );
+        assert_eq!(pointer_of(MeanError::Empty), "/rotations");
+        assert_eq!(
+            pointer_of(MeanError::EulerSequenceRequired),
+            "/euler_sequence"
+        );
     }
 
     #[test]

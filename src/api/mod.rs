@@ -13,6 +13,7 @@ pub mod fit;
 pub mod geometry_errors;
 pub mod health;
 pub mod iso_error;
+pub mod mean;
 pub mod openapi;
 pub mod ops;
 pub mod pipeline;
@@ -56,6 +57,7 @@ the covariance of a fitted rotation after Kanatani (1994). Angles are radians un
         (name = "covariance", description = "Kanatani 1994 §V: the best-fitting rotation to a noisy frame and its covariance"),
         (name = "iso-error", description = "Huynh 2009 §5.1: iso-error grids and contour plots of Φ6"),
         (name = "fitting", description = "Kanatani 1994 §II: weighted rotation fitting (SVD, polar, quaternion), translation, scale, uniqueness and covariance"),
+        (name = "means", description = "Rotation means and medians (chordal, Karcher, geodesic and chordal L1) with uniqueness and spread"),
         (name = "essential", description = "Kanatani 1994 §III–IV: essential-matrix decomposition G = h × R, the twisted pair and the positive-depth choice"),
         (name = "trajectories", description = "evo's APE and RPE of an estimated trajectory against a reference, with Huynh's metrics on the rotation part"),
         (name = "operations", description = "Health and readiness")
@@ -75,6 +77,7 @@ fn v1_routes() -> OpenApiRouter<AppState> {
         .routes(routes!(iso_error::iso_error_plot))
         .routes(routes!(fit::fit))
         .routes(routes!(essential::decompose))
+        .routes(routes!(mean::mean))
         .routes(routes!(trajectory::ape))
         .routes(routes!(trajectory::rpe))
 }
