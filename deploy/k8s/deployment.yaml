@@ -89,9 +89,9 @@ spec:
             # (resources.limits.memory below): by default 0.6 of the cgroup's limit, read at
             # start; a request that does not fit waits ROTSVC_MEMORY_WAIT_MS, then gets 503 +
             # Retry-After, and one larger than the whole budget a 413. Size the limit for the
-            # largest request: a million-pair JSON request (171 MB) holds about 2 × its body
-            # (342 MB), so 2Gi admits three at once. Set ROTSVC_MEMORY_BUDGET (e.g. "1.2GiB")
-            # to fix it instead.
+            # largest request's reservation divided by 0.6 (README "Memory budget" lists them):
+            # a million-pair geodesic JSON request (171 MB) reserves 390 MB, so 2Gi admits three
+            # at once. Set ROTSVC_MEMORY_BUDGET (e.g. "1.2GiB") to fix it instead.
             - name: ROTSVC_MEMORY_BUDGET_FRACTION
               value: "0.6"
             - name: ROTSVC_MEMORY_WAIT_MS

@@ -556,3 +556,34 @@ async fn broken_multipart_framing_is_a_400_and_errors_stay_problem_json_under_np
         "{v}"
     );
 }
+
+#[tokio::test]
+async fn mean_sets_on_a_leading_axis_equal_their_json_list() {
+    let app = spawn_app().await;
+    let mut r = rng(1506);
+    let (p, n) = (30, 7);
+    let q = dyadics(&mut r, p * n * 4);
+    let w: Vec<f64> = (0..p * n)
+        .map(|k| f64::from(u8::try_from(k % 5).unwrap() + 1))
+        .collect();
+    let sets: Vec<Value> = q
+        .chunks(n * 4)
+        .zip(w.chunks(n))
+        .map(|(q, w)| json!({"rotations": {"quaternions": q.chunks(4).collect::<Vec<_>>()}, "weights": w, "method": "geodesic"}))
+        .collect();
+    let json_body = json!({"problems": sets});
+    let parts = [
+        Part::request(&json!({"problems": {"method": "geodesic"}})),
+        Part::npy("problems.rotations.quaternions", npy(&[p, n, 4], &q)),
+        Part::npy("problems.weights", npy(&[p, n], &w)),
+    ];
+    let (a, b) = json_and_multipart(&app, "/v1/rotations/mean", &json_body, &parts).await;
+    assert_eq!(a, b);
+    assert_eq!(a["results"].as_array().unwrap().len(), p);
+    let resp = app
+        .post_multipart("/v1/rotations/mean", &parts, Some(NPZ))
+        .await;
+    assert_eq!(resp.status, 200, "{}", resp.short());
+    let npz = assert_npz_matches(&resp.body, &a);
+    assert_eq!(npz.arrays["results.mean.matrix"].shape(), [p, 3, 3]);
+}
