@@ -18,15 +18,36 @@ use std::task::{Context, Poll, Waker};
 /// The name of the part that carries the JSON request.
 pub const REQUEST_PART: &str = "request";
 
-/// One NPY part.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ArrayPart {
+/// A named part: its name as sent, split at its dots, and what it holds.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Part<T> {
     name: String,
     segments: Vec<String>,
-    array: NpyArray,
+    body: T,
 }
 
-impl ArrayPart {
+/// One NPY part.
+pub type ArrayPart = Part<NpyArray>;
+
+/// One part that is neither the `request` part nor an NPY file: a file (e.g. a trajectory).
+pub type FilePart = Part<FileBody>;
+
+/// What a file part holds.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FileBody {
+    filename: Option<String>,
+    bytes: Bytes,
+}
+
+impl<T> Part<T> {
+    fn new(name: &str, segments: Vec<String>, body: T) -> Self {
+        Self {
+            name: name.to_owned(),
+            segments,
+            body,
+        }
+    }
+
     /// The part's name as sent (`a.quaternions`).
     pub fn name(&self) -> &str {
         &self.name
@@ -41,46 +62,24 @@ impl ArrayPart {
     pub fn pointer(&self) -> String {
         pointer_of(&self.segments)
     }
-
-    /// The array.
-    pub fn array(&self) -> &NpyArray {
-        &self.array
-    }
 }
 
-/// One part that is neither the `request` part nor an NPY file: a file (e.g. a trajectory).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct FilePart {
-    name: String,
-    segments: Vec<String>,
-    filename: Option<String>,
-    bytes: Bytes,
+impl ArrayPart {
+    /// The array.
+    pub fn array(&self) -> &NpyArray {
+        &self.body
+    }
 }
 
 impl FilePart {
-    /// The part's name as sent.
-    pub fn name(&self) -> &str {
-        &self.name
-    }
-
-    /// The name split at its dots.
-    pub fn segments(&self) -> &[String] {
-        &self.segments
-    }
-
-    /// The JSON Pointer of the part's place in the request.
-    pub fn pointer(&self) -> String {
-        pointer_of(&self.segments)
-    }
-
     /// The `filename` of its `Content-Disposition`, if any.
     pub fn filename(&self) -> Option<&str> {
-        self.filename.as_deref()
+        self.body.filename.as_deref()
     }
 
     /// Its contents.
     pub fn bytes(&self) -> &Bytes {
-        &self.bytes
+        &self.body.bytes
     }
 }
 
@@ -126,7 +125,7 @@ impl Parts {
         self.arrays
             .iter()
             .find(|p| p.name == name)
-            .map(|p| &p.array)
+            .map(ArrayPart::array)
     }
 
     /// The file part of this name.
@@ -138,8 +137,8 @@ impl Parts {
     pub fn held_bytes(&self) -> usize {
         self.arrays
             .iter()
-            .map(|p| p.array.payload().len())
-            .chain(self.files.iter().map(|f| f.bytes.len()))
+            .map(|p| p.array().payload().len())
+            .chain(self.files.iter().map(|f| f.bytes().len()))
             .sum()
     }
 
@@ -168,11 +167,7 @@ impl Parts {
     /// 422 for a bad or repeated name (see [`split_name`]).
     pub fn add_array(&mut self, name: &str, array: NpyArray) -> Result<(), ApiError> {
         let segments = self.check_new_name(name)?;
-        self.arrays.push(ArrayPart {
-            name: name.to_owned(),
-            segments,
-            array,
-        });
+        self.arrays.push(Part::new(name, segments, array));
         Ok(())
     }
 
@@ -187,12 +182,14 @@ impl Parts {
         bytes: Bytes,
     ) -> Result<(), ApiError> {
         let segments = self.check_new_name(name)?;
-        self.files.push(FilePart {
-            name: name.to_owned(),
+        self.files.push(Part::new(
+            name,
             segments,
-            filename: filename.map(str::to_owned),
-            bytes,
-        });
+            FileBody {
+                filename: filename.map(str::to_owned),
+                bytes,
+            },
+        ));
         Ok(())
     }
 
@@ -239,11 +236,7 @@ impl Parts {
         if looks_npy || declared_npy {
             let segments = self.check_new_name(name)?;
             let array = NpyArray::parse(bytes).map_err(|e| npy_error(name, &segments, &e))?;
-            self.arrays.push(ArrayPart {
-                name: name.to_owned(),
-                segments,
-                array,
-            });
+            self.arrays.push(Part::new(name, segments, array));
             return Ok(());
         }
         self.add_file(name, filename, bytes)

@@ -338,29 +338,18 @@ impl NpyArray {
     #[inline]
     pub(crate) fn read_at(&self, offset: usize) -> Option<f64> {
         match self.dtype {
-            Dtype::F8Le => self.bytes8(offset).map(f64::from_le_bytes),
-            Dtype::F8Be => self.bytes8(offset).map(f64::from_be_bytes),
-            Dtype::F4Le => self
-                .bytes4(offset)
-                .map(|b| f64::from(f32::from_le_bytes(b))),
-            Dtype::F4Be => self
-                .bytes4(offset)
-                .map(|b| f64::from(f32::from_be_bytes(b))),
+            Dtype::F8Le => self.bytes(offset).map(f64::from_le_bytes),
+            Dtype::F8Be => self.bytes(offset).map(f64::from_be_bytes),
+            Dtype::F4Le => self.bytes(offset).map(|b| f64::from(f32::from_le_bytes(b))),
+            Dtype::F4Be => self.bytes(offset).map(|b| f64::from(f32::from_be_bytes(b))),
         }
     }
 
+    /// The `N` bytes of an element at `offset`.
     #[inline]
-    fn bytes8(&self, offset: usize) -> Option<[u8; 8]> {
+    fn bytes<const N: usize>(&self, offset: usize) -> Option<[u8; N]> {
         self.data
-            .get(offset..offset.checked_add(8)?)?
-            .try_into()
-            .ok()
-    }
-
-    #[inline]
-    fn bytes4(&self, offset: usize) -> Option<[u8; 4]> {
-        self.data
-            .get(offset..offset.checked_add(4)?)?
+            .get(offset..offset.checked_add(N)?)?
             .try_into()
             .ok()
     }
@@ -965,6 +954,11 @@ mod tests {
         NpyArray::parse(file(header, payload)).unwrap_err()
     }
 
+    /// A C-order header of this `descr` (as Python source) and `shape`.
+    fn header(descr: &str, shape: &str) -> String {
+        format!("{{'descr': {descr}, 'fortran_order': False, 'shape': {shape}}}")
+    }
+
     #[test]
     fn numpy_header_syntax_variants_are_read() {
         let one = 1.5f64.to_le_bytes();
@@ -1070,8 +1064,7 @@ mod tests {
             ),
             ("(18446744073709551616,)", "does not fit"),
         ] {
-            let h = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': {shape}}}");
-            let e = err(&h, &[0; 8]);
+            let e = err(&header("'<f8'", shape), &[0; 8]);
             assert!(
                 matches!(e, NpyError::Shape(ref m) if m.contains(want)),
                 "{shape}: {e}"
@@ -1087,8 +1080,8 @@ mod tests {
             format!("({big},)"),
             "(4294967296, 4294967296)".into(),
         ] {
-            let h = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': {shape}}}");
-            assert!(matches!(err(&h, &[]), NpyError::TooLarge { .. }), "{shape}");
+            let e = err(&header("'<f8'", &shape), &[]);
+            assert!(matches!(e, NpyError::TooLarge { .. }), "{shape}");
         }
         // A zero axis makes the array empty, but the other axes must still be addressable.
         let h = format!("{{'descr': '<f8', 'fortran_order': True, 'shape': (0, {big})}}");
@@ -1195,8 +1188,7 @@ mod tests {
             ("'|O'", "an object array"),
             ("[('x', '<f8'), ('y', '<f8')]", "a structured array"),
         ] {
-            let h = format!("{{'descr': {descr}, 'fortran_order': False, 'shape': (1,)}}");
-            let e = err(&h, &[0; 8]);
+            let e = err(&header(descr, "(1,)"), &[0; 8]);
             assert!(
                 matches!(e, NpyError::Dtype(ref m) if m.starts_with(want)),
                 "{descr}: {e}"

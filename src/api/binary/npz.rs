@@ -756,6 +756,59 @@ struct Walk<'s, S> {
     sink: &'s mut S,
 }
 
+/// `serialize_<integer>` of [`Walk`]: an exact `Leaf::Int` when the value fits in i64, else
+/// the nearest f64 (`Leaf::BigInt`, as the module doc says).
+macro_rules! integer_leaves {
+    ($($method:ident: $ty:ty),* $(,)?) => {$(
+        #[allow(clippy::cast_precision_loss)] // beyond i64: the nearest f64, as documented
+        fn $method(self, v: $ty) -> Result<(), NpzError> {
+            self.sink
+                .leaf(i64::try_from(v).map_or_else(|_| Leaf::BigInt(v as f64), Leaf::Int));
+            Ok(())
+        }
+    )*};
+}
+
+impl<'s, S: Sink> Walk<'s, S> {
+    fn open_array(&mut self) -> Result<&mut Self, NpzError> {
+        self.sink.begin_array();
+        Ok(self)
+    }
+
+    fn open_object(&mut self) -> Result<&mut Self, NpzError> {
+        self.sink.begin_object();
+        Ok(self)
+    }
+
+    /// `{"variant": ` and the opening of its array or object (`open`).
+    fn open_variant<'a>(
+        &'a mut self,
+        variant: &str,
+        open: fn(&mut S),
+    ) -> Result<Variant<'a, 's, S>, NpzError> {
+        self.sink.begin_object();
+        self.sink.key(variant)?;
+        open(self.sink);
+        Ok(Variant { walk: self })
+    }
+}
+
+/// `serialize_tuple_variant` and `serialize_struct_variant` of [`Walk`]: `{"variant": ` and
+/// an array or an object.
+macro_rules! variant_openers {
+    ($($method:ident -> $access:ident, $open:ident;)*) => {$(
+        fn $method(
+            self,
+            _name: &'static str,
+            _index: u32,
+            variant: &'static str,
+            _len: usize,
+        ) -> Result<Self::$access, NpzError> {
+            self.open_variant(variant, S::$open)
+        }
+    )*};
+}
+
 impl<'a, 's, S: Sink> ser::Serializer for &'a mut Walk<'s, S> {
     type Ok = ();
     type Error = NpzError;
@@ -767,54 +820,21 @@ impl<'a, 's, S: Sink> ser::Serializer for &'a mut Walk<'s, S> {
     type SerializeStruct = Self;
     type SerializeStructVariant = Variant<'a, 's, S>;
 
+    integer_leaves!(
+        serialize_i8: i8,
+        serialize_i16: i16,
+        serialize_i32: i32,
+        serialize_i64: i64,
+        serialize_i128: i128,
+        serialize_u8: u8,
+        serialize_u16: u16,
+        serialize_u32: u32,
+        serialize_u64: u64,
+        serialize_u128: u128,
+    );
+
     fn serialize_bool(self, v: bool) -> Result<(), NpzError> {
         self.sink.leaf(Leaf::Bool(v));
-        Ok(())
-    }
-    fn serialize_i8(self, v: i8) -> Result<(), NpzError> {
-        self.serialize_i64(i64::from(v))
-    }
-    fn serialize_i16(self, v: i16) -> Result<(), NpzError> {
-        self.serialize_i64(i64::from(v))
-    }
-    fn serialize_i32(self, v: i32) -> Result<(), NpzError> {
-        self.serialize_i64(i64::from(v))
-    }
-    fn serialize_i64(self, v: i64) -> Result<(), NpzError> {
-        self.sink.leaf(Leaf::Int(v));
-        Ok(())
-    }
-    #[allow(clippy::cast_precision_loss)] // beyond i64: the nearest f64, as documented
-    fn serialize_i128(self, v: i128) -> Result<(), NpzError> {
-        self.sink.leaf(match i64::try_from(v) {
-            Ok(v) => Leaf::Int(v),
-            Err(_) => Leaf::BigInt(v as f64),
-        });
-        Ok(())
-    }
-    fn serialize_u8(self, v: u8) -> Result<(), NpzError> {
-        self.serialize_i64(i64::from(v))
-    }
-    fn serialize_u16(self, v: u16) -> Result<(), NpzError> {
-        self.serialize_i64(i64::from(v))
-    }
-    fn serialize_u32(self, v: u32) -> Result<(), NpzError> {
-        self.serialize_i64(i64::from(v))
-    }
-    #[allow(clippy::cast_precision_loss)]
-    fn serialize_u64(self, v: u64) -> Result<(), NpzError> {
-        self.sink.leaf(match i64::try_from(v) {
-            Ok(v) => Leaf::Int(v),
-            Err(_) => Leaf::BigInt(v as f64),
-        });
-        Ok(())
-    }
-    #[allow(clippy::cast_precision_loss)]
-    fn serialize_u128(self, v: u128) -> Result<(), NpzError> {
-        self.sink.leaf(match i64::try_from(v) {
-            Ok(v) => Leaf::Int(v),
-            Err(_) => Leaf::BigInt(v as f64),
-        });
         Ok(())
     }
     fn serialize_f32(self, v: f32) -> Result<(), NpzError> {
@@ -825,8 +845,7 @@ impl<'a, 's, S: Sink> ser::Serializer for &'a mut Walk<'s, S> {
         Ok(())
     }
     fn serialize_char(self, v: char) -> Result<(), NpzError> {
-        self.sink.leaf(Leaf::Str(v.encode_utf8(&mut [0u8; 4])));
-        Ok(())
+        self.serialize_str(v.encode_utf8(&mut [0u8; 4]))
     }
     fn serialize_str(self, v: &str) -> Result<(), NpzError> {
         self.sink.leaf(Leaf::Str(v));
@@ -883,91 +902,51 @@ impl<'a, 's, S: Sink> ser::Serializer for &'a mut Walk<'s, S> {
         Ok(())
     }
     fn serialize_seq(self, _len: Option<usize>) -> Result<Self, NpzError> {
-        self.sink.begin_array();
-        Ok(self)
+        self.open_array()
     }
     fn serialize_tuple(self, _len: usize) -> Result<Self, NpzError> {
-        self.sink.begin_array();
-        Ok(self)
+        self.open_array()
     }
     fn serialize_tuple_struct(self, _name: &'static str, _len: usize) -> Result<Self, NpzError> {
-        self.sink.begin_array();
-        Ok(self)
-    }
-    fn serialize_tuple_variant(
-        self,
-        _name: &'static str,
-        _index: u32,
-        variant: &'static str,
-        _len: usize,
-    ) -> Result<Variant<'a, 's, S>, NpzError> {
-        self.sink.begin_object();
-        self.sink.key(variant)?;
-        self.sink.begin_array();
-        Ok(Variant { walk: self })
+        self.open_array()
     }
     fn serialize_map(self, _len: Option<usize>) -> Result<Self, NpzError> {
-        self.sink.begin_object();
-        Ok(self)
+        self.open_object()
     }
     fn serialize_struct(self, _name: &'static str, _len: usize) -> Result<Self, NpzError> {
-        self.sink.begin_object();
-        Ok(self)
+        self.open_object()
     }
-    fn serialize_struct_variant(
-        self,
-        _name: &'static str,
-        _index: u32,
-        variant: &'static str,
-        _len: usize,
-    ) -> Result<Variant<'a, 's, S>, NpzError> {
-        self.sink.begin_object();
-        self.sink.key(variant)?;
-        self.sink.begin_object();
-        Ok(Variant { walk: self })
-    }
+    variant_openers!(
+        serialize_tuple_variant -> SerializeTupleVariant, begin_array;
+        serialize_struct_variant -> SerializeStructVariant, begin_object;
+    );
 }
 
-impl<S: Sink> ser::SerializeSeq for &mut Walk<'_, S> {
-    type Ok = ();
-    type Error = NpzError;
-    #[inline]
-    fn serialize_element<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), NpzError> {
-        self.sink.element()?;
-        value.serialize(&mut **self)
-    }
-    fn end(self) -> Result<(), NpzError> {
-        self.sink.end_array();
-        Ok(())
-    }
+/// The element-wise parts of an array (`SerializeSeq`, `SerializeTuple`, `SerializeTupleStruct`
+/// differ only in the name of the element method).
+macro_rules! array_elements {
+    ($($access:ident::$method:ident),* $(,)?) => {$(
+        impl<S: Sink> ser::$access for &mut Walk<'_, S> {
+            type Ok = ();
+            type Error = NpzError;
+            #[inline]
+            fn $method<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), NpzError> {
+                self.sink.element()?;
+                value.serialize(&mut **self)
+            }
+            fn end(self) -> Result<(), NpzError> {
+                self.sink.end_array();
+                Ok(())
+            }
+        }
+    )*};
 }
 
-impl<S: Sink> ser::SerializeTuple for &mut Walk<'_, S> {
-    type Ok = ();
-    type Error = NpzError;
-    #[inline]
-    fn serialize_element<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), NpzError> {
-        self.sink.element()?;
-        value.serialize(&mut **self)
-    }
-    fn end(self) -> Result<(), NpzError> {
-        self.sink.end_array();
-        Ok(())
-    }
-}
-
-impl<S: Sink> ser::SerializeTupleStruct for &mut Walk<'_, S> {
-    type Ok = ();
-    type Error = NpzError;
-    fn serialize_field<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), NpzError> {
-        self.sink.element()?;
-        value.serialize(&mut **self)
-    }
-    fn end(self) -> Result<(), NpzError> {
-        self.sink.end_array();
-        Ok(())
-    }
-}
+array_elements!(
+    SerializeSeq::serialize_element,
+    SerializeTuple::serialize_element,
+    SerializeTupleStruct::serialize_field,
+);
 
 impl<S: Sink> ser::SerializeMap for &mut Walk<'_, S> {
     type Ok = ();
@@ -980,8 +959,7 @@ impl<S: Sink> ser::SerializeMap for &mut Walk<'_, S> {
         value.serialize(&mut **self)
     }
     fn end(self) -> Result<(), NpzError> {
-        self.sink.end_object();
-        Ok(())
+        ser::SerializeStruct::end(self)
     }
 }
 
@@ -1007,40 +985,54 @@ struct Variant<'a, 's, S> {
     walk: &'a mut Walk<'s, S>,
 }
 
-impl<S: Sink> ser::SerializeTupleVariant for Variant<'_, '_, S> {
-    type Ok = ();
-    type Error = NpzError;
-    fn serialize_field<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), NpzError> {
-        self.walk.sink.element()?;
-        value.serialize(&mut *self.walk)
-    }
-    fn end(self) -> Result<(), NpzError> {
-        self.walk.sink.end_array();
-        self.walk.sink.end_object();
-        Ok(())
-    }
+/// The fields of a variant are those of the walk's own array or object, closed once more for
+/// the `{"variant": …}` around it.
+macro_rules! variant_fields {
+    ($($access:ident via $inner:ident::$method:ident($($key:ident: $key_ty:ty)?), $close:ident;)*) => {$(
+        impl<S: Sink> ser::$access for Variant<'_, '_, S> {
+            type Ok = ();
+            type Error = NpzError;
+            fn $method<T: ?Sized + Serialize>(
+                &mut self,
+                $($key: $key_ty,)?
+                value: &T,
+            ) -> Result<(), NpzError> {
+                ser::$inner::$method(&mut self.walk, $($key,)? value)
+            }
+            fn end(self) -> Result<(), NpzError> {
+                self.walk.sink.$close();
+                self.walk.sink.end_object();
+                Ok(())
+            }
+        }
+    )*};
 }
 
-impl<S: Sink> ser::SerializeStructVariant for Variant<'_, '_, S> {
-    type Ok = ();
-    type Error = NpzError;
-    fn serialize_field<T: ?Sized + Serialize>(
-        &mut self,
-        key: &'static str,
-        value: &T,
-    ) -> Result<(), NpzError> {
-        self.walk.sink.key(key)?;
-        value.serialize(&mut *self.walk)
-    }
-    fn end(self) -> Result<(), NpzError> {
-        self.walk.sink.end_object();
-        self.walk.sink.end_object();
-        Ok(())
-    }
+variant_fields! {
+    SerializeTupleVariant via SerializeTupleStruct::serialize_field(), end_array;
+    SerializeStructVariant via SerializeStruct::serialize_field(key: &'static str), end_object;
 }
 
 /// Map keys as `serde_json` writes them: strings, and numbers, booleans and chars as text.
 struct KeyString;
+
+/// `serialize_<scalar>` of [`KeyString`] for scalars `serde_json` writes as their text.
+macro_rules! key_as_text {
+    ($($method:ident: $ty:ty),* $(,)?) => {$(
+        fn $method(self, v: $ty) -> Result<String, NpzError> {
+            Ok(v.to_string())
+        }
+    )*};
+}
+
+/// `serialize_<kind>` of [`KeyString`] for kinds `serde_json` refuses as a map key.
+macro_rules! key_refused {
+    ($($method:ident($($arg:ident: $ty:ty),*) -> $ok:ty, $what:literal;)*) => {$(
+        fn $method(self, $($arg: $ty),*) -> Result<$ok, NpzError> {
+            Err(NpzError(concat!("a map key is ", $what).to_owned()))
+        }
+    )*};
+}
 
 impl ser::Serializer for KeyString {
     type Ok = String;
@@ -1053,59 +1045,43 @@ impl ser::Serializer for KeyString {
     type SerializeStruct = Impossible<String, NpzError>;
     type SerializeStructVariant = Impossible<String, NpzError>;
 
-    fn serialize_bool(self, v: bool) -> Result<String, NpzError> {
-        Ok(v.to_string())
+    key_as_text!(
+        serialize_bool: bool,
+        serialize_i8: i8,
+        serialize_i16: i16,
+        serialize_i32: i32,
+        serialize_i64: i64,
+        serialize_u8: u8,
+        serialize_u16: u16,
+        serialize_u32: u32,
+        serialize_u64: u64,
+        serialize_char: char,
+        serialize_str: &str,
+    );
+
+    key_refused! {
+        serialize_f32(_v: f32) -> String, "a float";
+        serialize_f64(_v: f64) -> String, "a float";
+        serialize_bytes(_v: &[u8]) -> String, "bytes";
+        serialize_none() -> String, "null";
+        serialize_unit() -> String, "null";
+        serialize_unit_struct(_name: &'static str) -> String, "null";
+        serialize_seq(_len: Option<usize>) -> Self::SerializeSeq, "a sequence";
+        serialize_tuple(_len: usize) -> Self::SerializeTuple, "a sequence";
+        serialize_tuple_struct(_name: &'static str, _len: usize)
+            -> Self::SerializeTupleStruct, "a sequence";
+        serialize_tuple_variant(
+            _name: &'static str, _index: u32, _variant: &'static str, _len: usize
+        ) -> Self::SerializeTupleVariant, "a sequence";
+        serialize_map(_len: Option<usize>) -> Self::SerializeMap, "a map";
+        serialize_struct(_name: &'static str, _len: usize) -> Self::SerializeStruct, "a map";
+        serialize_struct_variant(
+            _name: &'static str, _index: u32, _variant: &'static str, _len: usize
+        ) -> Self::SerializeStructVariant, "a map";
     }
-    fn serialize_i8(self, v: i8) -> Result<String, NpzError> {
-        Ok(v.to_string())
-    }
-    fn serialize_i16(self, v: i16) -> Result<String, NpzError> {
-        Ok(v.to_string())
-    }
-    fn serialize_i32(self, v: i32) -> Result<String, NpzError> {
-        Ok(v.to_string())
-    }
-    fn serialize_i64(self, v: i64) -> Result<String, NpzError> {
-        Ok(v.to_string())
-    }
-    fn serialize_u8(self, v: u8) -> Result<String, NpzError> {
-        Ok(v.to_string())
-    }
-    fn serialize_u16(self, v: u16) -> Result<String, NpzError> {
-        Ok(v.to_string())
-    }
-    fn serialize_u32(self, v: u32) -> Result<String, NpzError> {
-        Ok(v.to_string())
-    }
-    fn serialize_u64(self, v: u64) -> Result<String, NpzError> {
-        Ok(v.to_string())
-    }
-    fn serialize_f32(self, _v: f32) -> Result<String, NpzError> {
-        Err(NpzError("a map key is a float".to_owned()))
-    }
-    fn serialize_f64(self, _v: f64) -> Result<String, NpzError> {
-        Err(NpzError("a map key is a float".to_owned()))
-    }
-    fn serialize_char(self, v: char) -> Result<String, NpzError> {
-        Ok(v.to_string())
-    }
-    fn serialize_str(self, v: &str) -> Result<String, NpzError> {
-        Ok(v.to_owned())
-    }
-    fn serialize_bytes(self, _v: &[u8]) -> Result<String, NpzError> {
-        Err(NpzError("a map key is bytes".to_owned()))
-    }
-    fn serialize_none(self) -> Result<String, NpzError> {
-        Err(NpzError("a map key is null".to_owned()))
-    }
+
     fn serialize_some<T: ?Sized + Serialize>(self, value: &T) -> Result<String, NpzError> {
         value.serialize(self)
-    }
-    fn serialize_unit(self) -> Result<String, NpzError> {
-        Err(NpzError("a map key is null".to_owned()))
-    }
-    fn serialize_unit_struct(self, _name: &'static str) -> Result<String, NpzError> {
-        Err(NpzError("a map key is null".to_owned()))
     }
     fn serialize_unit_variant(
         self,
@@ -1130,46 +1106,5 @@ impl ser::Serializer for KeyString {
         _value: &T,
     ) -> Result<String, NpzError> {
         Err(NpzError("a map key is an enum".to_owned()))
-    }
-    fn serialize_seq(self, _len: Option<usize>) -> Result<Self::SerializeSeq, NpzError> {
-        Err(NpzError("a map key is a sequence".to_owned()))
-    }
-    fn serialize_tuple(self, _len: usize) -> Result<Self::SerializeTuple, NpzError> {
-        Err(NpzError("a map key is a sequence".to_owned()))
-    }
-    fn serialize_tuple_struct(
-        self,
-        _name: &'static str,
-        _len: usize,
-    ) -> Result<Self::SerializeTupleStruct, NpzError> {
-        Err(NpzError("a map key is a sequence".to_owned()))
-    }
-    fn serialize_tuple_variant(
-        self,
-        _name: &'static str,
-        _index: u32,
-        _variant: &'static str,
-        _len: usize,
-    ) -> Result<Self::SerializeTupleVariant, NpzError> {
-        Err(NpzError("a map key is a sequence".to_owned()))
-    }
-    fn serialize_map(self, _len: Option<usize>) -> Result<Self::SerializeMap, NpzError> {
-        Err(NpzError("a map key is a map".to_owned()))
-    }
-    fn serialize_struct(
-        self,
-        _name: &'static str,
-        _len: usize,
-    ) -> Result<Self::SerializeStruct, NpzError> {
-        Err(NpzError("a map key is a map".to_owned()))
-    }
-    fn serialize_struct_variant(
-        self,
-        _name: &'static str,
-        _index: u32,
-        _variant: &'static str,
-        _len: usize,
-    ) -> Result<Self::SerializeStructVariant, NpzError> {
-        Err(NpzError("a map key is a map".to_owned()))
     }
 }

@@ -417,7 +417,15 @@ enum Seg<'a> {
     Index(usize),
 }
 
-impl Path<'_> {
+impl<'a> Path<'a> {
+    /// The place `seg` below this one.
+    fn child(&'a self, seg: Seg<'a>) -> Self {
+        Path {
+            parent: Some(self),
+            seg,
+        }
+    }
+
     fn pointer(&self) -> String {
         let mut segs = Vec::new();
         let mut p = Some(self);
@@ -521,11 +529,8 @@ struct De<'p, 'a> {
 
 impl<'p> De<'p, '_> {
     /// Fills in this place as the error's pointer if no deeper place did.
-    fn here(&self, mut e: DeError) -> DeError {
-        if e.pointer.is_none() {
-            e.pointer = Some(self.path.pointer());
-        }
-        e
+    fn here(&self, e: DeError) -> DeError {
+        located(e, self.path)
     }
 
     fn json_error(&self, e: serde_json::Error) -> DeError {
@@ -577,27 +582,53 @@ impl<'p> De<'p, '_> {
         &self,
         json: Option<&'p Map<String, Value>>,
         obj: &'p PartObj<'p>,
-    ) -> MergedMap<'p, '_> {
+    ) -> Fields<'p, '_, MergedEntries<'p, '_>> {
         let shadowed = |k: &str| obj.child(k).is_some();
         let json_count = json.map_or(0, |m| m.keys().filter(|k| !shadowed(k)).count());
         let file = obj
             .file
             .and_then(|i| self.ctx.parts.files().get(i).map(|f| (i, f)));
         let file_count = file.map_or(0, |(_, f)| 1 + usize::from(f.filename().is_some()));
-        MergedMap {
+        Fields {
             ctx: self.ctx,
             path: self.path,
             item: self.item,
-            obj,
-            file: file.map(|(i, f)| (i, f.filename())),
-            stage: 0,
-            json_source: json,
-            json: json.map(|m| m.iter()),
-            child: 0,
+            entries: MergedEntries {
+                ctx: self.ctx,
+                item: self.item,
+                obj,
+                file: file.map(|(i, f)| (i, f.filename())),
+                stage: 0,
+                json_source: json,
+                json: json.map(|m| m.iter()),
+                child: 0,
+            },
             remaining: file_count + json_count + obj.children.len(),
             pending: None,
         }
     }
+
+    /// The `len` places below this one, the i-th holding `at(i)` (its node and list item).
+    fn items<F>(&self, len: usize, at: F) -> Items<'p, '_, F> {
+        Items {
+            ctx: self.ctx,
+            path: self.path,
+            at,
+            i: 0,
+            len,
+        }
+    }
+}
+
+/// `deserialize_<kind>` methods of [`De`] for the sequence kinds: [`De::sequence`] with the
+/// target's length when it has a fixed one (as `serde::forward_to_deserialize_any!` forwards the
+/// others to `deserialize_any`).
+macro_rules! forward_to_sequence {
+    ($($method:ident($($arg:ident: $ty:ty),*) => $len:expr;)*) => {$(
+        fn $method<V: Visitor<'p>>(self, $($arg: $ty,)* visitor: V) -> Result<V::Value, DeError> {
+            self.sequence($len, visitor)
+        }
+    )*};
 }
 
 impl<'p> Deserializer<'p> for De<'p, '_> {
@@ -606,19 +637,18 @@ impl<'p> Deserializer<'p> for De<'p, '_> {
     fn deserialize_any<V: Visitor<'p>>(self, visitor: V) -> Result<V::Value, DeError> {
         self.mark();
         let r = match self.node {
-            Node::Json(Value::Object(m)) => visitor.visit_map(JsonMap {
+            Node::Json(Value::Object(m)) => visitor.visit_map(Fields {
                 ctx: self.ctx,
                 path: self.path,
-                iter: m.iter(),
-                pending: None,
+                item: None,
+                entries: m
+                    .iter()
+                    .map(|(k, v)| (k.as_str(), Node::Json(v), None::<Origin<'p>>)),
                 remaining: m.len(),
+                pending: None,
             }),
-            Node::Json(Value::Array(a)) => visitor.visit_seq(JsonSeq {
-                ctx: self.ctx,
-                path: self.path,
-                items: a,
-                i: 0,
-            }),
+            Node::Json(Value::Array(a)) => visitor
+                .visit_seq(self.items(a.len(), move |i| a.get(i).map(|v| (Node::Json(v), None)))),
             Node::Json(v) => return v.deserialize_any(visitor).map_err(|e| self.json_error(e)),
             Node::Str(s) => visitor.visit_borrowed_str(s),
             Node::FileText(i) => match self.ctx.texts.get(i) {
@@ -626,14 +656,16 @@ impl<'p> Deserializer<'p> for De<'p, '_> {
                 None => visitor.visit_str(""),
             },
             Node::Merged { json, obj } => visitor.visit_map(self.merged_map(json, obj)),
-            Node::List { json, obj, len } => visitor.visit_seq(ListSeq {
-                ctx: self.ctx,
-                path: self.path,
-                json,
-                obj,
-                i: 0,
-                len,
-            }),
+            // Problem i: the JSON object (or the i-th of a JSON array) merged with slice i of
+            // the parts below.
+            Node::List { json, obj, len } => visitor.visit_seq(self.items(len, move |i| {
+                let json = match json {
+                    Some(Value::Object(m)) => Some(m),
+                    Some(Value::Array(a)) => a.get(i).and_then(Value::as_object),
+                    _ => None,
+                };
+                Some((Node::Merged { json, obj }, Some(i)))
+            })),
             Node::View {
                 part,
                 id,
@@ -644,17 +676,21 @@ impl<'p> Deserializer<'p> for De<'p, '_> {
                 let shape = part.array().shape();
                 match shape.get(axis) {
                     None => return self.number(visitor),
-                    Some(&len) => visitor.visit_seq(AxisSeq {
-                        ctx: self.ctx,
-                        path: self.path,
-                        part,
-                        id,
-                        axis,
-                        offset,
-                        stride: part.array().stride(axis),
-                        i: 0,
-                        len,
-                    }),
+                    Some(&len) => {
+                        let stride = part.array().stride(axis);
+                        visitor.visit_seq(self.items(len, move |i| {
+                            // The offset is below Π shape × itemsize, which the reader proved
+                            // fits in a usize.
+                            let view = Node::View {
+                                part,
+                                id,
+                                axis: axis + 1,
+                                offset: offset + i * stride,
+                                root: false,
+                            };
+                            Some((view, None))
+                        }))
+                    }
                 }
             }
         };
@@ -674,12 +710,7 @@ impl<'p> Deserializer<'p> for De<'p, '_> {
             return visitor.visit_none().map_err(|e| self.here(e));
         }
         let path = self.path;
-        visitor.visit_some(self).map_err(|mut e| {
-            if e.pointer.is_none() {
-                e.pointer = Some(path.pointer());
-            }
-            e
-        })
+        visitor.visit_some(self).map_err(|e| located(e, path))
     }
 
     fn deserialize_newtype_struct<V: Visitor<'p>>(
@@ -688,33 +719,15 @@ impl<'p> Deserializer<'p> for De<'p, '_> {
         visitor: V,
     ) -> Result<V::Value, DeError> {
         let path = self.path;
-        visitor.visit_newtype_struct(self).map_err(|mut e| {
-            if e.pointer.is_none() {
-                e.pointer = Some(path.pointer());
-            }
-            e
-        })
+        visitor
+            .visit_newtype_struct(self)
+            .map_err(|e| located(e, path))
     }
 
-    fn deserialize_seq<V: Visitor<'p>>(self, visitor: V) -> Result<V::Value, DeError> {
-        self.sequence(None, visitor)
-    }
-
-    fn deserialize_tuple<V: Visitor<'p>>(
-        self,
-        len: usize,
-        visitor: V,
-    ) -> Result<V::Value, DeError> {
-        self.sequence(Some(len), visitor)
-    }
-
-    fn deserialize_tuple_struct<V: Visitor<'p>>(
-        self,
-        _name: &'static str,
-        len: usize,
-        visitor: V,
-    ) -> Result<V::Value, DeError> {
-        self.sequence(Some(len), visitor)
+    forward_to_sequence! {
+        deserialize_seq() => None;
+        deserialize_tuple(len: usize) => Some(len);
+        deserialize_tuple_struct(_name: &'static str, len: usize) => Some(len);
     }
 
     fn deserialize_enum<V: Visitor<'p>>(
@@ -797,63 +810,65 @@ impl<'p> De<'p, '_> {
     }
 }
 
+/// `e` with the pointer of `path` if no deeper place gave it one.
+fn located(mut e: DeError, path: &Path<'_>) -> DeError {
+    if e.pointer.is_none() {
+        e.pointer = Some(path.pointer());
+    }
+    e
+}
+
 /// An error about a key (an unknown field): it points at the key, as the JSON decoder's
 /// does, and names the part the key came from.
-fn key_error(mut e: DeError, path: &Path<'_>, key: &str, from: Option<&str>) -> DeError {
-    if e.pointer.is_none() {
-        e.pointer = Some(
-            Path {
-                parent: Some(path),
-                seg: Seg::Key(key),
-            }
-            .pointer(),
-        );
-    }
+fn key_error(e: DeError, path: &Path<'_>, key: &str, from: Option<&str>) -> DeError {
+    let mut e = located(e, &path.child(Seg::Key(key)));
     if let Some(name) = from {
         e.message = format!("{} (from part `{name}`)", e.message);
     }
     e
 }
 
-/// A JSON object of the `request` part with no part inside.
-struct JsonMap<'p, 'a> {
+/// A key of an object, what stands at it, and the part it came from (for errors).
+type Entry<'p> = (&'p str, Node<'p>, Option<Origin<'p>>);
+
+/// An object given to serde: the `request` part's own (no part inside) or a merged one.
+struct Fields<'p, 'a, E> {
     ctx: &'a Ctx<'p>,
     path: &'a Path<'a>,
-    iter: serde_json::map::Iter<'p>,
-    pending: Option<(&'p str, &'p Value)>,
+    /// The problem index inside a list key, passed to the values.
+    item: Option<usize>,
+    entries: E,
     remaining: usize,
+    /// The key just given and its value.
+    pending: Option<Entry<'p>>,
 }
 
-impl<'p> MapAccess<'p> for JsonMap<'p, '_> {
+impl<'p, E: Iterator<Item = Entry<'p>>> MapAccess<'p> for Fields<'p, '_, E> {
     type Error = DeError;
 
     fn next_key_seed<K: DeserializeSeed<'p>>(
         &mut self,
         seed: K,
     ) -> Result<Option<K::Value>, DeError> {
-        let Some((k, v)) = self.iter.next() else {
+        let Some((key, node, from)) = self.entries.next() else {
             return Ok(None);
         };
         self.remaining = self.remaining.saturating_sub(1);
-        self.pending = Some((k.as_str(), v));
-        seed.deserialize(BorrowedStrDeserializer::new(k.as_str()))
+        self.pending = Some((key, node, from));
+        seed.deserialize(BorrowedStrDeserializer::new(key))
             .map(Some)
-            .map_err(|e| key_error(e, self.path, k.as_str(), None))
+            .map_err(|e| key_error(e, self.path, key, from.and_then(|o| o.name(self.ctx.parts))))
     }
 
     fn next_value_seed<V: DeserializeSeed<'p>>(&mut self, seed: V) -> Result<V::Value, DeError> {
-        let Some((k, v)) = self.pending.take() else {
+        let Some((key, node, _)) = self.pending.take() else {
             return Err(de::Error::custom("a value without a key"));
-        };
-        let path = Path {
-            parent: Some(self.path),
-            seg: Seg::Key(k),
         };
         seed.deserialize(De {
             ctx: self.ctx,
-            node: Node::Json(v),
-            path: &path,
-            item: None,
+            node,
+            path: &self.path.child(Seg::Key(key)),
+            item: self.item,
         })
     }
 
@@ -862,57 +877,17 @@ impl<'p> MapAccess<'p> for JsonMap<'p, '_> {
     }
 }
 
-/// A JSON array of the `request` part with no part inside.
-struct JsonSeq<'p, 'a> {
+/// A sequence given to serde: a JSON array, an axis of an NPY array, or the problems of a list
+/// key; item i stands at `at(i)`.
+struct Items<'p, 'a, F> {
     ctx: &'a Ctx<'p>,
     path: &'a Path<'a>,
-    items: &'p [Value],
-    i: usize,
-}
-
-impl<'p> SeqAccess<'p> for JsonSeq<'p, '_> {
-    type Error = DeError;
-
-    fn next_element_seed<T: DeserializeSeed<'p>>(
-        &mut self,
-        seed: T,
-    ) -> Result<Option<T::Value>, DeError> {
-        let Some(v) = self.items.get(self.i) else {
-            return Ok(None);
-        };
-        let path = Path {
-            parent: Some(self.path),
-            seg: Seg::Index(self.i),
-        };
-        self.i += 1;
-        seed.deserialize(De {
-            ctx: self.ctx,
-            node: Node::Json(v),
-            path: &path,
-            item: None,
-        })
-        .map(Some)
-    }
-
-    fn size_hint(&self) -> Option<usize> {
-        Some(self.items.len().saturating_sub(self.i))
-    }
-}
-
-/// One axis of an NPY array.
-struct AxisSeq<'p, 'a> {
-    ctx: &'a Ctx<'p>,
-    path: &'a Path<'a>,
-    part: &'p ArrayPart,
-    id: usize,
-    axis: usize,
-    offset: usize,
-    stride: usize,
+    at: F,
     i: usize,
     len: usize,
 }
 
-impl<'p> SeqAccess<'p> for AxisSeq<'p, '_> {
+impl<'p, F: Fn(usize) -> Option<(Node<'p>, Option<usize>)>> SeqAccess<'p> for Items<'p, '_, F> {
     type Error = DeError;
 
     #[inline]
@@ -923,71 +898,15 @@ impl<'p> SeqAccess<'p> for AxisSeq<'p, '_> {
         if self.i >= self.len {
             return Ok(None);
         }
-        let path = Path {
-            parent: Some(self.path),
-            seg: Seg::Index(self.i),
-        };
-        // Below Π shape × itemsize, which the reader proved fits in a usize.
-        let offset = self.offset + self.i * self.stride;
-        self.i += 1;
-        seed.deserialize(De {
-            ctx: self.ctx,
-            node: Node::View {
-                part: self.part,
-                id: self.id,
-                axis: self.axis + 1,
-                offset,
-                root: false,
-            },
-            path: &path,
-            item: None,
-        })
-        .map(Some)
-    }
-
-    fn size_hint(&self) -> Option<usize> {
-        Some(self.len - self.i)
-    }
-}
-
-/// The problems of a list key.
-struct ListSeq<'p, 'a> {
-    ctx: &'a Ctx<'p>,
-    path: &'a Path<'a>,
-    json: Option<&'p Value>,
-    obj: &'p PartObj<'p>,
-    i: usize,
-    len: usize,
-}
-
-impl<'p> SeqAccess<'p> for ListSeq<'p, '_> {
-    type Error = DeError;
-
-    fn next_element_seed<T: DeserializeSeed<'p>>(
-        &mut self,
-        seed: T,
-    ) -> Result<Option<T::Value>, DeError> {
-        if self.i >= self.len {
+        let Some((node, item)) = (self.at)(self.i) else {
             return Ok(None);
-        }
-        let json = match self.json {
-            Some(Value::Object(m)) => Some(m),
-            Some(Value::Array(a)) => a.get(self.i).and_then(Value::as_object),
-            _ => None,
         };
-        let path = Path {
-            parent: Some(self.path),
-            seg: Seg::Index(self.i),
-        };
-        let item = Some(self.i);
+        let i = self.i;
         self.i += 1;
         seed.deserialize(De {
             ctx: self.ctx,
-            node: Node::Merged {
-                json,
-                obj: self.obj,
-            },
-            path: &path,
+            node,
+            path: &self.path.child(Seg::Index(i)),
             item,
         })
         .map(Some)
@@ -998,11 +917,10 @@ impl<'p> SeqAccess<'p> for ListSeq<'p, '_> {
     }
 }
 
-/// An object merged from the `request` part's keys and the parts at its place: the file's
-/// `text` and `filename` first, then the JSON keys, then the parts' keys.
-struct MergedMap<'p, 'a> {
+/// The entries of an object merged from the `request` part's keys and the parts at its place:
+/// the file's `text` and `filename` first, then the JSON keys, then the parts' keys.
+struct MergedEntries<'p, 'a> {
     ctx: &'a Ctx<'p>,
-    path: &'a Path<'a>,
     item: Option<usize>,
     obj: &'p PartObj<'p>,
     file: Option<(usize, Option<&'p str>)>,
@@ -1011,9 +929,6 @@ struct MergedMap<'p, 'a> {
     json_source: Option<&'p Map<String, Value>>,
     json: Option<serde_json::map::Iter<'p>>,
     child: usize,
-    remaining: usize,
-    /// The key just given, its value, and the part it came from (for errors).
-    pending: Option<(&'p str, Node<'p>, Option<Origin<'p>>)>,
 }
 
 /// The part a key of a merged object came from, for errors (a name is looked up only then).
@@ -1032,32 +947,22 @@ impl<'p> Origin<'p> {
     }
 }
 
-impl<'p> MergedMap<'p, '_> {
-    fn next_entry(&mut self) -> Option<(&'p str, Node<'p>, Option<Origin<'p>>)> {
+impl<'p> Iterator for MergedEntries<'p, '_> {
+    type Item = Entry<'p>;
+
+    fn next(&mut self) -> Option<Entry<'p>> {
         loop {
             match self.stage {
                 0 => {
                     self.stage = 1;
                     if let Some((i, _)) = self.file {
-                        let name = self
-                            .ctx
-                            .parts
-                            .files()
-                            .get(i)
-                            .map(|f| Origin::Named(f.name()));
-                        return Some(("text", Node::FileText(i), name));
+                        return Some(("text", Node::FileText(i), self.file_origin(i)));
                     }
                 }
                 1 => {
                     self.stage = 2;
                     if let Some((i, Some(filename))) = self.file {
-                        let name = self
-                            .ctx
-                            .parts
-                            .files()
-                            .get(i)
-                            .map(|f| Origin::Named(f.name()));
-                        return Some(("filename", Node::Str(filename), name));
+                        return Some(("filename", Node::Str(filename), self.file_origin(i)));
                     }
                 }
                 2 => {
@@ -1112,47 +1017,20 @@ impl<'p> MergedMap<'p, '_> {
             }
         }
     }
+}
+
+impl<'p> MergedEntries<'p, '_> {
+    /// File part `i`, as the origin of its `text` and `filename`.
+    fn file_origin(&self, i: usize) -> Option<Origin<'p>> {
+        self.ctx
+            .parts
+            .files()
+            .get(i)
+            .map(|f| Origin::Named(f.name()))
+    }
 
     /// The `request` part's value at `key` of this object (the JSON object this one merges).
     fn json_at(&self, key: &str) -> Option<&'p Value> {
         self.json_source.and_then(|m| m.get(key))
-    }
-}
-
-impl<'p> MapAccess<'p> for MergedMap<'p, '_> {
-    type Error = DeError;
-
-    fn next_key_seed<K: DeserializeSeed<'p>>(
-        &mut self,
-        seed: K,
-    ) -> Result<Option<K::Value>, DeError> {
-        let Some((key, node, from)) = self.next_entry() else {
-            return Ok(None);
-        };
-        self.remaining = self.remaining.saturating_sub(1);
-        self.pending = Some((key, node, from));
-        seed.deserialize(BorrowedStrDeserializer::new(key))
-            .map(Some)
-            .map_err(|e| key_error(e, self.path, key, from.and_then(|o| o.name(self.ctx.parts))))
-    }
-
-    fn next_value_seed<V: DeserializeSeed<'p>>(&mut self, seed: V) -> Result<V::Value, DeError> {
-        let Some((key, node, _)) = self.pending.take() else {
-            return Err(de::Error::custom("a value without a key"));
-        };
-        let path = Path {
-            parent: Some(self.path),
-            seg: Seg::Key(key),
-        };
-        seed.deserialize(De {
-            ctx: self.ctx,
-            node,
-            path: &path,
-            item: self.item,
-        })
-    }
-
-    fn size_hint(&self) -> Option<usize> {
-        Some(self.remaining)
     }
 }
