@@ -512,19 +512,10 @@ pub fn euler_angle_distance(
 mod tests {
     use super::*;
     use crate::geometry::euler::EulerSequence;
+    use crate::geometry::testing::random_quat;
     use nalgebra::{Matrix3, Vector3};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-
-    fn random_quat(rng: &mut ChaCha8Rng) -> UnitQuat {
-        loop {
-            let q: [f64; 4] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
-            let n2: f64 = q.iter().map(|c| c * c).sum();
-            if n2 > 1e-4 && n2 <= 1.0 {
-                return UnitQuat::from_wxyz(q).unwrap();
-            }
-        }
-    }
 
     const QUAT_METRICS: [Metric; 5] = [
         Metric::QuaternionDifference,

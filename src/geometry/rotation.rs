@@ -375,21 +375,9 @@ pub fn orthonormality_deviation(m: &Matrix3<f64>) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::testing::random_quat;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-
-    pub(crate) fn random_quat(rng: &mut ChaCha8Rng) -> UnitQuat {
-        loop {
-            let q: [f64; 4] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
-            let n2: f64 = q.iter().map(|c| c * c).sum();
-            if n2 > 1e-4
-                && n2 <= 1.0
-                && let Ok(u) = UnitQuat::from_wxyz(q)
-            {
-                return u;
-            }
-        }
-    }
 
     fn same_rotation(a: &UnitQuat, b: &UnitQuat, tol: f64) -> bool {
         let (ca, cb) = (a.canonical(), b.canonical());

@@ -5,7 +5,9 @@
 
 use crate::geometry::contour::{Axis, IsoErrorGrid, iso_error_grid};
 use crate::geometry::location::Location;
+use crate::geometry::rotation::UnitQuat;
 use nalgebra::{Matrix3, Vector3};
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 /// `field` at `indices` (outermost first).
@@ -18,6 +20,21 @@ pub fn at<F>(field: F, indices: &[usize]) -> Location<F> {
 pub use crate::test_support::{
     gaussian_vector, random_rotation, random_unit, random_vector, reference, rng,
 };
+
+/// A random unit quaternion: a point uniform in [−1, 1)⁴, redrawn until it lies inside the
+/// unit ball (and not near 0), normalised, so uniform on S³.
+pub fn random_quat(rng: &mut ChaCha8Rng) -> UnitQuat {
+    loop {
+        let q: [f64; 4] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+        let n2: f64 = q.iter().map(|c| c * c).sum();
+        if n2 > 1e-4
+            && n2 <= 1.0
+            && let Ok(u) = UnitQuat::from_wxyz(q)
+        {
+            return u;
+        }
+    }
+}
 
 /// `n` points uniform in [−1, 1)³.
 pub fn random_points(rng: &mut ChaCha8Rng, n: usize) -> Vec<Vector3<f64>> {

@@ -64,6 +64,43 @@ fn random_cluster(rng: &mut ChaCha8Rng, n: usize, sigma: f64) -> Vec<UnitQuat> {
     cluster(rng, &center, n, sigma)
 }
 
+/// 20 random pairs (a, b), b a random 0.1 to 3 rad from a, with their unweighted `method` mean.
+fn pair_means(seed: u64, method: MeanMethod) -> Vec<(UnitQuat, UnitQuat, MeanResult)> {
+    let mut rng = rng(seed);
+    (0..20)
+        .map(|_| {
+            let a = random_quat(&mut rng);
+            let b = a.compose(&rotvec(random_axis(&mut rng) * rng.random_range(0.1..3.0)));
+            let r = rotation_mean(&[a, b], None, method).unwrap();
+            (a, b, r)
+        })
+        .collect()
+}
+
+/// [`random_cluster`] and, if `weighted`, [`random_weights`] for it.
+fn random_problem(
+    rng: &mut ChaCha8Rng,
+    n: usize,
+    sigma: f64,
+    weighted: bool,
+) -> (Vec<UnitQuat>, Option<Vec<f64>>) {
+    let set = random_cluster(rng, n, sigma);
+    let weights = weighted.then(|| random_weights(rng, n));
+    (set, weights)
+}
+
+/// The median of two rotations with unequal weights is the heavier one, exactly, and unique.
+fn assert_heavier_wins(
+    method: MeanMethod,
+    pair: [UnitQuat; 2],
+    weights: [f64; 2],
+    heavier: UnitQuat,
+) {
+    let r = rotation_mean(&pair, Some(&weights), method).unwrap();
+    assert_eq!(r.mean, heavier, "{method:?}");
+    assert!(r.unique, "{r:?}");
+}
+
 fn random_weights(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
     (0..n).map(|_| rng.random_range(0.1..3.0)).collect()
 }
@@ -174,44 +211,83 @@ fn optimality(
     (pull.norm() / total, s)
 }
 
-fn assert_optimal(
-    set: &[UnitQuat],
-    weights: Option<&[f64]>,
+/// The claim that `r` is `method`'s mean of `set` with `weights` (`label` names the case).
+#[derive(Clone, Copy)]
+struct Claim<'a> {
+    set: &'a [UnitQuat],
+    weights: Option<&'a [f64]>,
     method: MeanMethod,
-    r: &UnitQuat,
-    label: &str,
-) {
-    let (g, s) = optimality(set, weights, method, r);
-    let bound = match method {
-        MeanMethod::Geodesic | MeanMethod::Chordal => GRADIENT_RTOL * s + GRADIENT_ATOL,
-        MeanMethod::GeodesicMedian | MeanMethod::ChordalMedian => GRADIENT_RTOL,
-    };
-    assert!(
-        g <= bound,
-        "{label} {method:?}: first-order residual {g:e} at spread {s:e}"
-    );
+    r: UnitQuat,
+    label: &'a str,
 }
 
-/// No rotation R·exp(τξ) for many random ξ and several τ has a lower objective.
-fn assert_no_perturbation_lowers(
-    rng: &mut ChaCha8Rng,
-    set: &[UnitQuat],
-    weights: Option<&[f64]>,
-    method: MeanMethod,
-    r: &UnitQuat,
-    label: &str,
-) {
-    let (_, s) = optimality(set, weights, method, r);
-    let f0 = objective_reference(set, weights, method, r);
-    for _ in 0..64 {
-        let axis = random_axis(rng);
-        for tau in [1e-1, 1e-2, 1e-3] {
-            let p = r.compose(&rotvec(axis * (tau * s.max(1e-6))));
-            let f = objective_reference(set, weights, method, &p);
-            assert!(
-                f >= f0 - 1e-13 * f0,
-                "{label} {method:?}: F rises from {f0} to {f} at τ = {tau}"
-            );
+impl<'a> Claim<'a> {
+    fn new(
+        set: &'a [UnitQuat],
+        weights: Option<&'a [f64]>,
+        method: MeanMethod,
+        r: UnitQuat,
+        label: &'a str,
+    ) -> Self {
+        Self {
+            set,
+            weights,
+            method,
+            r,
+            label,
+        }
+    }
+
+    /// `method`'s mean of `set` with `weights`, and the claim that it is the mean.
+    fn solve(
+        set: &'a [UnitQuat],
+        weights: Option<&'a [f64]>,
+        method: MeanMethod,
+        label: &'a str,
+    ) -> (MeanResult, Self) {
+        let r = rotation_mean(set, weights, method).unwrap();
+        let claim = Self::new(set, weights, method, r.mean, label);
+        (r, claim)
+    }
+
+    /// The first-order residual and the spread at `r` ([`optimality`]).
+    fn residual(self) -> (f64, f64) {
+        optimality(self.set, self.weights, self.method, &self.r)
+    }
+
+    /// The objective at `p` ([`objective_reference`]).
+    fn objective(self, p: &UnitQuat) -> f64 {
+        objective_reference(self.set, self.weights, self.method, p)
+    }
+
+    /// The first-order condition holds (see [`GRADIENT_RTOL`]).
+    fn assert_optimal(self) {
+        let (g, s) = self.residual();
+        let bound = match self.method {
+            MeanMethod::Geodesic | MeanMethod::Chordal => GRADIENT_RTOL * s + GRADIENT_ATOL,
+            MeanMethod::GeodesicMedian | MeanMethod::ChordalMedian => GRADIENT_RTOL,
+        };
+        let (label, method) = (self.label, self.method);
+        assert!(
+            g <= bound,
+            "{label} {method:?}: first-order residual {g:e} at spread {s:e}"
+        );
+    }
+
+    /// No rotation R·exp(τξ) for many random ξ and several τ has a lower objective.
+    fn assert_no_perturbation_lowers(self, rng: &mut ChaCha8Rng) {
+        let (_, s) = self.residual();
+        let f0 = self.objective(&self.r);
+        let (label, method) = (self.label, self.method);
+        for _ in 0..64 {
+            let axis = random_axis(rng);
+            for tau in [1e-1, 1e-2, 1e-3] {
+                let f = self.objective(&self.r.compose(&rotvec(axis * (tau * s.max(1e-6)))));
+                assert!(
+                    f >= f0 - 1e-13 * f0,
+                    "{label} {method:?}: F rises from {f0} to {f} at τ = {tau}"
+                );
+            }
         }
     }
 }
@@ -302,19 +378,12 @@ fn every_method_satisfies_its_first_order_condition_on_random_sets() {
     for trial in 0..300 {
         let n = [2, 3, 5, 10, 40][trial % 5];
         let sigma = [1e-3, 0.05, 0.3, 0.6][trial % 4];
-        let center = random_quat(&mut rng);
-        let set = cluster(&mut rng, &center, n, sigma);
-        let weights = (trial % 3 == 0).then(|| random_weights(&mut rng, n));
+        let (set, weights) = random_problem(&mut rng, n, sigma, trial % 3 == 0);
+        let (w, label) = (weights.as_deref(), format!("trial {trial}"));
         for method in ITERATIVE {
-            let r = rotation_mean(&set, weights.as_deref(), method).unwrap();
-            assert!(r.converged, "{trial} {method:?}");
-            assert_optimal(
-                &set,
-                weights.as_deref(),
-                method,
-                &r.mean,
-                &format!("trial {trial}"),
-            );
+            let (r, claim) = Claim::solve(&set, w, method, &label);
+            assert!(r.converged, "{label} {method:?}");
+            claim.assert_optimal();
         }
     }
 }
@@ -324,19 +393,12 @@ fn no_small_rotation_of_the_result_lowers_its_objective() {
     let mut rng = rng(2);
     for trial in 0..60 {
         let n = [3, 4, 7, 12][trial % 4];
-        let center = random_quat(&mut rng);
-        let set = cluster(&mut rng, &center, n, [0.05, 0.4][trial % 2]);
-        let weights = (trial % 2 == 0).then(|| random_weights(&mut rng, n));
+        let sigma = [0.05, 0.4][trial % 2];
+        let (set, weights) = random_problem(&mut rng, n, sigma, trial % 2 == 0);
+        let (w, label) = (weights.as_deref(), format!("trial {trial}"));
         for method in MeanMethod::ALL {
-            let r = rotation_mean(&set, weights.as_deref(), method).unwrap();
-            assert_no_perturbation_lowers(
-                &mut rng,
-                &set,
-                weights.as_deref(),
-                method,
-                &r.mean,
-                &format!("trial {trial}"),
-            );
+            let (_, claim) = Claim::solve(&set, w, method, &label);
+            claim.assert_no_perturbation_lowers(&mut rng);
         }
     }
 }
@@ -345,13 +407,13 @@ fn no_small_rotation_of_the_result_lowers_its_objective() {
 fn the_objective_reported_is_the_objective_at_the_mean() {
     let mut rng = rng(3);
     for trial in 0..40 {
-        let set = random_cluster(&mut rng, 6, 0.3);
-        let weights = random_weights(&mut rng, 6);
+        let (set, weights) = random_problem(&mut rng, 6, 0.3, true);
+        let w = weights.as_deref();
         for method in MeanMethod::ALL {
-            let r = rotation_mean(&set, Some(&weights), method).unwrap();
-            let f = objective_reference(&set, Some(&weights), method, &r.mean);
+            let r = rotation_mean(&set, w, method).unwrap();
+            let f = objective_reference(&set, w, method, &r.mean);
             assert!((r.objective - f).abs() <= 1e-12 * f, "{trial} {method:?}");
-            let g = mean_objective(&set, Some(&weights), method, &r.mean).unwrap();
+            let g = mean_objective(&set, w, method, &r.mean).unwrap();
             assert!(
                 (g - r.objective).abs() <= 4.0 * f64::EPSILON * g,
                 "{trial} {method:?}"
@@ -487,7 +549,7 @@ fn symmetric_sets_have_no_unique_mean_under_any_method() {
                         r.reason
                     );
                 } else {
-                    assert_optimal(set, None, method, &r.mean, name);
+                    Claim::new(set, None, method, r.mean, name).assert_optimal();
                 }
             }
         }
@@ -496,11 +558,7 @@ fn symmetric_sets_have_no_unique_mean_under_any_method() {
 
 #[test]
 fn the_geodesic_median_of_two_rotations_is_the_whole_segment_between_them() {
-    let mut rng = rng(8);
-    for _ in 0..20 {
-        let a = random_quat(&mut rng);
-        let b = a.compose(&rotvec(random_axis(&mut rng) * rng.random_range(0.1..3.0)));
-        let r = rotation_mean(&[a, b], None, MeanMethod::GeodesicMedian).unwrap();
+    for (a, b, r) in pair_means(8, MeanMethod::GeodesicMedian) {
         assert!(
             matches!(r.reason, Some(NonUniqueMean::FlatDirection { .. })),
             "{r:?}"
@@ -509,28 +567,20 @@ fn the_geodesic_median_of_two_rotations_is_the_whole_segment_between_them() {
         let on_segment = geodesic_distance(&r.mean, &a) + geodesic_distance(&r.mean, &b);
         assert!((on_segment - d).abs() < 1e-12);
         // Unequal weights: the heavier rotation, exactly, and unique.
-        let r = rotation_mean(&[a, b], Some(&[1.0, 1.5]), MeanMethod::GeodesicMedian).unwrap();
-        assert_eq!(r.mean, b);
-        assert!(r.unique, "{r:?}");
+        assert_heavier_wins(MeanMethod::GeodesicMedian, [a, b], [1.0, 1.5], b);
     }
 }
 
 #[test]
 fn the_chordal_median_of_two_rotations_is_either_of_them() {
-    let mut rng = rng(9);
-    for _ in 0..20 {
-        let a = random_quat(&mut rng);
-        let b = a.compose(&rotvec(random_axis(&mut rng) * rng.random_range(0.1..3.0)));
-        // Σ Φ5 is concave along the geodesic between them: its minima are the two ends.
-        let r = rotation_mean(&[a, b], None, MeanMethod::ChordalMedian).unwrap();
+    // Σ Φ5 is concave along the geodesic between them: its minima are the two ends.
+    for (a, b, r) in pair_means(9, MeanMethod::ChordalMedian) {
         assert!(r.mean == a || r.mean == b, "{r:?}");
         assert!(
             matches!(r.reason, Some(NonUniqueMean::DistinctMinimisers { .. })),
             "{r:?}"
         );
-        let r = rotation_mean(&[a, b], Some(&[2.0, 1.0]), MeanMethod::ChordalMedian).unwrap();
-        assert_eq!(r.mean, a);
-        assert!(r.unique, "{r:?}");
+        assert_heavier_wins(MeanMethod::ChordalMedian, [a, b], [2.0, 1.0], a);
     }
 }
 

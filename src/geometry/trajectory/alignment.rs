@@ -595,18 +595,9 @@ fn weighted_sim3(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::testing::random_quat;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-
-    fn random_quat(rng: &mut ChaCha8Rng) -> UnitQuat {
-        loop {
-            let q: [f64; 4] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
-            let n2: f64 = q.iter().map(|c| c * c).sum();
-            if n2 > 1e-4 && n2 <= 1.0 {
-                return UnitQuat::from_wxyz(q).unwrap();
-            }
-        }
-    }
 
     fn small_rotation(rng: &mut ChaCha8Rng, size: f64) -> UnitQuat {
         let v = Vector3::new(

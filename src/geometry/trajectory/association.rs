@@ -205,6 +205,20 @@ mod tests {
         .unwrap()
     }
 
+    /// [`associate`] of two timed trajectories with these stamps.
+    fn associate_stamps(
+        reference: &[f64],
+        estimate: &[f64],
+        max_difference: f64,
+        offset: f64,
+    ) -> Result<Association, TrajectoryError> {
+        let options = AssociationOptions {
+            max_difference,
+            offset,
+        };
+        associate(&timed(reference), &timed(estimate), &options)
+    }
+
     /// evo's loop literally: a binary search per stamp, as numpy's searchsorted(side="right").
     fn evo_reference(
         stamps_1: &[f64],
@@ -269,13 +283,7 @@ mod tests {
     #[test]
     fn a_tie_goes_to_the_earlier_stamp_and_a_long_pose_may_be_taken_twice() {
         // Reference (longer) 0.0, 1.0, 2.0; estimate 0.5 (tie between 0 and 1), 1.9, 2.1.
-        let reference = timed(&[0.0, 1.0, 2.0, 3.0]);
-        let estimate = timed(&[0.5, 1.9, 2.1]);
-        let options = AssociationOptions {
-            max_difference: 0.5,
-            offset: 0.0,
-        };
-        let a = associate(&reference, &estimate, &options).unwrap();
+        let a = associate_stamps(&[0.0, 1.0, 2.0, 3.0], &[0.5, 1.9, 2.1], 0.5, 0.0).unwrap();
         assert_eq!(a.estimate, vec![0, 1, 2]);
         assert_eq!(a.reference, vec![0, 2, 2]);
     }
@@ -284,16 +292,15 @@ mod tests {
     fn equal_lengths_start_from_the_estimate_and_the_offset_moves_the_estimate() {
         // Equal lengths: the estimate is the "short" side, so each estimate pose looks for the
         // nearest reference stamp; the offset is added to the estimate's stamps.
-        let reference = timed(&[10.0, 11.0, 12.0]);
-        let estimate = timed(&[0.0, 1.0, 2.0]);
-        let options = AssociationOptions {
-            max_difference: 0.01,
-            offset: 10.0,
-        };
-        let a = associate(&reference, &estimate, &options).unwrap();
+        let (reference, estimate) = ([10.0, 11.0, 12.0], [0.0, 1.0, 2.0]);
+        let a = associate_stamps(&reference, &estimate, 0.01, 10.0).unwrap();
         assert_eq!(a.reference, vec![0, 1, 2]);
         assert_eq!(a.estimate, vec![0, 1, 2]);
-        let none = associate(&reference, &estimate, &AssociationOptions::default());
+        let none = associate(
+            &timed(&reference),
+            &timed(&estimate),
+            &AssociationOptions::default(),
+        );
         assert_eq!(
             none,
             Err(TrajectoryError::NoMatches {

@@ -293,13 +293,32 @@ fn full_errors(a: &[UnitQuat], b: &[UnitQuat], translation: &[f64]) -> Vec<f64> 
     out
 }
 
-fn series(relation: ErrorRelation, values: Vec<f64>) -> Result<ErrorSeries, TrajectoryError> {
-    let statistics = Statistics::of(&values).ok_or(TrajectoryError::NoPairs { poses: 0 })?;
-    Ok(ErrorSeries {
-        relation,
-        values,
-        statistics,
-    })
+/// One series per relation, in order, of the pose pairs with orientations (a_k, b_k) and
+/// translation errors `translation` (APE: the associated poses; RPE: the relative motions).
+fn error_series(
+    relations: &[ErrorRelation],
+    a: &[UnitQuat],
+    b: &[UnitQuat],
+    translation: &[f64],
+    euler: Option<&EulerSequence>,
+) -> Result<Vec<ErrorSeries>, TrajectoryError> {
+    relations
+        .iter()
+        .map(|&relation| {
+            let values = match relation {
+                ErrorRelation::Translation => translation.to_vec(),
+                ErrorRelation::Full => full_errors(a, b, translation),
+                ErrorRelation::Rotation(metric) => rotation_errors(metric, a, b, euler),
+            };
+            let statistics =
+                Statistics::of(&values).ok_or(TrajectoryError::NoPairs { poses: 0 })?;
+            Ok(ErrorSeries {
+                relation,
+                values,
+                statistics,
+            })
+        })
+        .collect()
 }
 
 /// The absolute pose error of `estimate` against `reference` [evo metrics.py APE, main_ape.py].
@@ -368,21 +387,13 @@ pub fn evaluate_ape(
         .zip(&m.est_positions)
         .map(|(p, pe)| (pe - p).norm())
         .collect();
-    let (a, b) = (&m.ref_orientations, &m.est_orientations);
-    let errors = options
-        .errors
-        .iter()
-        .map(|&relation| {
-            let values = match relation {
-                ErrorRelation::Translation => translation.clone(),
-                ErrorRelation::Full => full_errors(a, b, &translation),
-                ErrorRelation::Rotation(metric) => {
-                    rotation_errors(metric, a, b, options.euler_sequence.as_ref())
-                }
-            };
-            series(relation, values)
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let errors = error_series(
+        &options.errors,
+        &m.ref_orientations,
+        &m.est_orientations,
+        &translation,
+        options.euler_sequence.as_ref(),
+    )?;
     Ok(ApeResult {
         errors,
         timestamps: m.timestamps,
@@ -444,20 +455,13 @@ pub fn evaluate_rpe(
         // ‖t_E‖ = ‖R_Aᵀ (t_B − t_A)‖ = ‖t_B − t_A‖.
         translation.push((tb - ta).norm());
     }
-    let errors = options
-        .errors
-        .iter()
-        .map(|&relation| {
-            let values = match relation {
-                ErrorRelation::Translation => translation.clone(),
-                ErrorRelation::Full => full_errors(&ref_rel, &est_rel, &translation),
-                ErrorRelation::Rotation(metric) => {
-                    rotation_errors(metric, &ref_rel, &est_rel, options.euler_sequence.as_ref())
-                }
-            };
-            series(relation, values)
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let errors = error_series(
+        &options.errors,
+        &ref_rel,
+        &est_rel,
+        &translation,
+        options.euler_sequence.as_ref(),
+    )?;
     let timestamps = m.timestamps.as_ref().map(|t| {
         pairs
             .iter()

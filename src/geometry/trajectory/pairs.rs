@@ -355,38 +355,36 @@ mod tests {
     fn delta_and_tolerance_out_of_range_are_errors() {
         let p = vec![Vector3::zeros(); 3];
         let q = vec![UnitQuat::IDENTITY; 3];
-        for (delta, unit) in [
+        let bad_delta = [
             (0.0, DeltaUnit::Frames),
             (1.5, DeltaUnit::Frames),
             (-0.1, DeltaUnit::Meters),
             (3.2, DeltaUnit::Radians),
             (181.0, DeltaUnit::Degrees),
             (f64::NAN, DeltaUnit::Degrees),
-        ] {
+        ]
+        .map(|(delta, unit)| {
             let o = PairOptions {
                 delta,
                 unit,
                 ..Default::default()
             };
-            assert!(matches!(
-                select_pairs(&p, &q, &o),
-                Err(TrajectoryError::InvalidOption {
-                    option: EvaluationOption::Delta,
-                    ..
-                })
-            ));
-        }
-        let o = PairOptions {
+            (o, EvaluationOption::Delta)
+        });
+        let bad_tolerance = PairOptions {
             tolerance: -1.0,
             ..Default::default()
         };
-        assert!(matches!(
-            select_pairs(&p, &q, &o),
-            Err(TrajectoryError::InvalidOption {
-                option: EvaluationOption::Tolerance,
-                ..
-            })
-        ));
+        for (o, option) in bad_delta
+            .into_iter()
+            .chain([(bad_tolerance, EvaluationOption::Tolerance)])
+        {
+            let got = select_pairs(&p, &q, &o);
+            assert!(
+                matches!(got, Err(TrajectoryError::InvalidOption { option: named, .. }) if named == option),
+                "{o:?}: {got:?}"
+            );
+        }
         let o = PairOptions {
             delta: 5.0,
             ..Default::default()
