@@ -56,6 +56,11 @@ CLIENT_CHECK_KEY=$key PYTHONPATH="$workdir" "$venv/bin/python" "$ROTSVC_REPO/scr
     "$base" "$workdir/openapi.json"
 
 if [[ "${SKIP_LINT:-0}" != 1 ]]; then
+    if ! command -v npx >/dev/null; then
+        log "installing nodejs and npm for the linters"
+        (apt-get update -qq && apt-get install -y -qq nodejs npm) >"$workdir/apt.log" 2>&1 \
+            || { cat "$workdir/apt.log" >&2; die "npx is missing and nodejs could not be installed"; }
+    fi
     log "redocly lint"
     (cd "$ROTSVC_REPO" && npx --yes @redocly/cli@2.77.0 lint --config redocly.yaml openapi/openapi.json)
     log "spectral lint"
