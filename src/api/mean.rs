@@ -143,7 +143,7 @@ pub struct SpreadStats {
 /// Why the minimiser is not unique, for programs (the sentence is `reason`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, ToSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
-pub enum NonUniqueSet {
+pub enum MeanNonUnique {
     /// The largest eigenvalue of Σ wᵢqᵢqᵢᵀ is `multiplicity`-fold: every unit quaternion of its
     /// eigenspace is a chordal mean (e.g. two rotations π apart: a circle of them).
     EigenvalueTie {
@@ -189,7 +189,7 @@ pub struct MeanAnswer {
     pub reason: Option<String>,
     /// The set of other minimisers, for programs (only when `unique` is false).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub non_unique: Option<NonUniqueSet>,
+    pub non_unique: Option<MeanNonUnique>,
     /// The objective at the mean with the weights as given: Σ wᵢ Φ5² (chordal), Σ wᵢ Φ6²
     /// (geodesic; rad², or deg² with `"degrees": true`), Σ wᵢ Φ6 (geodesic_median; radians or
     /// degrees) or Σ wᵢ Φ5 (chordal_median).
@@ -242,20 +242,20 @@ fn euler_sequence(
 }
 
 /// The wire form of why the mean is not unique, angles in the request's unit.
-fn non_unique(why: &NonUniqueMean, unit: AngleUnit) -> NonUniqueSet {
+fn non_unique(why: &NonUniqueMean, unit: AngleUnit) -> MeanNonUnique {
     match why {
         NonUniqueMean::EigenvalueTie {
             multiplicity,
             relative_gap,
-        } => NonUniqueSet::EigenvalueTie {
+        } => MeanNonUnique::EigenvalueTie {
             multiplicity: *multiplicity,
             relative_gap: *relative_gap,
         },
-        NonUniqueMean::DistinctMinimisers { other, distance } => NonUniqueSet::DistinctMinimisers {
+        NonUniqueMean::DistinctMinimisers { other, distance } => MeanNonUnique::DistinctMinimisers {
             other: Rotation::of_quat(other),
             distance: unit.from_radians(*distance),
         },
-        NonUniqueMean::FlatDirection { axis } => NonUniqueSet::FlatDirection {
+        NonUniqueMean::FlatDirection { axis } => MeanNonUnique::FlatDirection {
             axis: components(axis),
         },
     }
