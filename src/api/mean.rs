@@ -251,10 +251,12 @@ fn non_unique(why: &NonUniqueMean, unit: AngleUnit) -> MeanNonUnique {
             multiplicity: *multiplicity,
             relative_gap: *relative_gap,
         },
-        NonUniqueMean::DistinctMinimisers { other, distance } => MeanNonUnique::DistinctMinimisers {
-            other: Rotation::of_quat(other),
-            distance: unit.from_radians(*distance),
-        },
+        NonUniqueMean::DistinctMinimisers { other, distance } => {
+            MeanNonUnique::DistinctMinimisers {
+                other: Rotation::of_quat(other),
+                distance: unit.from_radians(*distance),
+            }
+        }
         NonUniqueMean::FlatDirection { axis } => MeanNonUnique::FlatDirection {
             axis: components(axis),
         },
