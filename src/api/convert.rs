@@ -192,8 +192,6 @@ pub fn compute_convert(req: ConvertRequest, max_items: usize) -> Result<ConvertR
     )
 )]
 pub async fn convert(call: Call) -> Response {
-    call.run(DATA, decode::<ConvertRequest>, |req, ctx| {
-        compute_convert(req, ctx.max_items())
-    })
-    .await
+    call.run_limited(DATA, decode::<ConvertRequest>, compute_convert)
+        .await
 }

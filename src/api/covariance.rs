@@ -227,8 +227,6 @@ pub fn solve(
     )
 )]
 pub async fn covariance(call: Call) -> Response {
-    call.run(DATA, decode::<CovarianceRequest>, |request, ctx| {
-        solve(request, ctx.max_items())
-    })
-    .await
+    call.run_limited(DATA, decode::<CovarianceRequest>, solve)
+        .await
 }

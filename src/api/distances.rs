@@ -457,10 +457,8 @@ impl PairIndex {
     )
 )]
 pub async fn distances(call: Call) -> Response {
-    call.run(DATA, decode::<DistancesRequest>, |req, ctx| {
-        compute_distances(req, ctx.max_items())
-    })
-    .await
+    call.run_limited(DATA, decode::<DistancesRequest>, compute_distances)
+        .await
 }
 
 /// The range of a metric.

@@ -247,8 +247,6 @@ pub fn compute_essential(
     )
 )]
 pub async fn decompose(call: Call) -> Response {
-    call.run(DATA, decode::<EssentialRequest>, |request, ctx| {
-        solve(request, ctx.max_items())
-    })
-    .await
+    call.run_limited(DATA, decode::<EssentialRequest>, solve)
+        .await
 }

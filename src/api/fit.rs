@@ -5,9 +5,7 @@
 //! Kanatani's letters mα = target, m′α = source.
 
 use super::error::{ApiError, ErrorResponses};
-use super::pipeline::{
-    Call, DATA, Input, ItemFootprint, Items, OneOrList, OneOrMany, OneOrManyAnswer,
-};
+use super::pipeline::{Call, DATA, Input, ItemFootprint, Items, OneOrMany, OneOrManyAnswer};
 use super::wire::{AngleUnit, Mat3, Rotation, Vec3, components, matrix, present_fields, rows};
 use crate::geometry::fit::{
     self as geometry, NonUnique, PointFit, PointNoise, PointProblem, RotationFit, fit_points,
@@ -379,15 +377,7 @@ pub fn solve_problem(problem: &FitProblem, max_items: usize) -> Result<FitResult
 /// 400 for a malformed body; 422 for a single problem of the wrong shape, or a list with keys
 /// besides `problems`.
 pub fn decode(input: Input<'_>) -> Result<OneOrMany<FitProblem>, ApiError> {
-    Ok(
-        match input.decode_one_or_list::<FitProblem, FitList>("problems")? {
-            OneOrList::One(item) => OneOrMany::One { item, at: "" },
-            OneOrList::List(list) => OneOrMany::Many {
-                items: list.problems,
-                key: "problems",
-            },
-        },
-    )
+    input.decode_one_or_many("problems", |list: FitList| list.problems)
 }
 
 /// Answers a fit request: one problem, or every problem of a list in parallel.
@@ -399,25 +389,7 @@ pub fn solve(
     request: OneOrMany<FitProblem>,
     max_items: usize,
 ) -> Result<OneOrManyAnswer<FitResult>, ApiError> {
-    if let OneOrMany::Many { items, .. } = &request
-        && items.len() <= max_items
-    {
-        let mut points = 0usize;
-        for (i, slot) in items.0.iter().enumerate() {
-            if let super::pipeline::Parsed::Valid(problem) = slot {
-                points = points.saturating_add(point_count(problem));
-                if points > max_items {
-                    return Err(ApiError::invalid(
-                        format!("/problems/{i}/source"),
-                        format!(
-                            "the problems up to this one carry {points} points, more than the \
-                             limit of {max_items} per request"
-                        ),
-                    ));
-                }
-            }
-        }
-    }
+    request.check_carried(max_items, point_count, ("source", "problems", "points"))?;
     request.solve(max_items, point_count, |p| solve_problem(p, max_items))
 }
 
@@ -446,8 +418,7 @@ pub fn compute_fit(
     )
 )]
 pub async fn fit(call: Call) -> Response {
-    call.run(DATA, decode, |request, ctx| solve(request, ctx.max_items()))
-        .await
+    call.run_limited(DATA, decode, solve).await
 }
 
 #[cfg(test)]

@@ -6,9 +6,7 @@
 use super::batch::{RotationBatch, parse_sequence, to_rotations};
 use super::distances::ByMetric;
 use super::error::{ApiError, ErrorResponses};
-use super::pipeline::{
-    Call, DATA, Input, ItemFootprint, Items, OneOrList, OneOrMany, OneOrManyAnswer, Parsed,
-};
+use super::pipeline::{Call, DATA, Input, ItemFootprint, Items, OneOrMany, OneOrManyAnswer};
 use super::wire::{AngleUnit, Rotation, Vec3, components};
 use crate::geometry::distance::Metric;
 use crate::geometry::euler::EulerSequence;
@@ -358,15 +356,7 @@ fn rotation_count(problem: &MeanProblem) -> usize {
 /// 400 for a malformed body; 422 for a single set of the wrong shape, or a list with keys
 /// besides `problems`.
 pub fn decode(input: Input<'_>) -> Result<OneOrMany<MeanProblem>, ApiError> {
-    Ok(
-        match input.decode_one_or_list::<MeanProblem, MeanList>("problems")? {
-            OneOrList::One(item) => OneOrMany::One { item, at: "" },
-            OneOrList::List(list) => OneOrMany::Many {
-                items: list.problems,
-                key: "problems",
-            },
-        },
-    )
+    input.decode_one_or_many("problems", |list: MeanList| list.problems)
 }
 
 /// Answers a mean request: one set, or every set of a list in parallel.
@@ -378,25 +368,11 @@ pub fn solve(
     request: OneOrMany<MeanProblem>,
     max_items: usize,
 ) -> Result<OneOrManyAnswer<MeanAnswer>, ApiError> {
-    if let OneOrMany::Many { items, .. } = &request
-        && items.len() <= max_items
-    {
-        let mut total = 0usize;
-        for (i, slot) in items.0.iter().enumerate() {
-            if let Parsed::Valid(problem) = slot {
-                total = total.saturating_add(rotation_count(problem));
-                if total > max_items {
-                    return Err(ApiError::invalid(
-                        format!("/problems/{i}/rotations"),
-                        format!(
-                            "the sets up to this one carry {total} rotations, more than the \
-                             limit of {max_items} per request"
-                        ),
-                    ));
-                }
-            }
-        }
-    }
+    request.check_carried(
+        max_items,
+        rotation_count,
+        ("rotations", "sets", "rotations"),
+    )?;
     request.solve(max_items, rotation_count, |p| solve_problem(p, max_items))
 }
 

@@ -38,21 +38,12 @@ pub struct EulerSequence {
     extrinsic: bool,
 }
 
-/// Why a string is not an Euler sequence.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct SequenceError(String);
-
-impl fmt::Display for SequenceError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "invalid Euler sequence {:?}: expected three axis letters from x, y, z, all upper case (intrinsic) or all lower case (extrinsic), no axis twice in a row, e.g. \"ZYX\", \"xyz\", \"ZXZ\"",
-            self.0
-        )
-    }
-}
-
-impl std::error::Error for SequenceError {}
+unknown_name_error!(
+    /// Why a string is not an Euler sequence.
+    pub struct SequenceError(String),
+    "invalid Euler sequence",
+    "expected three axis letters from x, y, z, all upper case (intrinsic) or all lower case (extrinsic), no axis twice in a row, e.g. \"ZYX\", \"xyz\", \"ZXZ\""
+);
 
 impl std::str::FromStr for EulerSequence {
     type Err = SequenceError;

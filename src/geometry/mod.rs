@@ -15,6 +15,24 @@
 //! | [`linalg`] | 3×3 SVD, symmetric eigensolver, power-of-two scaling, covariance check | Hestenes 1958, Rutishauser 1966 |
 //! | [`location`] | where in its input a geometry error lies | — |
 
+/// Defines the error of a string that names none of a closed set: a newtype over the string
+/// given, displayed as `<what> "<given>": <expected>`, and a `std::error::Error`.
+macro_rules! unknown_name_error {
+    ($(#[$attr:meta])* $vis:vis struct $name:ident($fvis:vis String), $what:literal, $expected:literal) => {
+        $(#[$attr])*
+        #[derive(Debug, Clone, PartialEq, Eq)]
+        $vis struct $name($fvis String);
+
+        impl std::fmt::Display for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                write!(f, concat!($what, " {:?}: ", $expected), self.0)
+            }
+        }
+
+        impl std::error::Error for $name {}
+    };
+}
+
 pub mod contour;
 pub mod covariance;
 pub mod distance;

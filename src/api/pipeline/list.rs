@@ -146,6 +146,45 @@ impl<R> super::Counted for OneOrManyAnswer<R> {
     }
 }
 
+impl<T> OneOrMany<T> {
+    /// Refuses a list (of at most `max_items` items: a longer one is [`OneOrMany::solve`]'s to
+    /// refuse) whose items carry more than `max_items` `unit` in total, counted by `carried`:
+    /// 422 at `/{key}/{i}/{field}` of the item that passes the limit, e.g. "the sets up to this
+    /// one carry 1001 rotations, more than the limit of 1000 per request".
+    ///
+    /// # Errors
+    /// As described.
+    pub fn check_carried(
+        &self,
+        max_items: usize,
+        carried: impl Fn(&T) -> usize,
+        (field, what, unit): (&str, &str, &str),
+    ) -> Result<(), ApiError> {
+        let OneOrMany::Many { items, key } = self else {
+            return Ok(());
+        };
+        if items.len() > max_items {
+            return Ok(());
+        }
+        let mut total = 0usize;
+        for (i, slot) in items.0.iter().enumerate() {
+            if let Parsed::Valid(item) = slot {
+                total = total.saturating_add(carried(item));
+                if total > max_items {
+                    return Err(ApiError::invalid(
+                        format!("/{key}/{i}/{field}"),
+                        format!(
+                            "the {what} up to this one carry {total} {unit}, more than the limit \
+                             of {max_items} per request"
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 impl<T: Sync> OneOrMany<T> {
     /// Solves the one item (its error is the request's), or every item of the list, in order, on
     /// all cores when the total `work` (items plus what they carry, e.g. points) reaches the

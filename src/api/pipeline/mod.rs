@@ -210,6 +210,25 @@ impl Input<'_> {
             }
         }
     }
+
+    /// One item (at the root), or the list `L` when the request has the top-level key `key`,
+    /// its items taken out by `items`.
+    ///
+    /// # Errors
+    /// As [`Input::decode`], for the shape the request has.
+    pub fn decode_one_or_many<T: DeserializeOwned, L: DeserializeOwned>(
+        self,
+        key: &'static str,
+        items: impl FnOnce(L) -> Items<T>,
+    ) -> Result<OneOrMany<T>, ApiError> {
+        Ok(match self.decode_one_or_list::<T, L>(key)? {
+            OneOrList::One(item) => OneOrMany::One { item, at: "" },
+            OneOrList::List(list) => OneOrMany::Many {
+                items: items(list),
+                key,
+            },
+        })
+    }
 }
 
 /// What a solver knows besides its request: the service's settings and the negotiated format.
@@ -339,6 +358,24 @@ impl Call {
                 .insert(header::VARY, HeaderValue::from_static("accept"));
         }
         resp
+    }
+
+    /// [`Call::run`] for a solver that needs only the request and the largest number of items
+    /// in one request.
+    pub async fn run_limited<Req, A>(
+        self,
+        profile: Profile,
+        decode: impl FnOnce(Input<'_>) -> Result<Req, ApiError> + Send + 'static,
+        solve: impl FnOnce(Req, usize) -> Result<A, ApiError> + Send + 'static,
+    ) -> Response
+    where
+        Req: Footprint + Send + 'static,
+        A: Answer,
+    {
+        self.run(profile, decode, move |request, ctx| {
+            solve(request, ctx.max_items())
+        })
+        .await
     }
 
     async fn answer<Req, A>(

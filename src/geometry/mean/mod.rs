@@ -255,21 +255,12 @@ impl MeanMethod {
     }
 }
 
-/// A method name that is none of the four.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct UnknownMeanMethod(pub String);
-
-impl fmt::Display for UnknownMeanMethod {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "unknown mean method {:?}: expected one of chordal, geodesic, geodesic_median, chordal_median",
-            self.0
-        )
-    }
-}
-
-impl std::error::Error for UnknownMeanMethod {}
+unknown_name_error!(
+    /// A method name that is none of the four.
+    pub struct UnknownMeanMethod(pub String),
+    "unknown mean method",
+    "expected one of chordal, geodesic, geodesic_median, chordal_median"
+);
 
 /// Why a set of rotations and weights has no mean.
 #[derive(Debug, Clone, PartialEq)]
