@@ -1,2 +1,3 @@
+mod plot;
 pub mod series;
 pub mod svg;

@@ -10,21 +10,14 @@
 // Indexing is over constant tables only, never over request data.
 #![allow(clippy::indexing_slicing)]
 
-use super::svg::{escape, num, ticks, trimmed};
+use super::plot::{self, Canvas, Frame, c};
+use super::svg::{escape, ticks, trimmed};
 use std::fmt::Write;
 
-/// Canvas size in pixels: room for a 640 × 380 plot, its axes, a title and the legend.
-const WIDTH: f64 = 820.0;
-const HEIGHT: f64 = 520.0;
-/// Plot-area margins: left and bottom hold tick labels and axis titles, right the legend.
-const MARGIN_LEFT: f64 = 84.0;
-const MARGIN_RIGHT: f64 = 96.0;
-const MARGIN_TOP: f64 = 56.0;
-const MARGIN_BOTTOM: f64 = 84.0;
-/// Length of the tick marks outside the frame, pixels.
-const TICK_LENGTH: f64 = 5.0;
-/// Decimals of pixel coordinates: 0.01 px is far below what any renderer resolves.
-const COORD_DECIMALS: usize = 2;
+/// Canvas size in pixels, 820 × 520: room for a 640 × 380 plot, its axes, a title and the
+/// legend. Plot-area margins left, right, top, bottom: left and bottom hold tick labels and axis
+/// titles, right the legend.
+const CANVAS: Canvas = Canvas([820.0, 520.0], [84.0, 96.0, 56.0, 84.0]);
 /// Significant digits of the statistics in the legend (evo's plot legend shows the values
 /// only by their lines; the numbers are for the reader of the figure).
 const LEGEND_DIGITS: i32 = 4;
@@ -82,35 +75,16 @@ pub struct SeriesPlot<'a> {
 #[must_use]
 pub fn error_series_svg(plot: &SeriesPlot<'_>) -> String {
     let s = plot.statistics;
-    let frame = Frame::new(plot);
+    let frame = data_frame(plot);
     let mut out = String::with_capacity(24 * 1024);
-    let _ = write!(
-        out,
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" \
-         viewBox=\"0 0 {w} {h}\" font-family=\"DejaVu Sans, Arial, sans-serif\" font-size=\"12\">\n\
-         <title>{t}</title>\n\
-         <desc>evo_ape --plot style: the error over time with its rmse, median and mean lines \
-         and the band mean ± std.</desc>\n\
-         <rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n",
-        w = num(WIDTH, 0),
-        h = num(HEIGHT, 0),
-        t = escape(plot.title),
-    );
-    let _ = writeln!(
-        out,
-        "<defs><clipPath id=\"plot-area\"><rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/>\
-         </clipPath></defs>",
-        c(frame.left),
-        c(frame.top),
-        c(frame.right - frame.left),
-        c(frame.bottom - frame.top),
-    );
-    let _ = writeln!(
-        out,
-        "<text class=\"title\" x=\"{}\" y=\"{}\" text-anchor=\"middle\" font-size=\"16\">{}</text>",
-        c(0.5 * (frame.left + frame.right)),
-        c(0.5 * MARGIN_TOP),
-        escape(plot.title),
+    plot::write_head(
+        &mut out,
+        CANVAS,
+        &frame,
+        plot.title,
+        "evo_ape --plot style: the error over time with its rmse, median and mean lines \
+         and the band mean ± std.",
+        (0.5 * frame.top, 16),
     );
     write_axes(&mut out, &frame, plot);
 
@@ -161,57 +135,22 @@ pub fn error_series_svg(plot: &SeriesPlot<'_>) -> String {
     out
 }
 
-/// A pixel coordinate as written in the document.
-fn c(value: f64) -> String {
-    num(value, COORD_DECIMALS)
-}
-
-/// Maps data coordinates to pixels.
-struct Frame {
-    x_min: f64,
-    x_max: f64,
-    y_min: f64,
-    y_max: f64,
-    left: f64,
-    right: f64,
-    top: f64,
-    bottom: f64,
-}
-
-impl Frame {
-    fn new(plot: &SeriesPlot<'_>) -> Self {
-        let (x_min, x_max) = finite_span(plot.x.iter().copied());
-        let s = plot.statistics;
-        let (lo, hi) = finite_span(plot.values.iter().copied().chain([
-            s.rmse,
-            s.mean,
-            s.median,
-            s.mean + s.std,
-            s.mean - s.std,
-        ]));
-        // Errors are non-negative: start the axis at 0 as evo's plot does, unless the values
-        // go below it (a signed quantity).
-        let y_min = lo.min(0.0);
-        let y_max = hi + HEADROOM * (hi - y_min);
-        Self {
-            x_min,
-            x_max,
-            y_min,
-            y_max,
-            left: MARGIN_LEFT,
-            right: WIDTH - MARGIN_RIGHT,
-            top: MARGIN_TOP,
-            bottom: HEIGHT - MARGIN_BOTTOM,
-        }
-    }
-
-    fn px(&self, x: f64) -> f64 {
-        self.left + (x - self.x_min) / (self.x_max - self.x_min) * (self.right - self.left)
-    }
-
-    fn py(&self, y: f64) -> f64 {
-        self.bottom - (y - self.y_min) / (self.y_max - self.y_min) * (self.bottom - self.top)
-    }
+/// The frame of the values, the x range and the statistics' lines.
+fn data_frame(plot: &SeriesPlot<'_>) -> Frame {
+    let x = finite_span(plot.x.iter().copied());
+    let s = plot.statistics;
+    let (lo, hi) = finite_span(plot.values.iter().copied().chain([
+        s.rmse,
+        s.mean,
+        s.median,
+        s.mean + s.std,
+        s.mean - s.std,
+    ]));
+    // Errors are non-negative: start the axis at 0 as evo's plot does, unless the values
+    // go below it (a signed quantity).
+    let y_min = lo.min(0.0);
+    let y_max = hi + HEADROOM * (hi - y_min);
+    Frame::new(x, (y_min, y_max), CANVAS)
 }
 
 /// The smallest and largest finite value, widened to a unit range when they are equal or
@@ -285,77 +224,18 @@ fn thinned(x: &[f64], values: &[f64], frame: &Frame) -> Vec<Point> {
 fn write_axes(out: &mut String, frame: &Frame, plot: &SeriesPlot<'_>) {
     let x_ticks = ticks(frame.x_min, frame.x_max, false);
     let y_ticks = ticks(frame.y_min, frame.y_max, false);
-    out.push_str("<g class=\"grid\" stroke=\"#e4e4e4\" stroke-width=\"1\">\n");
-    for &(value, _) in &x_ticks {
-        let x = c(frame.px(value));
-        let _ = writeln!(
-            out,
-            "<line x1=\"{x}\" y1=\"{}\" x2=\"{x}\" y2=\"{}\"/>",
-            c(frame.top),
-            c(frame.bottom)
-        );
-    }
-    for &(value, _) in &y_ticks {
-        let y = c(frame.py(value));
-        let _ = writeln!(
-            out,
-            "<line x1=\"{}\" y1=\"{y}\" x2=\"{}\" y2=\"{y}\"/>",
-            c(frame.left),
-            c(frame.right)
-        );
-    }
-    out.push_str("</g>\n");
-    let _ = writeln!(
+    plot::write_axes(
         out,
-        "<rect class=\"frame\" x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" \
-         stroke=\"#333\" stroke-width=\"1\"/>",
-        c(frame.left),
-        c(frame.top),
-        c(frame.right - frame.left),
-        c(frame.bottom - frame.top),
-    );
-    out.push_str("<g class=\"axis x\" text-anchor=\"middle\">\n");
-    for (value, label) in &x_ticks {
-        let x = c(frame.px(*value));
-        let _ = writeln!(
-            out,
-            "<line x1=\"{x}\" y1=\"{}\" x2=\"{x}\" y2=\"{}\" stroke=\"#333\"/>\
-             <text class=\"tick\" x=\"{x}\" y=\"{}\">{}</text>",
-            c(frame.bottom),
-            c(frame.bottom + TICK_LENGTH),
-            c(frame.bottom + TICK_LENGTH + 14.0),
-            escape(label),
-        );
-    }
-    let _ = writeln!(
-        out,
-        "<text class=\"axis-title\" x=\"{}\" y=\"{}\" font-size=\"14\">{}</text>\n</g>",
-        c(0.5 * (frame.left + frame.right)),
-        c(frame.bottom + TICK_LENGTH + 44.0),
-        escape(plot.x_label),
-    );
-    out.push_str("<g class=\"axis y\" text-anchor=\"end\">\n");
-    for (value, label) in &y_ticks {
-        let y = frame.py(*value);
-        let _ = writeln!(
-            out,
-            "<line x1=\"{}\" y1=\"{yc}\" x2=\"{}\" y2=\"{yc}\" stroke=\"#333\"/>\
-             <text class=\"tick\" x=\"{}\" y=\"{}\">{}</text>",
-            c(frame.left - TICK_LENGTH),
-            c(frame.left),
-            c(frame.left - TICK_LENGTH - 4.0),
-            c(y + 4.0),
-            escape(label),
-            yc = c(y),
-        );
-    }
-    let yc = c(0.5 * (frame.top + frame.bottom));
-    let xt = c(frame.left - 62.0);
-    let _ = writeln!(
-        out,
-        "<text class=\"axis-title\" x=\"{xt}\" y=\"{yc}\" font-size=\"14\" text-anchor=\"middle\" \
-         transform=\"rotate(-90 {xt} {yc})\">{}</text>\n</g>",
-        escape(plot.y_label),
+        frame,
+        &plot::Axis {
+            ticks: &x_ticks,
+            title: plot.x_label,
+        },
+        &plot::Axis {
+            ticks: &y_ticks,
+            title: plot.y_label,
+        },
+        |v| v,
     );
 }
 

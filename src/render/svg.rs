@@ -12,6 +12,7 @@
 
 use std::fmt::Write;
 
+use super::plot::{self, Canvas, Frame};
 use crate::geometry::contour::{ContourLine, IsoErrorGrid};
 
 /// Canvas size in pixels: room for a 630 × 458 plot, its axes and a title.
@@ -25,9 +26,9 @@ const MARGIN_BOTTOM: f64 = 72.0;
 /// About this many tick intervals per axis (20° steps over 180°).
 const TARGET_TICKS: f64 = 9.0;
 /// Length of the tick marks outside the plot frame, pixels.
-const TICK_LENGTH: f64 = 5.0;
+pub(super) const TICK_LENGTH: f64 = 5.0;
 /// Decimals of pixel coordinates: 0.01 px is far below what any renderer resolves.
-const COORD_DECIMALS: usize = 2;
+pub(super) const COORD_DECIMALS: usize = 2;
 /// Decimals of the `data-level` attribute (in the plot's angle unit).
 const DATA_DECIMALS: usize = 6;
 /// A contour label is kept at least this far (pixels) inside the plot frame.
@@ -41,6 +42,11 @@ const PALETTE: [[f64; 3]; 5] = [
     [34.0, 168.0, 132.0],
     [90.0, 180.0, 60.0],
 ];
+/// The canvas of the plot.
+const CANVAS: Canvas = Canvas(
+    [WIDTH, HEIGHT],
+    [MARGIN_LEFT, MARGIN_RIGHT, MARGIN_TOP, MARGIN_BOTTOM],
+);
 
 /// An SVG contour plot of `grid` with the contour `lines` (as from
 /// [`IsoErrorGrid::contour_lines`]) for the true angle `theta0` (radians).
@@ -62,7 +68,7 @@ pub fn iso_error_svg(
     degrees: bool,
 ) -> String {
     let units = Units { degrees };
-    let frame = Frame::new(grid);
+    let frame = Frame::new(span(&grid.deviation), span(&grid.difference), CANVAS);
     let mut levels: Vec<f64> = lines.iter().map(|l| l.level).collect();
     levels.sort_by(f64::total_cmp);
     levels.dedup();
@@ -72,34 +78,15 @@ pub fn iso_error_svg(
         "Iso-error contours of Φ₆(R₀, R₁) for θ₀ = {}",
         units.angle_label(theta0, 2, 4)
     );
-    let _ = write!(
-        out,
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" \
-         viewBox=\"0 0 {w} {h}\" font-family=\"DejaVu Sans, Arial, sans-serif\" font-size=\"12\">\n\
-         <title>{t}</title>\n\
-         <desc>Huynh (2009) Fig. 2 style: geodesic error Φ₆ between R₀ = exp(θ₀[u]×) and \
+    plot::write_head(
+        &mut out,
+        CANVAS,
+        &frame,
+        &title,
+        "Huynh (2009) Fig. 2 style: geodesic error Φ₆ between R₀ = exp(θ₀[u]×) and \
          R₁ = exp(θ₁[v]×) over the axis deviation arccos(u·v) and the angle difference \
-         θ₁ − θ₀.</desc>\n\
-         <rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n",
-        w = num(WIDTH, 0),
-        h = num(HEIGHT, 0),
-        t = escape(&title),
-    );
-    let _ = writeln!(
-        out,
-        "<defs><clipPath id=\"plot-area\"><rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/>\
-         </clipPath></defs>",
-        num(frame.left, COORD_DECIMALS),
-        num(frame.top, COORD_DECIMALS),
-        num(frame.right - frame.left, COORD_DECIMALS),
-        num(frame.bottom - frame.top, COORD_DECIMALS),
-    );
-    let _ = writeln!(
-        out,
-        "<text class=\"title\" x=\"{}\" y=\"{}\" text-anchor=\"middle\" font-size=\"17\">{}</text>",
-        num(0.5 * (frame.left + frame.right), COORD_DECIMALS),
-        num(0.5 * MARGIN_TOP - 4.0, COORD_DECIMALS),
-        escape(&title),
+         θ₁ − θ₀.",
+        (0.5 * frame.top - 4.0, 17),
     );
 
     write_axes(&mut out, &frame, units);
@@ -161,47 +148,6 @@ impl Units {
     }
 }
 
-/// Maps grid coordinates (radians) to pixels.
-struct Frame {
-    x_min: f64,
-    x_max: f64,
-    y_min: f64,
-    y_max: f64,
-    left: f64,
-    right: f64,
-    top: f64,
-    bottom: f64,
-}
-
-impl Frame {
-    fn new(grid: &IsoErrorGrid) -> Self {
-        let (x_min, x_max) = span(&grid.deviation);
-        let (y_min, y_max) = span(&grid.difference);
-        Self {
-            x_min,
-            x_max,
-            y_min,
-            y_max,
-            left: MARGIN_LEFT,
-            right: WIDTH - MARGIN_RIGHT,
-            top: MARGIN_TOP,
-            bottom: HEIGHT - MARGIN_BOTTOM,
-        }
-    }
-
-    fn px(&self, x: f64) -> f64 {
-        self.left + (x - self.x_min) / (self.x_max - self.x_min) * (self.right - self.left)
-    }
-
-    fn py(&self, y: f64) -> f64 {
-        self.bottom - (y - self.y_min) / (self.y_max - self.y_min) * (self.bottom - self.top)
-    }
-
-    fn contains_y(&self, y: f64) -> bool {
-        (self.y_min..=self.y_max).contains(&y)
-    }
-}
-
 /// First and last value of an axis, widened to a unit range when it is empty or degenerate so
 /// that the pixel mapping never divides by zero.
 fn span(axis: &[f64]) -> (f64, f64) {
@@ -213,7 +159,6 @@ fn span(axis: &[f64]) -> (f64, f64) {
 }
 
 fn write_axes(out: &mut String, frame: &Frame, units: Units) {
-    // Grid lines first so that everything else is drawn over them.
     let x_ticks = ticks(
         units.show(frame.x_min),
         units.show(frame.x_max),
@@ -224,80 +169,19 @@ fn write_axes(out: &mut String, frame: &Frame, units: Units) {
         units.show(frame.y_max),
         units.degrees,
     );
-    let to_radians = |v: f64| if units.degrees { v.to_radians() } else { v };
-
-    out.push_str("<g class=\"grid\" stroke=\"#e4e4e4\" stroke-width=\"1\">\n");
-    let mut grid_line = |[x1, y1]: [f64; 2], [x2, y2]: [f64; 2]| {
-        let [x1, y1, x2, y2] = [x1, y1, x2, y2].map(|c| num(c, COORD_DECIMALS));
-        let _ = writeln!(
-            out,
-            "<line x1=\"{x1}\" y1=\"{y1}\" x2=\"{x2}\" y2=\"{y2}\"/>"
-        );
-    };
-    for &(value, _) in &x_ticks {
-        let x = frame.px(to_radians(value));
-        grid_line([x, frame.top], [x, frame.bottom]);
-    }
-    for &(value, _) in &y_ticks {
-        let y = frame.py(to_radians(value));
-        grid_line([frame.left, y], [frame.right, y]);
-    }
-    out.push_str("</g>\n");
-
-    let _ = writeln!(
+    let suffix = units.axis_suffix();
+    plot::write_axes(
         out,
-        "<rect class=\"frame\" x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" \
-         stroke=\"#333\" stroke-width=\"1\"/>",
-        num(frame.left, COORD_DECIMALS),
-        num(frame.top, COORD_DECIMALS),
-        num(frame.right - frame.left, COORD_DECIMALS),
-        num(frame.bottom - frame.top, COORD_DECIMALS),
-    );
-
-    out.push_str("<g class=\"axis x\" text-anchor=\"middle\">\n");
-    for (value, label) in &x_ticks {
-        let x = num(frame.px(to_radians(*value)), COORD_DECIMALS);
-        let _ = writeln!(
-            out,
-            "<line x1=\"{x}\" y1=\"{}\" x2=\"{x}\" y2=\"{}\" stroke=\"#333\"/>\
-             <text class=\"tick\" x=\"{x}\" y=\"{}\">{}</text>",
-            num(frame.bottom, COORD_DECIMALS),
-            num(frame.bottom + TICK_LENGTH, COORD_DECIMALS),
-            num(frame.bottom + TICK_LENGTH + 14.0, COORD_DECIMALS),
-            escape(label),
-        );
-    }
-    let _ = writeln!(
-        out,
-        "<text class=\"axis-title\" x=\"{}\" y=\"{}\" font-size=\"14\">axis deviation \
-         arccos(u·v) {}</text>\n</g>",
-        num(0.5 * (frame.left + frame.right), COORD_DECIMALS),
-        num(frame.bottom + TICK_LENGTH + 44.0, COORD_DECIMALS),
-        units.axis_suffix(),
-    );
-
-    out.push_str("<g class=\"axis y\" text-anchor=\"end\">\n");
-    for (value, label) in &y_ticks {
-        let y = frame.py(to_radians(*value));
-        let _ = writeln!(
-            out,
-            "<line x1=\"{}\" y1=\"{y}\" x2=\"{}\" y2=\"{y}\" stroke=\"#333\"/>\
-             <text class=\"tick\" x=\"{}\" y=\"{}\">{}</text>",
-            num(frame.left - TICK_LENGTH, COORD_DECIMALS),
-            num(frame.left, COORD_DECIMALS),
-            num(frame.left - TICK_LENGTH - 4.0, COORD_DECIMALS),
-            num(y + 4.0, COORD_DECIMALS),
-            escape(label),
-            y = num(y, COORD_DECIMALS),
-        );
-    }
-    let yc = num(0.5 * (frame.top + frame.bottom), COORD_DECIMALS);
-    let xt = num(frame.left - 62.0, COORD_DECIMALS);
-    let _ = writeln!(
-        out,
-        "<text class=\"axis-title\" x=\"{xt}\" y=\"{yc}\" font-size=\"14\" text-anchor=\"middle\" \
-         transform=\"rotate(-90 {xt} {yc})\">angle difference θ₁ − θ₀ {}</text>\n</g>",
-        units.axis_suffix(),
+        frame,
+        &plot::Axis {
+            ticks: &x_ticks,
+            title: &format!("axis deviation arccos(u·v) {suffix}"),
+        },
+        &plot::Axis {
+            ticks: &y_ticks,
+            title: &format!("angle difference θ₁ − θ₀ {suffix}"),
+        },
+        |v| if units.degrees { v.to_radians() } else { v },
     );
 }
 
