@@ -25,7 +25,7 @@ use crate::geometry::trajectory::{
 };
 use axum::response::Response;
 use request::{Common, options, relations, to_trajectory};
-use response::{maps, named, plot};
+use response::{ByName, maps, named, plot};
 
 /// JSON or the plot. Bytes held per body byte: the body, the decoded text or arrays (~1 each),
 /// and the parsed and associated poses (64 bytes a pose each, against ~70 bytes of TUM text or
@@ -66,6 +66,60 @@ fn prepare(c: Common, max_items: usize) -> Result<Prepared, ApiError> {
     })
 }
 
+impl Prepared {
+    /// The options of [`evaluate_ape`]; RPE's are these and the pair selection.
+    fn ape_options(&self) -> ApeOptions {
+        ApeOptions {
+            association: self.association,
+            alignment: self.alignment_options,
+            errors: self.names.iter().map(|(_, r)| *r).collect(),
+            euler_sequence: self.euler,
+        }
+    }
+
+    /// The answer of either endpoint from its error series: the figure of the first series
+    /// (`kind` is `"APE"` or `"RPE"`) for SVG, else `json` of the series' maps and stamps.
+    fn answer<T>(
+        &self,
+        kind: &str,
+        format: Format,
+        errors: Vec<geometry::ErrorSeries>,
+        timestamps: Option<Vec<f64>>,
+        json: impl FnOnce(Series) -> T,
+    ) -> Result<Rendered<T>, ApiError> {
+        let series = named(&self.names, errors, self.unit.per_radian());
+        if format == Format::Svg {
+            let first = series.first().ok_or_else(|| {
+                ApiError::invalid("/errors", "at least one error relation is needed")
+            })?;
+            let svg = plot(
+                kind,
+                self.alignment,
+                first,
+                timestamps.as_deref(),
+                self.unit.is_degrees(),
+            );
+            return Ok(Rendered::Svg {
+                svg,
+                items: first.values.len(),
+            });
+        }
+        let (errors, statistics) = maps(series);
+        Ok(Rendered::Data(json(Series {
+            timestamps,
+            errors,
+            statistics,
+        })))
+    }
+}
+
+/// The parts of a JSON answer that come from the error series.
+struct Series {
+    timestamps: Option<Vec<f64>>,
+    errors: ByName<Vec<f64>>,
+    statistics: ByName<StatisticsOut>,
+}
+
 /// Computes an APE request in the negotiated format.
 ///
 /// # Errors
@@ -79,40 +133,15 @@ pub fn solve_ape(
     max_items: usize,
 ) -> Result<Rendered<ApeResponse>, ApiError> {
     let p = prepare(req.into(), max_items)?;
-    let options = ApeOptions {
-        association: p.association,
-        alignment: p.alignment_options,
-        errors: p.names.iter().map(|(_, r)| *r).collect(),
-        euler_sequence: p.euler,
-    };
-    let r = evaluate_ape(&p.reference, &p.estimate, &options)?;
-    let series = named(&p.names, r.errors, p.unit.per_radian());
-    if format == Format::Svg {
-        let first = series
-            .first()
-            .ok_or_else(|| ApiError::invalid("/errors", "at least one error relation is needed"))?;
-        let svg = plot(
-            "APE",
-            p.alignment,
-            first,
-            r.timestamps.as_deref(),
-            p.unit.is_degrees(),
-        );
-        return Ok(Rendered::Svg {
-            svg,
-            items: first.values.len(),
-        });
-    }
-    let count = r.association.matched;
-    let (errors, statistics) = maps(series);
-    Ok(Rendered::Data(ApeResponse {
-        count,
-        timestamps: r.timestamps,
-        errors,
-        statistics,
+    let r = evaluate_ape(&p.reference, &p.estimate, &p.ape_options())?;
+    p.answer("APE", format, r.errors, r.timestamps, |s| ApeResponse {
+        count: r.association.matched,
+        timestamps: s.timestamps,
+        errors: s.errors,
+        statistics: s.statistics,
         alignment: r.alignment.as_ref().map(Into::into),
         association: r.association.into(),
-    }))
+    })
 }
 
 /// Computes an RPE request in the negotiated format.
@@ -126,42 +155,17 @@ pub fn solve_rpe(
 ) -> Result<Rendered<RpeResponse>, ApiError> {
     let (common, pairs) = req.split();
     let p = prepare(common, max_items)?;
-    let options = RpeOptions {
-        association: p.association,
-        alignment: p.alignment_options,
-        errors: p.names.iter().map(|(_, r)| *r).collect(),
-        euler_sequence: p.euler,
-        pairs,
-    };
+    let options = RpeOptions::new(p.ape_options(), pairs);
     let r = evaluate_rpe(&p.reference, &p.estimate, &options)?;
-    let series = named(&p.names, r.errors, p.unit.per_radian());
-    if format == Format::Svg {
-        let first = series
-            .first()
-            .ok_or_else(|| ApiError::invalid("/errors", "at least one error relation is needed"))?;
-        let svg = plot(
-            "RPE",
-            p.alignment,
-            first,
-            r.timestamps.as_deref(),
-            p.unit.is_degrees(),
-        );
-        return Ok(Rendered::Svg {
-            svg,
-            items: first.values.len(),
-        });
-    }
-    let count = r.pairs.len();
-    let (errors, statistics) = maps(series);
-    Ok(Rendered::Data(RpeResponse {
-        count,
-        timestamps: r.timestamps,
-        errors,
-        statistics,
+    p.answer("RPE", format, r.errors, r.timestamps, |s| RpeResponse {
+        count: r.pairs.len(),
+        timestamps: s.timestamps,
+        errors: s.errors,
+        statistics: s.statistics,
         alignment: r.alignment.as_ref().map(Into::into),
         association: r.association.into(),
         pairs: r.pairs.into_iter().map(|(i, j)| [i, j]).collect(),
-    }))
+    })
 }
 
 /// The absolute pose error of an estimated trajectory against a reference, as evo's

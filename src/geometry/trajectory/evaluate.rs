@@ -116,15 +116,28 @@ pub struct RpeOptions {
     pub pairs: PairOptions,
 }
 
+impl RpeOptions {
+    /// The options of APE with the pair selection.
+    pub fn new(ape: ApeOptions, pairs: PairOptions) -> Self {
+        let ApeOptions {
+            association,
+            alignment,
+            errors,
+            euler_sequence,
+        } = ape;
+        Self {
+            association,
+            alignment,
+            errors,
+            euler_sequence,
+            pairs,
+        }
+    }
+}
+
 impl Default for RpeOptions {
     fn default() -> Self {
-        Self {
-            association: AssociationOptions::default(),
-            alignment: AlignmentOptions::default(),
-            errors: vec![ErrorRelation::Translation],
-            euler_sequence: None,
-            pairs: PairOptions::default(),
-        }
+        Self::new(ApeOptions::default(), PairOptions::default())
     }
 }
 
