@@ -5,13 +5,13 @@ use super::batch::{RotationBatch, parse_sequence, to_rotations};
 use super::error::{ApiError, ErrorResponses};
 use super::pipeline::parallel::{fill_chunked, map_chunked};
 use super::pipeline::{Call, Counted, DATA, Footprint, decode};
-use super::wire::AngleUnit;
+use super::wire::{AngleUnit, serialize_entries};
 use crate::geometry::distance::{Metric, Side, chords_into, metric_from_chords_into, metric_into};
 use crate::geometry::euler::{EulerSequence, euler_distances_into};
 use crate::geometry::rotation::UnitQuat;
 use axum::Json;
 use axum::response::Response;
-use serde::ser::{SerializeMap, SerializeSeq};
+use serde::ser::SerializeSeq;
 use serde::{Deserialize, Serialize, Serializer};
 use utoipa::ToSchema;
 
@@ -138,11 +138,7 @@ pub struct ByMetric<T>(pub Vec<(Metric, T)>);
 
 impl<T: Serialize> Serialize for ByMetric<T> {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut map = s.serialize_map(Some(self.0.len()))?;
-        for (m, v) in &self.0 {
-            map.serialize_entry(m.name(), v)?;
-        }
-        map.end()
+        serialize_entries(s, self.0.iter().map(|(m, v)| (m.name(), v)))
     }
 }
 

@@ -8,8 +8,14 @@
 
 use crate::geometry::rotation::UnitQuat;
 use nalgebra::{Matrix3, Vector3};
-use serde::Serialize;
+use serde::de::{self, DeserializeSeed, EnumAccess, Unexpected, VariantAccess, Visitor};
+use serde::ser::SerializeMap;
+use serde::{Deserializer, Serialize, Serializer};
+use std::fmt;
+use std::marker::PhantomData;
 use utoipa::ToSchema;
+use utoipa::openapi::RefOr;
+use utoipa::openapi::schema::{ObjectBuilder, Schema, Type};
 
 /// A quaternion `[w, x, y, z]` (or `[x, y, z, w]` with `scalar_last`).
 pub type Quat4 = [f64; 4];
@@ -114,6 +120,148 @@ impl AngleUnit {
         self.from_radians(1.0)
     }
 }
+
+/// Writes `(key, value)` pairs as one JSON object, in their order: the maps keyed by a name
+/// the request gave (a metric's, a relation's).
+///
+/// # Errors
+/// The serializer's.
+pub fn serialize_entries<'a, S: Serializer, T: Serialize + 'a>(
+    s: S,
+    entries: impl ExactSizeIterator<Item = (&'a str, &'a T)>,
+) -> Result<S::Ok, S::Error> {
+    let mut map = s.serialize_map(Some(entries.len()))?;
+    for (key, value) in entries {
+        map.serialize_entry(key, value)?;
+    }
+    map.end()
+}
+
+/// A geometry enum of unit variants that the wire carries by name (`"se3"`, `"frames"`,
+/// `"tum"`): its values and their names (the geometry's `name()`), for [`wire_enum!`].
+pub trait WireEnum: Copy + 'static {
+    /// The type's name in serde's messages (`enum AlignmentMethod`).
+    const TYPE_NAME: &'static str;
+    /// The values, in the document's order.
+    const VALUES: &'static [Self];
+    /// Their names, at the same indices.
+    const NAMES: &'static [&'static str];
+}
+
+/// Deserializes a [`WireEnum`] as serde's derive does a unit-variant enum: a variant name (or
+/// index) through `deserialize_enum`, the same messages for an unknown one.
+///
+/// # Errors
+/// The deserializer's; an unknown variant.
+pub fn deserialize_unit_enum<'de, D: Deserializer<'de>, T: WireEnum>(d: D) -> Result<T, D::Error> {
+    d.deserialize_enum(T::TYPE_NAME, T::NAMES, UnitEnum::<T>(PhantomData))
+}
+
+/// The string-enum schema of a [`WireEnum`]: its names, described.
+pub fn unit_enum_schema<T: WireEnum>(description: &str) -> RefOr<Schema> {
+    RefOr::T(Schema::Object(
+        ObjectBuilder::new()
+            .schema_type(Type::String)
+            .enum_values(Some(T::NAMES.iter().copied()))
+            .description(Some(description))
+            .build(),
+    ))
+}
+
+/// The visitor of the enum, of its variant identifier, and the seed that reads the identifier.
+struct UnitEnum<T>(PhantomData<T>);
+
+impl<'de, T: WireEnum> Visitor<'de> for UnitEnum<T> {
+    type Value = T;
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "enum {}", T::TYPE_NAME)
+    }
+
+    fn visit_enum<A: EnumAccess<'de>>(self, data: A) -> Result<T, A::Error> {
+        let (value, variant) = data.variant_seed(Variant::<T>(PhantomData))?;
+        variant.unit_variant()?;
+        Ok(value)
+    }
+}
+
+struct Variant<T>(PhantomData<T>);
+
+impl<'de, T: WireEnum> DeserializeSeed<'de> for Variant<T> {
+    type Value = T;
+
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<T, D::Error> {
+        d.deserialize_identifier(self)
+    }
+}
+
+impl<'de, T: WireEnum> Visitor<'de> for Variant<T> {
+    type Value = T;
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("variant identifier")
+    }
+
+    fn visit_u64<E: de::Error>(self, v: u64) -> Result<T, E> {
+        usize::try_from(v)
+            .ok()
+            .and_then(|i| T::VALUES.get(i).copied())
+            .ok_or_else(|| {
+                let expected = format!("variant index 0 <= i < {}", T::VALUES.len());
+                E::invalid_value(Unexpected::Unsigned(v), &expected.as_str())
+            })
+    }
+
+    fn visit_str<E: de::Error>(self, v: &str) -> Result<T, E> {
+        T::NAMES
+            .iter()
+            .position(|name| *name == v)
+            .and_then(|i| T::VALUES.get(i).copied())
+            .ok_or_else(|| E::unknown_variant(v, T::NAMES))
+    }
+
+    fn visit_bytes<E: de::Error>(self, v: &[u8]) -> Result<T, E> {
+        self.visit_str(&String::from_utf8_lossy(v))
+    }
+}
+
+/// Implements [`WireEnum`], `Deserialize` and the OpenAPI schema (named as the type, with
+/// `$description`) for a geometry enum with `ALL` and a `const fn name`: the wire spells the
+/// geometry's values, with no api copy of the enum to keep in step.
+macro_rules! wire_enum {
+    ($ty:ident, $description:literal) => {
+        impl $crate::api::wire::WireEnum for $ty {
+            const TYPE_NAME: &'static str = stringify!($ty);
+            const VALUES: &'static [Self] = &$ty::ALL;
+            // Constant evaluation over the constant array, indices below its length.
+            #[allow(clippy::indexing_slicing)]
+            const NAMES: &'static [&'static str] = &{
+                let mut names = [""; $ty::ALL.len()];
+                let mut i = 0;
+                while i < names.len() {
+                    names[i] = $ty::ALL[i].name();
+                    i += 1;
+                }
+                names
+            };
+        }
+
+        impl<'de> serde::Deserialize<'de> for $ty {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                $crate::api::wire::deserialize_unit_enum(d)
+            }
+        }
+
+        impl utoipa::PartialSchema for $ty {
+            fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+                $crate::api::wire::unit_enum_schema::<Self>($description)
+            }
+        }
+
+        impl utoipa::ToSchema for $ty {}
+    };
+}
+pub(crate) use wire_enum;
 
 #[cfg(test)]
 mod tests {

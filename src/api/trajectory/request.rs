@@ -9,37 +9,23 @@
 use crate::api::batch::{RotationBatch, parse_sequence, to_rotations};
 use crate::api::error::ApiError;
 use crate::api::pipeline::{Footprint, rebase};
-use crate::api::wire::{AngleUnit, Vec3, present_fields};
+use crate::api::wire::{AngleUnit, Vec3, present_fields, wire_enum};
 use crate::geometry::euler::EulerSequence;
+pub use crate::geometry::trajectory::{AlignmentMethod, DeltaUnit, TrajectoryFormat};
 use crate::geometry::trajectory::{
-    self as geometry, AlignmentOptions, AssociationOptions, ErrorRelation, PairOptions, Trajectory,
-    detect_format, parse_trajectory,
+    AlignmentOptions, AssociationOptions, ErrorRelation, PairOptions, Trajectory, detect_format,
+    parse_trajectory,
 };
 use nalgebra::Vector3;
 use serde::Deserialize;
 use utoipa::ToSchema;
 
-/// A trajectory text format.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum TrajectoryFormat {
-    /// `timestamp tx ty tz qx qy qz qw` a line (scalar last), `#` comments.
-    Tum,
-    /// 12 numbers a line: the row-major 3 × 4 matrix [R | t], no timestamps.
-    Kitti,
-    /// EuRoC ground-truth CSV: `timestamp [ns], px, py, pz, qw, qx, qy, qz, …`, a `#` header.
-    Euroc,
-}
-
-impl From<TrajectoryFormat> for geometry::TrajectoryFormat {
-    fn from(f: TrajectoryFormat) -> Self {
-        match f {
-            TrajectoryFormat::Tum => geometry::TrajectoryFormat::Tum,
-            TrajectoryFormat::Kitti => geometry::TrajectoryFormat::Kitti,
-            TrajectoryFormat::Euroc => geometry::TrajectoryFormat::Euroc,
-        }
-    }
-}
+wire_enum!(TrajectoryFormat, "A trajectory text format.");
+wire_enum!(
+    AlignmentMethod,
+    "How the estimate is aligned to the reference before the errors are computed."
+);
+wire_enum!(DeltaUnit, "The unit of RPE's `delta`.");
 
 /// A trajectory: arrays (`positions`, `orientations`, optional `timestamps`) or a file's
 /// `text` (with optional `format` and `filename`), not both.
@@ -73,61 +59,6 @@ pub struct AssociationRequest {
     pub max_difference: Option<f64>,
     /// Added to the estimate's stamps before matching, seconds (default 0).
     pub offset: Option<f64>,
-}
-
-/// How the estimate is aligned to the reference before the errors are computed.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum AlignmentMethod {
-    /// No alignment (evo's default).
-    #[default]
-    None,
-    /// Rotation and translation: Umeyama on the positions (evo's `--align`).
-    Se3,
-    /// Scale, rotation and translation (evo's `--align --correct_scale`).
-    Sim3,
-    /// The Sim(3) Umeyama scale alone (evo's `--correct_scale`).
-    Scale,
-    /// The estimate's first pose onto the reference's first pose (evo's `--align_origin`).
-    Origin,
-}
-
-impl From<AlignmentMethod> for geometry::AlignmentMethod {
-    fn from(m: AlignmentMethod) -> Self {
-        match m {
-            AlignmentMethod::None => geometry::AlignmentMethod::None,
-            AlignmentMethod::Se3 => geometry::AlignmentMethod::Se3,
-            AlignmentMethod::Sim3 => geometry::AlignmentMethod::Sim3,
-            AlignmentMethod::Scale => geometry::AlignmentMethod::Scale,
-            AlignmentMethod::Origin => geometry::AlignmentMethod::Origin,
-        }
-    }
-}
-
-/// The unit of RPE's `delta`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum DeltaUnit {
-    /// Poses (an integer ≥ 1).
-    #[default]
-    Frames,
-    /// Path length along the (aligned) estimate.
-    Meters,
-    /// Rotation angle along the estimate, radians (in [0, π]).
-    Radians,
-    /// Rotation angle along the estimate, degrees (in [0, 180]).
-    Degrees,
-}
-
-impl From<DeltaUnit> for geometry::DeltaUnit {
-    fn from(u: DeltaUnit) -> Self {
-        match u {
-            DeltaUnit::Frames => geometry::DeltaUnit::Frames,
-            DeltaUnit::Meters => geometry::DeltaUnit::Meters,
-            DeltaUnit::Radians => geometry::DeltaUnit::Radians,
-            DeltaUnit::Degrees => geometry::DeltaUnit::Degrees,
-        }
-    }
 }
 
 /// An APE request: the absolute pose error of `estimate` against `reference`.
@@ -240,7 +171,7 @@ impl RpeRequest {
         let defaults = PairOptions::default();
         let pairs = PairOptions {
             delta: self.delta.unwrap_or(defaults.delta),
-            unit: self.delta_unit.into(),
+            unit: self.delta_unit,
             all_pairs: self.all_pairs,
             tolerance: self.tolerance.unwrap_or(defaults.tolerance),
         };
@@ -336,7 +267,7 @@ pub fn to_trajectory(
                 "a trajectory is either arrays or a file's text, not both",
             ));
         }
-        let parsed = detect_format(t.format.map(Into::into), t.filename.as_deref(), text)
+        let parsed = detect_format(t.format, t.filename.as_deref(), text)
             .and_then(|format| parse_trajectory(text, format));
         return parsed.map_err(|e| rebase(e.into(), at));
     }
@@ -411,7 +342,7 @@ pub fn options(
         offset: a.offset.unwrap_or(defaults.offset),
     };
     let alignment = AlignmentOptions {
-        method: c.alignment.into(),
+        method: c.alignment,
         align_poses: c.align_poses,
         orientation_weight: c.orientation_weight.unwrap_or(0.0),
     };

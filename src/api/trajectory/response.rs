@@ -3,48 +3,75 @@
 //! `evo_ape --plot` style figure of the first series.
 
 use crate::api::pipeline::Counted;
-use crate::api::wire::{Rotation, Vec3, components};
+use crate::api::wire::{Rotation, Vec3, components, serialize_entries};
 use crate::geometry::trajectory::{
     Alignment, AssociationSummary, ErrorRelation, ErrorSeries, Statistics,
 };
 use crate::render::series::{SeriesPlot, SeriesStatistics, error_series_svg};
-use serde::ser::SerializeMap;
+use serde::ser::SerializeStruct;
 use serde::{Serialize, Serializer};
-use utoipa::ToSchema;
+use utoipa::openapi::RefOr;
+use utoipa::openapi::schema::{KnownFormat, ObjectBuilder, Schema, SchemaFormat, Type};
+use utoipa::{PartialSchema, ToSchema};
 
 /// rmse, mean, median, std (population), min, max and sse of one error series (numpy's
-/// definitions, as evo's `get_all_statistics`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, ToSchema)]
-pub struct StatisticsOut {
-    /// √(sse / n).
-    pub rmse: f64,
-    /// Mean.
-    pub mean: f64,
-    /// Median (mean of the two middle values for an even count).
-    pub median: f64,
-    /// Population standard deviation.
-    pub std: f64,
-    /// Smallest value.
-    pub min: f64,
-    /// Largest value.
-    pub max: f64,
-    /// Sum of squares.
-    pub sse: f64,
-}
+/// definitions, as evo's `get_all_statistics`): the geometry's [`Statistics`], written and
+/// described field by field from [`STATISTICS_FIELDS`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StatisticsOut(pub Statistics);
+
+/// The fields of [`StatisticsOut`] in their order on the wire: name, description, value.
+type StatisticsField = (&'static str, &'static str, fn(&Statistics) -> f64);
+const STATISTICS_FIELDS: [StatisticsField; 7] = [
+    ("rmse", "√(sse / n).", |s| s.rmse),
+    ("mean", "Mean.", |s| s.mean),
+    (
+        "median",
+        "Median (mean of the two middle values for an even count).",
+        |s| s.median,
+    ),
+    ("std", "Population standard deviation.", |s| s.std),
+    ("min", "Smallest value.", |s| s.min),
+    ("max", "Largest value.", |s| s.max),
+    ("sse", "Sum of squares.", |s| s.sse),
+];
 
 impl From<Statistics> for StatisticsOut {
     fn from(s: Statistics) -> Self {
-        Self {
-            rmse: s.rmse,
-            mean: s.mean,
-            median: s.median,
-            std: s.std,
-            min: s.min,
-            max: s.max,
-            sse: s.sse,
-        }
+        Self(s)
     }
 }
+
+impl Serialize for StatisticsOut {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut out = s.serialize_struct("StatisticsOut", STATISTICS_FIELDS.len())?;
+        for (name, _, value) in STATISTICS_FIELDS {
+            out.serialize_field(name, &value(&self.0))?;
+        }
+        out.end()
+    }
+}
+
+impl PartialSchema for StatisticsOut {
+    fn schema() -> RefOr<Schema> {
+        let mut object = ObjectBuilder::new()
+            .schema_type(Type::Object)
+            .description(Some(
+                "rmse, mean, median, std (population), min, max and sse of one error series \
+             (numpy's\ndefinitions, as evo's `get_all_statistics`).",
+            ));
+        for (name, description, _) in STATISTICS_FIELDS {
+            let number = ObjectBuilder::new()
+                .schema_type(Type::Number)
+                .format(Some(SchemaFormat::KnownFormat(KnownFormat::Double)))
+                .description(Some(description));
+            object = object.property(name, number).required(name);
+        }
+        RefOr::T(Schema::Object(object.build()))
+    }
+}
+
+impl ToSchema for StatisticsOut {}
 
 /// The similarity applied to the estimate: positions p′ ↦ R (s p′) + t, orientations
 /// R′ ↦ R R′.
@@ -96,11 +123,7 @@ pub struct ByName<T>(pub Vec<(String, T)>);
 
 impl<T: Serialize> Serialize for ByName<T> {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut map = s.serialize_map(Some(self.0.len()))?;
-        for (name, value) in &self.0 {
-            map.serialize_entry(name, value)?;
-        }
-        map.end()
+        serialize_entries(s, self.0.iter().map(|(name, v)| (name.as_str(), v)))
     }
 }
 

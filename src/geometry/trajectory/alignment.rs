@@ -98,8 +98,17 @@ pub enum AlignmentMethod {
 }
 
 impl AlignmentMethod {
+    /// Every method, in the documentation's order.
+    pub const ALL: [Self; 5] = [
+        AlignmentMethod::None,
+        AlignmentMethod::Se3,
+        AlignmentMethod::Sim3,
+        AlignmentMethod::Scale,
+        AlignmentMethod::Origin,
+    ];
+
     /// The request spelling: `"none"`, `"se3"`, `"sim3"`, `"scale"`, `"origin"`.
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
             AlignmentMethod::None => "none",
             AlignmentMethod::Se3 => "se3",

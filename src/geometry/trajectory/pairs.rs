@@ -46,8 +46,16 @@ pub enum DeltaUnit {
 }
 
 impl DeltaUnit {
+    /// Every unit, in the documentation's order.
+    pub const ALL: [Self; 4] = [
+        DeltaUnit::Frames,
+        DeltaUnit::Meters,
+        DeltaUnit::Radians,
+        DeltaUnit::Degrees,
+    ];
+
     /// The request spelling: `"frames"`, `"meters"`, `"radians"`, `"degrees"`.
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
             DeltaUnit::Frames => "frames",
             DeltaUnit::Meters => "meters",

@@ -50,8 +50,15 @@ pub enum TrajectoryFormat {
 }
 
 impl TrajectoryFormat {
+    /// Every format, in the documentation's order.
+    pub const ALL: [Self; 3] = [
+        TrajectoryFormat::Tum,
+        TrajectoryFormat::Kitti,
+        TrajectoryFormat::Euroc,
+    ];
+
     /// `"tum"`, `"kitti"` or `"euroc"`.
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
             TrajectoryFormat::Tum => "tum",
             TrajectoryFormat::Kitti => "kitti",
