@@ -29,7 +29,7 @@ pub(super) struct Frame {
 
 impl Frame {
     /// The data ranges `(x_min, x_max)` and `(y_min, y_max)` over the plot area of `canvas`.
-    pub(super) fn new(
+    pub(super) fn over(
         (x_min, x_max): (f64, f64),
         (y_min, y_max): (f64, f64),
         Canvas([width, height], [left, right, top, bottom]): Canvas,

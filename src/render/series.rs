@@ -75,7 +75,7 @@ pub struct SeriesPlot<'a> {
 #[must_use]
 pub fn error_series_svg(plot: &SeriesPlot<'_>) -> String {
     let s = plot.statistics;
-    let frame = data_frame(plot);
+    let frame = Frame::new(plot);
     let mut out = String::with_capacity(24 * 1024);
     plot::write_head(
         &mut out,
@@ -135,22 +135,24 @@ pub fn error_series_svg(plot: &SeriesPlot<'_>) -> String {
     out
 }
 
-/// The frame of the values, the x range and the statistics' lines.
-fn data_frame(plot: &SeriesPlot<'_>) -> Frame {
-    let x = finite_span(plot.x.iter().copied());
-    let s = plot.statistics;
-    let (lo, hi) = finite_span(plot.values.iter().copied().chain([
-        s.rmse,
-        s.mean,
-        s.median,
-        s.mean + s.std,
-        s.mean - s.std,
-    ]));
-    // Errors are non-negative: start the axis at 0 as evo's plot does, unless the values
-    // go below it (a signed quantity).
-    let y_min = lo.min(0.0);
-    let y_max = hi + HEADROOM * (hi - y_min);
-    Frame::new(x, (y_min, y_max), CANVAS)
+impl Frame {
+    /// The frame of the values, the x range and the statistics' lines.
+    fn new(plot: &SeriesPlot<'_>) -> Self {
+        let x = finite_span(plot.x.iter().copied());
+        let s = plot.statistics;
+        let (lo, hi) = finite_span(plot.values.iter().copied().chain([
+            s.rmse,
+            s.mean,
+            s.median,
+            s.mean + s.std,
+            s.mean - s.std,
+        ]));
+        // Errors are non-negative: start the axis at 0 as evo's plot does, unless the values
+        // go below it (a signed quantity).
+        let y_min = lo.min(0.0);
+        let y_max = hi + HEADROOM * (hi - y_min);
+        Frame::over(x, (y_min, y_max), CANVAS)
+    }
 }
 
 /// The smallest and largest finite value, widened to a unit range when they are equal or

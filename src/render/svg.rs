@@ -68,7 +68,7 @@ pub fn iso_error_svg(
     degrees: bool,
 ) -> String {
     let units = Units { degrees };
-    let frame = Frame::new(span(&grid.deviation), span(&grid.difference), CANVAS);
+    let frame = Frame::over(span(&grid.deviation), span(&grid.difference), CANVAS);
     let mut levels: Vec<f64> = lines.iter().map(|l| l.level).collect();
     levels.sort_by(f64::total_cmp);
     levels.dedup();
