@@ -400,7 +400,11 @@ macro_rules! for_quaternion_metric {
         match $metric {
             Metric::Euler => $out.fill(f64::NAN),
             $(Metric::$variant => {
-                let $m = Metric::$variant;
+                // A constant, not a local: the metric's `match` in `from_chords` is then folded
+                // at compile time and each loop vectorises (a local captured by the closure was
+                // not always folded: 3× slower Φ3/Φ6 kernels).
+                #[allow(non_upper_case_globals)]
+                const $m: Metric = Metric::$variant;
                 $body
             })*
         }
