@@ -194,13 +194,14 @@ impl RpeRequest {
 const BYTES_PER_VALUE: usize = 8 + 26;
 
 /// An upper bound on the poses of a trajectory input, without parsing it: the positions, or the
-/// lines of the text.
+/// lines of the text (the reservation precedes the parse, so the lines are counted, with
+/// memchr: a byte-by-byte count was a tenth of a fr2/desk APE request).
 fn pose_bound(t: Option<&TrajectoryInput>) -> usize {
     t.map_or(0, |t| {
         t.positions.as_ref().map_or(0, Vec::len).max(
             t.text
                 .as_ref()
-                .map_or(0, |s| s.bytes().filter(|&b| b == b'\n').count() + 1),
+                .map_or(0, |s| memchr::memchr_iter(b'\n', s.as_bytes()).count() + 1),
         )
     })
 }
