@@ -30,55 +30,17 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import e2e  # noqa: E402  (proc_status, cpu_seconds, parse_floor)
+import e2e  # noqa: E402  (cpu_seconds, parse_floor)
 import kernels  # noqa: E402
-
-LOG = None
-BOUNDARY = "rotsvc-bench-7c0ffee"
-
-
-def emit(**fields):
-    line = json.dumps(fields)
-    print(line, flush=True)
-    if LOG:
-        LOG.write(line + "\n")
-        LOG.flush()
+import common  # noqa: E402
+from common import emit, multipart, npy  # noqa: E402
 
 
-def npy(a):
-    buf = io.BytesIO()
-    np.save(buf, np.ascontiguousarray(a, dtype="<f8"))
-    return buf.getvalue()
-
-
-def multipart(parts):
-    """`parts`: [(name, content_type, bytes)] → (content type, body), framed as curl -F does."""
-    chunks = []
-    for name, ctype, data in parts:
-        chunks.append(
-            f'--{BOUNDARY}\r\nContent-Disposition: form-data; name="{name}"; filename="{name}.npy"\r\n'
-            f"Content-Type: {ctype}\r\n\r\n".encode()
-        )
-        chunks.append(data)
-        chunks.append(b"\r\n")
-    chunks.append(f"--{BOUNDARY}--\r\n".encode())
-    return f"multipart/form-data; boundary={BOUNDARY}", b"".join(chunks)
-
-
-def post(port, path, body, content_type, accept=None, timeout=600):
-    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=timeout)
-    conn.connect()
-    headers = {"Content-Type": content_type}
-    if accept:
-        headers["Accept"] = accept
-    t0 = time.perf_counter()
-    conn.request("POST", path, body=body, headers=headers)
-    resp = conn.getresponse()
-    data = resp.read()
-    seconds = time.perf_counter() - t0
-    conn.close()
-    if resp.status != 200:
-        raise RuntimeError(f"{path}: HTTP {resp.status}: {data[:500]!r}")
+def post(port, path, body, content_type, accept=None):
+    """One request that must answer 200: (response bytes, seconds)."""
+    status, data, seconds = common.post(port, path, body, content_type, accept)
+    if status != 200:
+        raise RuntimeError(f"{path}: HTTP {status}: {data[:500]!r}")
     return data, seconds
 
 
@@ -110,7 +72,7 @@ PID = None
 
 
 def main():
-    global LOG, PID
+    global PID
     ap = argparse.ArgumentParser()
     ap.add_argument("--server-bin", required=True)
     ap.add_argument("--parse-floor", required=True)
@@ -120,7 +82,7 @@ def main():
     ap.add_argument("--fit-problems", type=int, default=100_000)
     ap.add_argument("--essentials", type=int, default=100_000)
     args = ap.parse_args()
-    LOG = open(os.path.join(args.out, "binary.jsonl"), "w")
+    common.open_log(os.path.join(args.out, "binary.jsonl"))
     port = free_port()
     server = subprocess.Popen(
         [args.server_bin],
@@ -150,13 +112,13 @@ def run(args, port):
 
     # 1. geodesic, NPY parts + NPZ answer; first request on the fresh server for peak RSS.
     ctype, body = multipart([
-        ("a.quaternions", "application/octet-stream", npy(qa)),
-        ("b.quaternions", "application/octet-stream", npy(qb)),
-        ("request", "application/json", b'{"metrics": ["geodesic"]}'),
+        ("a.quaternions", npy(qa)),
+        ("b.quaternions", npy(qb)),
+        ("request", b'{"metrics": ["geodesic"]}'),
     ])
-    before = e2e.proc_status(PID)
+    before = common.proc_status(PID)
     data, first_s = post(port, "/v1/distances", body, ctype, "application/x-npz")
-    after = e2e.proc_status(PID)
+    after = common.proc_status(PID)
     emit(name="rss_npy_geodesic_1e6", body_bytes=len(body), hwm_before=before["VmHWM"],
          hwm_after=after["VmHWM"], first_request_s=first_s)
     json_path = os.path.join(args.out, "body_binary_geodesic.json")
@@ -180,8 +142,8 @@ def run(args, port):
     m, k = args.fit_problems, 10
     src, tgt = kernels.rigid_problems(rng, m, k)
     ctype, body = multipart([
-        ("problems.source", "application/octet-stream", npy(src)),
-        ("problems.target", "application/octet-stream", npy(tgt)),
+        ("problems.source", npy(src)),
+        ("problems.target", npy(tgt)),
     ])
     json_body = json.dumps(
         {"problems": [{"source": s, "target": t} for s, t in zip(src.tolist(), tgt.tolist())]}
@@ -197,7 +159,7 @@ def run(args, port):
     # 3. essential matrices 1e5: a (P, 3, 3) part against the JSON list.
     e = args.essentials
     g = kernels.essentials(rng, e)
-    ctype, body = multipart([("matrices", "application/octet-stream", npy(g))])
+    ctype, body = multipart([("matrices", npy(g))])
     json_body = json.dumps({"matrices": g.tolist()}).encode()
     npy_s, npy_data, npy_cpu, _ = best(port, "/v1/essential/decompose", body, ctype, reps, "application/x-npz")
     json_s, _, json_cpu, _ = best(port, "/v1/essential/decompose", json_body, "application/json", reps)

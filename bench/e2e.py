@@ -19,7 +19,6 @@ Prints JSON lines to stdout and to OUT/e2e.jsonl or OUT/small.jsonl.
 """
 
 import argparse
-import http.client
 import json
 import os
 import socket
@@ -32,45 +31,12 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import kernels  # noqa: E402  (numpy/scipy counterparts)
+from common import emit, open_log, post, proc_status  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-LOG = None
-
-
-def emit(**fields):
-    line = json.dumps(fields)
-    print(line, flush=True)
-    if LOG:
-        LOG.write(line + "\n")
-        LOG.flush()
-
-
-def post(port, path, body, timeout=600):
-    """One request on a fresh connection: (status, response bytes, seconds first byte → last byte)."""
-    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=timeout)
-    conn.connect()
-    t0 = time.perf_counter()
-    conn.request("POST", path, body=body, headers={"Content-Type": "application/json"})
-    resp = conn.getresponse()
-    data = resp.read()
-    seconds = time.perf_counter() - t0
-    conn.close()
-    return resp.status, data, seconds
-
-
 def status_of(port, path, body):
     status, data, _ = post(port, path, body, timeout=30)
     return status, data
-
-
-def proc_status(pid):
-    out = {}
-    with open(f"/proc/{pid}/status") as f:
-        for line in f:
-            k, _, v = line.partition(":")
-            if k in ("VmHWM", "VmRSS"):
-                out[k] = int(v.split()[0]) * 1024  # kB → bytes
-    return out
 
 
 def cpu_seconds(pid):
@@ -390,7 +356,6 @@ def small(args):
 
 
 def main():
-    global LOG
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     lg = sub.add_parser("large")
@@ -413,7 +378,7 @@ def main():
     sm.add_argument("--conns", type=int, nargs="+", default=[1, 16, 64])
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
-    LOG = open(os.path.join(args.out, "e2e.jsonl" if args.cmd == "large" else "small.jsonl"), "w")
+    open_log(os.path.join(args.out, "e2e.jsonl" if args.cmd == "large" else "small.jsonl"))
     {"large": large, "small": small}[args.cmd](args)
 
 

@@ -23,7 +23,6 @@ endpoint (404) gives rows with "skipped". Only the standard library talks HTTP (
 """
 
 import argparse
-import http.client
 import json
 import os
 import sys
@@ -34,31 +33,14 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import means_scipy  # noqa: E402  (the scipy side and the data)
+import common  # noqa: E402
+from common import emit, open_log  # noqa: E402
 
 PATH = "/v1/rotations/mean"
-LOG = None
-
-
-def emit(**fields):
-    line = json.dumps(fields)
-    print(line, flush=True)
-    if LOG:
-        LOG.write(line + "\n")
-        LOG.flush()
-
-
 def post(url, body, timeout=600):
-    """One request on a fresh connection: (status, response bytes, seconds first byte → last byte)."""
+    """One request to the mean endpoint of the server at `url`: (status, bytes, seconds)."""
     u = urllib.parse.urlsplit(url)
-    conn = http.client.HTTPConnection(u.hostname, u.port or 80, timeout=timeout)
-    conn.connect()
-    t0 = time.perf_counter()
-    conn.request("POST", u.path.rstrip("/") + PATH, body=body, headers={"Content-Type": "application/json"})
-    resp = conn.getresponse()
-    data = resp.read()
-    seconds = time.perf_counter() - t0
-    conn.close()
-    return resp.status, data, seconds
+    return common.post(u.port or 80, u.path.rstrip("/") + PATH, body, timeout=timeout, host=u.hostname)
 
 
 def time_request(url, body, reps):
@@ -118,7 +100,6 @@ def loop(url, sets, size, reps):
 
 
 def main():
-    global LOG
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--url", required=True, help="the running server, e.g. http://127.0.0.1:8080")
     ap.add_argument("--n", type=int, default=means_scipy.LARGE_N)
@@ -128,7 +109,7 @@ def main():
     ap.add_argument("--out", help="also write the rows to this file")
     args = ap.parse_args()
     if args.out:
-        LOG = open(args.out, "w")
+        open_log(args.out)
     status, data, _ = post(args.url, json.dumps({"rotations": {"quaternions": [[1, 0, 0, 0]]}}).encode(), 30)
     if status != 200:
         why = "endpoint missing" if status == 404 else f"probe answered HTTP {status}: {data[:300]!r}"

@@ -11,7 +11,6 @@ OUT/memory.jsonl); the README's "Memory budget" quotes them.
 
 import argparse
 import http.client
-import io
 import json
 import os
 import socket
@@ -23,39 +22,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import kernels  # noqa: E402
-
-BOUNDARY = "rotsvc-memory-7c0ffee"
-
-
-def npy(a):
-    buf = io.BytesIO()
-    np.save(buf, np.ascontiguousarray(a, dtype="<f8"))
-    return buf.getvalue()
-
-
-def multipart(parts):
-    chunks = []
-    for name, data in parts:
-        ctype = "application/json" if name == "request" else "application/octet-stream"
-        chunks.append(
-            f'--{BOUNDARY}\r\nContent-Disposition: form-data; name="{name}"; filename="{name}"\r\n'
-            f"Content-Type: {ctype}\r\n\r\n".encode()
-        )
-        chunks.append(data)
-        chunks.append(b"\r\n")
-    chunks.append(f"--{BOUNDARY}--\r\n".encode())
-    return f"multipart/form-data; boundary={BOUNDARY}", b"".join(chunks)
-
-
-def status(pid):
-    out = {}
-    with open(f"/proc/{pid}/status") as f:
-        for line in f:
-            k, _, v = line.partition(":")
-            if k in ("VmHWM", "VmRSS"):
-                out[k] = int(v.split()[0]) * 1024
-    return out
-
+from common import multipart, npy, proc_status as status  # noqa: E402
 
 def measure(server_bin, path, content_type, body, accept=None):
     s = socket.socket()

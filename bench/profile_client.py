@@ -18,7 +18,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import kernels  # noqa: E402
-from binary_e2e import multipart, npy  # noqa: E402
+from common import multipart, npy  # noqa: E402
 
 TUM = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data", "tum")
 
@@ -27,14 +27,14 @@ def request(what):
     rng = np.random.default_rng(20090103)
     if what == "geodesic":
         qa, qb = kernels.random_quats(rng, 1_000_000), kernels.random_quats(rng, 1_000_000)
-        ctype, body = multipart([("a.quaternions", "application/octet-stream", npy(qa)),
-                                 ("b.quaternions", "application/octet-stream", npy(qb)),
-                                 ("request", "application/json", b'{"metrics": ["geodesic"]}')])
+        ctype, body = multipart([("a.quaternions", npy(qa)),
+                                 ("b.quaternions", npy(qb)),
+                                 ("request", b'{"metrics": ["geodesic"]}')])
         return "/v1/distances", ctype, body, "application/x-npz"
     if what == "fit":
         src, tgt = kernels.rigid_problems(rng, 100_000, 10)
-        ctype, body = multipart([("problems.source", "application/octet-stream", npy(src)),
-                                 ("problems.target", "application/octet-stream", npy(tgt))])
+        ctype, body = multipart([("problems.source", npy(src)),
+                                 ("problems.target", npy(tgt))])
         return "/v1/fit", ctype, body, "application/x-npz"
     text = lambda name: open(os.path.join(TUM, name)).read()  # noqa: E731
     body = json.dumps({"reference": {"format": "tum", "text": text("fr2_desk_groundtruth.txt")},

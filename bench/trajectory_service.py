@@ -21,7 +21,6 @@ Only the standard library talks HTTP (http.client); numpy makes the synthetic pa
 """
 
 import argparse
-import http.client
 import json
 import os
 import sys
@@ -32,28 +31,7 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-LOG = None
-
-
-def emit(**fields):
-    line = json.dumps(fields)
-    print(line, flush=True)
-    if LOG:
-        LOG.write(line + "\n")
-        LOG.flush()
-
-
-def post(port, path, body, timeout=1200):
-    """One request on a fresh connection: (status, response bytes, seconds first byte → last byte)."""
-    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=timeout)
-    conn.connect()
-    t0 = time.perf_counter()
-    conn.request("POST", path, body=body, headers={"Content-Type": "application/json"})
-    resp = conn.getresponse()
-    data = resp.read()
-    seconds = time.perf_counter() - t0
-    conn.close()
-    return resp.status, data, seconds
+from common import emit, open_log, post  # noqa: E402
 
 
 def best_of(port, path, body, reps):
@@ -165,7 +143,6 @@ def synthetic(port, n, evo_too):
 
 
 def main():
-    global LOG
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--port", type=int, required=True)
     ap.add_argument("--out", default=None)
@@ -176,7 +153,7 @@ def main():
     args = ap.parse_args()
     if args.out:
         os.makedirs(args.out, exist_ok=True)
-        LOG = open(os.path.join(args.out, "trajectory.jsonl"), "w")
+        open_log(os.path.join(args.out, "trajectory.jsonl"))
     status, _, _ = post(args.port, "/v1/trajectories/ape", b"{}")
     if status == 404:
         emit(name="trajectories", skipped="endpoint missing")
