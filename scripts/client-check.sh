@@ -19,23 +19,9 @@ if [[ ! -x "$venv/bin/openapi-python-client" ]]; then
         "openapi-python-client==0.29.1" "jsonschema>=4.18"
 fi
 
-bin=$(release_binary)
-port=$(free_port)
-workdir=$(mktemp -d)
-server_pid=""
-# shellcheck disable=SC2317  # run by the trap below
-cleanup() {
-    stop_pid "$server_pid"
-    rm -rf "$workdir"
-}
-trap cleanup EXIT INT TERM
-
 # A fresh API key for this run: the client authenticates with the bearer scheme of the spec.
 key=$(python3 -c 'import secrets; print(secrets.token_hex(16))')
-ROTSVC_API_KEYS=$key ROTSVC_BIND=127.0.0.1:$port ROTSVC_LOG=warn "$bin" >"$workdir/server.log" 2>&1 &
-server_pid=$!
-base="http://127.0.0.1:$port"
-wait_http "$base/readyz" 30 "$server_pid" || { cat "$workdir/server.log" >&2; exit 1; }
+start_server /readyz ROTSVC_API_KEYS="$key"
 log "server pid $server_pid on $base"
 
 curl -fsS "$base/openapi.json" -o "$workdir/openapi.json"

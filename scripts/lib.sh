@@ -1,6 +1,7 @@
 # shellcheck shell=bash
 # Helpers sourced by the scripts in this folder: the repository root, the release binary, free
-# loopback ports, waiting for HTTP, and stopping what a script started (by PID, never by name).
+# loopback ports, waiting for HTTP, starting the service for a script, and stopping what a script
+# started (by PID, never by name).
 
 ROTSVC_REPO=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 export ROTSVC_REPO
@@ -59,4 +60,29 @@ stop_pid() {
     log "process $pid still alive after ${seconds}s: SIGKILL"
     kill -KILL "$pid" 2>/dev/null || true
     wait "$pid" 2>/dev/null || true
+}
+
+# start_server READY_PATH [NAME=value ...]: starts the release binary on a free 127.0.0.1 port
+# with the given environment (ROTSVC_LOG=warn unless given), its output in $workdir/server.log,
+# and waits until READY_PATH answers 200. Sets bin, port, base, workdir and server_pid; on exit
+# the server is stopped and $workdir removed.
+start_server() {
+    local ready=$1
+    shift
+    bin=$(release_binary)
+    port=$(free_port)
+    base="http://127.0.0.1:$port"
+    workdir=$(mktemp -d)
+    server_pid=""
+    trap stop_server EXIT INT TERM
+    env ROTSVC_LOG=warn "$@" ROTSVC_BIND="127.0.0.1:$port" "$bin" >"$workdir/server.log" 2>&1 &
+    server_pid=$!
+    wait_http "$base$ready" 30 "$server_pid" || { cat "$workdir/server.log" >&2; exit 1; }
+}
+
+# The exit trap of start_server.
+# shellcheck disable=SC2317  # run by the trap
+stop_server() {
+    stop_pid "$server_pid"
+    rm -rf "$workdir"
 }

@@ -21,25 +21,12 @@ if [[ ! -x "$venv/bin/schemathesis" ]]; then
     "$venv/bin/pip" install --quiet --disable-pip-version-check "schemathesis==$st_version"
 fi
 
-bin=$(release_binary)
-port=$(free_port)
-workdir=$(mktemp -d)
-report_dir=${ST_REPORT_DIR:-$workdir/report}
-mkdir -p "$report_dir"
-server_pid=""
-# shellcheck disable=SC2317  # run by the trap below
-cleanup() {
-    stop_pid "$server_pid"
-    rm -rf "$workdir"
-}
-trap cleanup EXIT INT TERM
-
 # With an API key, as the spec's bearer scheme says: schemathesis sends it, and checks that /v1
 # refuses requests without it (401) while the public operations answer.
 api_key=$(python3 -c 'import secrets; print(secrets.token_hex(16))')
-ROTSVC_API_KEYS=$api_key ROTSVC_BIND=127.0.0.1:$port ROTSVC_LOG=warn "$bin" >"$workdir/server.log" 2>&1 &
-server_pid=$!
-wait_http "http://127.0.0.1:$port/openapi.json" 30 "$server_pid" || { cat "$workdir/server.log" >&2; exit 1; }
+start_server /openapi.json ROTSVC_API_KEYS="$api_key"
+report_dir=${ST_REPORT_DIR:-$workdir/report}
+mkdir -p "$report_dir"
 log "server pid $server_pid on 127.0.0.1:$port; schemathesis $("$venv/bin/schemathesis" --version | awk '{print $NF}')"
 
 read -r -a extra_args <<<"${ST_EXTRA_ARGS:-}"

@@ -16,25 +16,11 @@ seconds=${SOAK_SECONDS:-60}
 threads=${SOAK_THREADS:-4}
 body_limit=${SOAK_BODY_LIMIT:-1048576}
 
-bin=$(release_binary)
-port=$(free_port)
-workdir=$(mktemp -d)
-server_pid=""
-# shellcheck disable=SC2317  # run by the trap below
-cleanup() {
-    stop_pid "$server_pid"
-    rm -rf "$workdir"
-}
-trap cleanup EXIT INT TERM
-
-ROTSVC_BIND=127.0.0.1:$port ROTSVC_BODY_LIMIT=$body_limit ROTSVC_LOG=warn \
-    "$bin" >"$workdir/server.log" 2>&1 &
-server_pid=$!
-wait_http "http://127.0.0.1:$port/healthz" 30 "$server_pid" || { cat "$workdir/server.log" >&2; exit 1; }
-log "server pid $server_pid on 127.0.0.1:$port, body limit $body_limit; soak ${seconds}s x $threads threads"
+start_server /healthz ROTSVC_BODY_LIMIT="$body_limit"
+log "server pid $server_pid on $base, body limit $body_limit; soak ${seconds}s x $threads threads"
 
 status=0
-python3 "$ROTSVC_REPO/scripts/soak.py" --base "http://127.0.0.1:$port" --pid "$server_pid" \
+python3 "$ROTSVC_REPO/scripts/soak.py" --base "$base" --pid "$server_pid" \
     --seconds "$seconds" --threads "$threads" --body-limit "$body_limit" \
     ${SOAK_JSON:+--json-out "$SOAK_JSON"} || status=$?
 
