@@ -111,6 +111,16 @@ class Table:
         return "\n".join(lines)
 
 
+def rss_row(t, what, rss, target):
+    """The server's peak RSS (VmHWM after the first large request on a fresh server) per body
+    byte, against `target` (times the body)."""
+    if not rss:
+        return
+    r = rss["hwm_after"] / rss["body_bytes"]
+    t.add(what, f"VmHWM {fmt_bytes(rss['hwm_after'])} (idle {fmt_bytes(rss['hwm_before'])})",
+          f"body {fmt_bytes(rss['body_bytes'])}", f"{r:.2f}×", f"≤ {target}×", r <= target)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", required=True)
@@ -177,12 +187,7 @@ def main():
                     g["scipy_s"])
     else:
         t.skip("e2e geodesic 1e6 pairs", "no result (see bench/out/e2e.jsonl)")
-    rss = e.get("rss_geodesic_1e6")
-    if rss:
-        r = rss["hwm_after"] / rss["body_bytes"]
-        t.add("peak RSS / body size, 1e6-pair geodesic, fresh server",
-              f"VmHWM {fmt_bytes(rss['hwm_after'])} (idle {fmt_bytes(rss['hwm_before'])})",
-              f"body {fmt_bytes(rss['body_bytes'])}", f"{r:.2f}×", "≤ 3×", r <= 3)
+    rss_row(t, "peak RSS / body size, 1e6-pair geodesic, fresh server", e.get("rss_geodesic_1e6"), 3)
     a = e.get("e2e_all_1e6")
     if a:
         t.ratio_row("e2e all metrics 1e6 pairs (euler ZYX): total / parse floor", "total", a["seconds"],
@@ -218,12 +223,7 @@ def main():
                     g["seconds"], "JSON parse floor", g["parse_floor_s"], 0.15, faster=False)
         t.ratio_row("NPY parts + NPZ answer, geodesic 1e6 pairs: total / accurate numpy on the client",
                     "total", g["seconds"], "numpy 1 thread", g["numpy_s"], 0.5, faster=False)
-    rss = b.get("rss_npy_geodesic_1e6")
-    if rss:
-        r = rss["hwm_after"] / rss["body_bytes"]
-        t.add("peak RSS / body size, 1e6-pair geodesic as NPY, fresh server",
-              f"VmHWM {fmt_bytes(rss['hwm_after'])} (idle {fmt_bytes(rss['hwm_before'])})",
-              f"body {fmt_bytes(rss['body_bytes'])}", f"{r:.2f}×", "≤ 2×", r <= 2)
+    rss_row(t, "peak RSS / body size, 1e6-pair geodesic as NPY, fresh server", b.get("rss_npy_geodesic_1e6"), 2)
     f = b.get("npy_fit_1e5x10")
     if f:
         t.ratio_row("fit batch 1e5 × 10 points: NPY (P, N, 3) vs its JSON form, end to end", "NPY",
