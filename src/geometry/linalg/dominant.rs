@@ -1,0 +1,358 @@
+//! The dominant eigenpair of a symmetric positive semi-definite 4×4 matrix by repeated
+//! squaring, with a certificate that the largest eigenvalue is simple — the fast path of the
+//! chordal rotation mean, where a full Jacobi decomposition ([`super::symmetric_eigen`]) costs
+//! four times as much and is needed only when the top of the spectrum is (nearly) tied.
+//!
+//! ```text
+//! P₀ = A / tr A,   P_{k+1} = P_k² / tr(P_k²)          (eigenvalues μᵢ = λᵢ^(2^k) / Σ λⱼ^(2^k))
+//! tr(P_k²) = Σ μᵢ² = 1 − Σ_{i≠j} μᵢμⱼ,  so 1 − tr(P_k²) ≈ 2 μ₂/μ₁ once μ₁ ≈ 1
+//! ```
+//!
+//! The iteration stops [`EXTRA_SQUARINGS`] squarings after 1 − tr(P_k²) ≤ [`RANK_ONE_TOL`]
+//! (μ₂/μ₁ ≲ 5e-5, then ≲ 2.5e-9, 6e-18, 4e-35): P is then e₁e₁ᵀ to round-off, and its column
+//! with the largest diagonal entry (e₁ⱼ² ≥ ¼) is e₁ to a few ε. λ₁ is the Rayleigh quotient
+//! e₁ᵀAe₁.
+//!
+//! **Certificate.** Stopping after at most [`MAX_SQUARINGS`] = 24 squarings means
+//! (λ₂/λ₁)^(2^24) ≲ 1e-4, i.e. (λ₁ − λ₂)/λ₁ ≳ 5.5e-7. A tie cannot pass for a gap through
+//! rounding: each squaring rounds P to ≈ 4ε relative, and an ε-level difference between tied
+//! eigenvalues grows to (1 + ε)^(2^24) ≈ 1 + 4e-9 in 24 squarings, far from 1e4. So `Some`
+//! certifies a simple λ₁ with a relative gap far above the tie tolerance of the chordal mean
+//! (1e-10); `None` (no convergence, or a matrix that is not finite with a positive trace)
+//! sends the caller to the Jacobi decomposition.
+//!
+//! **Accuracy.** The rounding of squaring k perturbs e₁ by ≈ 4ε over the relative gap of
+//! P_k², which doubles (at least) with every squaring: in all ≈ 8ε/gap_rel, the same order as
+//! the ε‖A‖/gap of Jacobi or LAPACK's `syevd`. For graded matrices such as the chordal mean's
+//! A = W e₀e₀ᵀ + O(s·W) + O(s²·W) (a cluster of spread s in the frame of one of its rotations)
+//! the small components of e₁ (≈ s) come out relatively accurate, as every product keeps the
+//! grading.
+
+// Indexing here is over fixed-size 4-vectors and 4×4 matrices with loop counters bounded by
+// their size, never with request data: the crate-wide `indexing_slicing` lint is relaxed for
+// this module, as in `eigen` and `mean`.
+#![allow(clippy::indexing_slicing)]
+
+use super::scaling::{floor_log2, power_of_two};
+
+/// Stop [`EXTRA_SQUARINGS`] squarings after 1 − tr(P²) ≤ this (μ₂/μ₁ ≲ 5e-5): measurable
+/// far above round-off (≈ 1e-16), and small enough that two more squarings leave μ₂/μ₁ ≲ 6e-18.
+const RANK_ONE_TOL: f64 = 1e-4;
+
+/// Squarings after the rank-one test passes (μ₂/μ₁: 5e-5 → 2.5e-9 → 6e-18 → 4e-35; the
+/// first of the three is the squaring that measured it).
+const EXTRA_SQUARINGS: usize = 2;
+
+/// Squarings at most: (λ₂/λ₁)^(2^24) ≤ 1e-4 needs a relative gap ≥ 5.5e-7 (see the module
+/// documentation); a smaller gap is left to Jacobi.
+const MAX_SQUARINGS: usize = 24;
+
+/// P² for a symmetric P given by its rows: row i of P² is Σₖ pᵢₖ·(row k), summed as a tree,
+/// in four-wide operations on rows that the compiler keeps in vector registers. The squarings
+/// form a chain, so its latency is what counts: no division on it.
+#[inline(always)]
+fn square(p: &[[f64; 4]; 4]) -> [[f64; 4]; 4] {
+    // Plain loops, not `array::from_fn`: its closure is not always inlined into the
+    // `target_feature` clone, and the squarings then run as scalar calls.
+    let mut q = [[0.0_f64; 4]; 4];
+    for (qi, pi) in q.iter_mut().zip(p) {
+        for (j, x) in qi.iter_mut().enumerate() {
+            *x = (pi[0] * p[0][j] + pi[1] * p[1][j]) + (pi[2] * p[2][j] + pi[3] * p[3][j]);
+        }
+    }
+    q
+}
+
+/// The trace of a 4×4 matrix.
+#[inline(always)]
+fn trace(p: &[[f64; 4]; 4]) -> f64 {
+    (p[0][0] + p[1][1]) + (p[2][2] + p[3][3])
+}
+
+/// A symmetric 4×4 matrix by rows.
+type Rows = [[f64; 4]; 4];
+
+/// The squarings from `p` (trace in [1, 2)) with the stopping rule of the module
+/// documentation: the last P when it converged, `None` after [`MAX_SQUARINGS`].
+#[inline(always)]
+fn squarings(mut p: Rows, square: impl Fn(&Rows) -> Rows) -> Option<Rows> {
+    let mut tp = trace(&p);
+    let mut extra = None;
+    for _ in 0..MAX_SQUARINGS {
+        let q = square(&p);
+        let tq = trace(&q);
+        // tr(P²)/tr(P)² = Σ μᵢ² for the trace-normalised eigenvalues μ of P (off the chain of
+        // squarings, as is the exact power-of-two scaling of the next P to a trace in [1, 2)).
+        let ratio = tq / (tp * tp);
+        let scale = power_of_two(-floor_log2(tq));
+        for (pi, qi) in p.iter_mut().zip(&q) {
+            for (x, y) in pi.iter_mut().zip(qi) {
+                *x = y * scale;
+            }
+        }
+        tp = tq * scale;
+        match extra {
+            Some(0) => return Some(p),
+            Some(n) => extra = Some(n - 1),
+            None if 1.0 - ratio <= RANK_ONE_TOL => extra = Some(EXTRA_SQUARINGS - 1),
+            None => {}
+        }
+    }
+    None
+}
+
+/// The squarings on AVX2 registers: [`square`]'s operations in its order (bit-identical).
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{Rows, squarings};
+    use std::arch::x86_64::{
+        __m256d, _mm256_add_pd, _mm256_mul_pd, _mm256_permute4x64_pd, _mm256_setr_pd,
+        _mm256_storeu_pd,
+    };
+
+    /// Row i of P² = (pᵢ₀·p₀ + pᵢ₁·p₁) + (pᵢ₂·p₂ + pᵢ₃·p₃).
+    #[target_feature(enable = "avx2")]
+    fn row(pi: __m256d, p: &[__m256d; 4]) -> __m256d {
+        let b0 = _mm256_permute4x64_pd::<0x00>(pi);
+        let b1 = _mm256_permute4x64_pd::<0x55>(pi);
+        let b2 = _mm256_permute4x64_pd::<0xAA>(pi);
+        let b3 = _mm256_permute4x64_pd::<0xFF>(pi);
+        _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(b0, p[0]), _mm256_mul_pd(b1, p[1])),
+            _mm256_add_pd(_mm256_mul_pd(b2, p[2]), _mm256_mul_pd(b3, p[3])),
+        )
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn square(p: &Rows) -> Rows {
+        let load = |r: &[f64; 4]| (r[0], r[1], r[2], r[3]);
+        let regs: [__m256d; 4] = [
+            {
+                let (a, b, c, d) = load(&p[0]);
+                _mm256_setr_pd(a, b, c, d)
+            },
+            {
+                let (a, b, c, d) = load(&p[1]);
+                _mm256_setr_pd(a, b, c, d)
+            },
+            {
+                let (a, b, c, d) = load(&p[2]);
+                _mm256_setr_pd(a, b, c, d)
+            },
+            {
+                let (a, b, c, d) = load(&p[3]);
+                _mm256_setr_pd(a, b, c, d)
+            },
+        ];
+        let mut q = [[0.0_f64; 4]; 4];
+        for (qi, pi) in q.iter_mut().zip(regs) {
+            // SAFETY: `qi` is four writable, contiguous f64 (an array); storeu has no alignment
+            // requirement.
+            unsafe { _mm256_storeu_pd(qi.as_mut_ptr(), row(pi, &regs)) };
+        }
+        q
+    }
+
+    /// [`super::squarings`] with the AVX2 squaring.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn squarings_avx2(p: Rows) -> Option<Rows> {
+        // The closure inherits this function's target features.
+        squarings(p, |m| square(m))
+    }
+}
+
+/// The largest eigenvalue λ₁ of the symmetric positive semi-definite `a` and a unit
+/// eigenvector, when λ₁ is certified simple (relative gap ≳ 5.5e-7, see the module
+/// documentation); `None` otherwise (and for a matrix with a non-finite entry or a trace that
+/// is not positive), which leaves the decomposition to [`super::symmetric_eigen`]. The
+/// eigenvector's sign is that of a row of P; callers canonicalise.
+pub fn dominant_eigen_psd4(a: &[[f64; 4]; 4]) -> Option<(f64, [f64; 4])> {
+    let t = trace(a);
+    if !(t.is_finite() && t > 0.0 && a.iter().flatten().all(|x| x.is_finite())) {
+        return None;
+    }
+    // The mean of the two triangles, so that a slightly asymmetric `a` is read as its
+    // symmetric part (P stays exactly symmetric: each squaring computes pᵢⱼ and pⱼᵢ alike),
+    // scaled to a trace in [1, 2).
+    let scale = power_of_two(-floor_log2(t));
+    let mut p = [[0.0_f64; 4]; 4];
+    for (i, row) in p.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = 0.5 * (a[i][j] + a[j][i]) * scale;
+        }
+    }
+    let p = squarings_dispatch(p)?;
+    // The row (= column) with the largest diagonal entry: e₁ⱼ² ≥ ¼ there.
+    let j = (1..4).fold(0, |best, i| if p[i][i] > p[best][best] { i } else { best });
+    let row = p[j];
+    let norm = row.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if norm == 0.0 || !norm.is_finite() {
+        return None;
+    }
+    let v = row.map(|x| x / norm);
+    let mut lambda = 0.0;
+    for (row, vi) in a.iter().zip(v) {
+        lambda += (row[0] * v[0] + row[1] * v[1] + row[2] * v[2] + row[3] * v[3]) * vi;
+    }
+    Some((lambda, v))
+}
+
+/// [`squarings`] on AVX2 where the CPU has it (the same result bit for bit).
+fn squarings_dispatch(p: Rows) -> Option<Rows> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has just been found to support AVX2, the only requirement.
+        return unsafe { avx2::squarings_avx2(p) };
+    }
+    squarings(p, square)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::linalg::symmetric_eigen;
+    use crate::geometry::testing::rng;
+    use nalgebra::{Matrix4, Vector4};
+    use rand::Rng;
+
+    fn rows(m: &Matrix4<f64>) -> [[f64; 4]; 4] {
+        std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]))
+    }
+
+    /// A random orthogonal 4×4 matrix (Gram–Schmidt of Gaussian columns).
+    fn random_orthogonal(rng: &mut impl Rng) -> Matrix4<f64> {
+        let mut q = Matrix4::<f64>::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        for j in 0..4 {
+            for k in 0..j {
+                let d = q.column(j).dot(&q.column(k));
+                let ck = q.column(k).into_owned();
+                q.column_mut(j).axpy(-d, &ck, 1.0);
+            }
+            let n = q.column(j).norm();
+            q.column_mut(j).unscale_mut(n);
+        }
+        q
+    }
+
+    #[test]
+    fn agrees_with_jacobi_on_random_spectra_and_certifies_only_real_gaps() {
+        let mut rng = rng(20070404);
+        let mut certified = 0;
+        for trial in 0..2000 {
+            let q = random_orthogonal(&mut rng);
+            let mut l: [f64; 4] = std::array::from_fn(|_| rng.random_range(0.0..1.0));
+            // Every fourth spectrum has a top gap of 1e-3 … 1e-9 (relative).
+            if trial % 4 == 0 {
+                l.sort_by(|a, b| b.total_cmp(a));
+                l[1] = l[0] * (1.0 - 10f64.powi(-rng.random_range(3..10)));
+            }
+            let a = q * Matrix4::from_diagonal(&Vector4::from(l)) * q.transpose();
+            let (values, vectors) = symmetric_eigen(&a);
+            let gap = (values[0] - values[1]) / values[0];
+            match dominant_eigen_psd4(&rows(&a)) {
+                Some((lambda, v)) => {
+                    certified += 1;
+                    assert!(gap > 1e-7, "{trial}: certified a gap of {gap:e}");
+                    assert!((lambda - values[0]).abs() <= 4e-15 * values[0] / gap.min(1.0));
+                    let e = vectors.column(0);
+                    let d = Vector4::from(v).dot(&e).signum();
+                    let err = (Vector4::from(v) * d - e).amax();
+                    assert!(err <= 1e-14 / gap, "{trial}: {err:e} for a gap of {gap:e}");
+                }
+                None => assert!(gap < 1e-5, "{trial}: no certificate for a gap of {gap:e}"),
+            }
+        }
+        assert!(certified > 1400, "{certified}");
+    }
+
+    #[test]
+    fn ties_are_never_certified() {
+        let mut rng = rng(20070405);
+        for multiplicity in 2..=4 {
+            for _ in 0..200 {
+                let q = random_orthogonal(&mut rng);
+                let top = rng.random_range(0.5..2.0);
+                let l: [f64; 4] = std::array::from_fn(|i| {
+                    if i < multiplicity {
+                        top
+                    } else {
+                        rng.random_range(0.0..0.4)
+                    }
+                });
+                let a = q * Matrix4::from_diagonal(&Vector4::from(l)) * q.transpose();
+                assert_eq!(dominant_eigen_psd4(&rows(&a)), None, "{l:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn graded_matrices_keep_their_small_components() {
+        // A = (1, x)(1, x)ᵀ + diag(0, s², 2s², 3s²)/10 with x = (0.3, −0.7, 0.2)·s, formed in
+        // f64 as below; e₁'s tail against mpmath 1.3.0 (60 digits, `mp.eigsy` of the same f64
+        // matrix), to a few ε relative to s. Ungraded arithmetic would leave an absolute error
+        // of ≈ ε = 2e-16, 10⁴ times the tail at s = 1e-12; the Jacobi solver is 70ε·s off at
+        // s = 1e-3.
+        let reference = [
+            (
+                1e-3,
+                [
+                    0.0002999999369999826,
+                    -0.0006999999229999154,
+                    0.00019999999799996725,
+                ],
+            ),
+            (
+                1e-6,
+                [
+                    2.99999999999937e-07,
+                    -6.99999999999923e-07,
+                    1.9999999999999798e-07,
+                ],
+            ),
+            (1e-9, [3e-10, -7e-10, 2.0000000000000003e-10]),
+            (1e-12, [3e-13, -6.999999999999999e-13, 2e-13]),
+        ];
+        for (s, tail) in reference {
+            let u = Vector4::new(1.0, 0.3 * s, -0.7 * s, 0.2 * s);
+            let d = Vector4::new(0.0, s * s, 2.0 * s * s, 3.0 * s * s);
+            let a = Matrix4::from_fn(|i, j| u[i] * u[j] + if i == j { d[i] * 0.1 } else { 0.0 });
+            let (_, v) = dominant_eigen_psd4(&rows(&a)).expect("a clear gap");
+            let v = Vector4::from(v) * v[0].signum();
+            for (i, want) in tail.into_iter().enumerate() {
+                let got = v[i + 1];
+                assert!(
+                    (got - want).abs() <= 4.0 * f64::EPSILON * s,
+                    "s = {s:e}: {got} vs mpmath {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn non_finite_and_zero_matrices_are_left_to_jacobi() {
+        let mut a = [[0.0; 4]; 4];
+        assert_eq!(dominant_eigen_psd4(&a), None);
+        a[0][0] = f64::NAN;
+        assert_eq!(dominant_eigen_psd4(&a), None);
+        a[0][0] = 1.0;
+        a[1][2] = f64::INFINITY;
+        assert_eq!(dominant_eigen_psd4(&a), None);
+    }
+    #[test]
+    fn the_avx2_squarings_equal_the_portable_ones_bit_for_bit() {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            let mut rng = rng(20070409);
+            for _ in 0..500 {
+                let q = random_orthogonal(&mut rng);
+                let l: [f64; 4] = std::array::from_fn(|_| rng.random_range(0.0..1.0));
+                let a = q * Matrix4::from_diagonal(&Vector4::from(l)) * q.transpose();
+                let t = a.trace();
+                let p = rows(&(a / power_of_two(floor_log2(t))));
+                // SAFETY: AVX2 was detected above.
+                let fast = unsafe { avx2::squarings_avx2(p) };
+                assert_eq!(fast, squarings(p, square));
+            }
+        }
+    }
+}
