@@ -121,6 +121,7 @@
 // `indexing_slicing` lint is relaxed for this module only, as in `fit`.
 #![allow(clippy::indexing_slicing)]
 
+mod passes;
 mod solver;
 mod spread;
 #[cfg(test)]
@@ -128,7 +129,7 @@ mod tests;
 
 pub use spread::{Spread, spread};
 
-use super::linalg::symmetric_eigen;
+use super::linalg::{dominant_eigen_psd4, symmetric_eigen};
 use super::rotation::{UnitQuat, quat_mul};
 use nalgebra::{Matrix4, Vector3, Vector4};
 use std::fmt;
@@ -188,10 +189,6 @@ pub const NEAR_DATA_RTOL: f64 = 1e-2;
 /// the Weiszfeld weights and the Hessian stay finite (distinct unit quaternions are otherwise
 /// at least ≈ 1e-300 apart, and no meaningful rotation is resolved better than ≈ 1e-16).
 const COINCIDENT_ANGLE: f64 = 3.054936363499605e-151; // 2⁻⁵⁰⁰
-
-/// Summation block of the chordal pass: each block sums into fresh accumulators, so the
-/// rounding grows with the block size plus the number of blocks, not with n.
-const CHUNK: usize = 256;
 
 /// How a mean is defined (the objective it minimises).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -562,6 +559,10 @@ fn objective_scaled(
     at: &UnitQuat,
 ) -> f64 {
     let q = at.wxyz();
+    if method == MeanMethod::Chordal {
+        // [Huynh09 eq 33]: Φ5² = 8 sin² h, without the half-angle itself.
+        return 8.0 * passes::sin2_sum(rotations, w, &q);
+    }
     let mut sum = 0.0;
     w.for_each(rotations, |_, qi, wi| {
         let r = Relative::new(&q, &qi.wxyz());
@@ -648,27 +649,29 @@ pub(crate) struct ChordalMean {
     pub(crate) mean: UnitQuat,
     /// The data rotation r in whose frame M was formed.
     reference: UnitQuat,
-    /// Eigenvalues of M (scaled weights), descending.
-    values: Vector4<f64>,
-    /// Eigenvectors of M in r's frame (columns).
-    vectors: Matrix4<f64>,
+    /// The eigenvalues of M (scaled weights, descending) and its eigenvectors in r's frame
+    /// (columns), when the fast path could not certify λ₁ simple; `None` when it did
+    /// ([`dominant_eigen_psd4`]: relative gap ≳ 5.5e-7, far above [`GAP_RTOL`]).
+    spectrum: Option<(Vector4<f64>, Matrix4<f64>)>,
 }
 
 impl ChordalMean {
     /// The multiplicity of λ₁ within [`GAP_RTOL`].
     pub(crate) fn multiplicity(&self) -> usize {
-        let l1 = self.values[0];
-        (0..4)
-            .filter(|&k| l1 - self.values[k] <= GAP_RTOL * l1)
-            .count()
+        let Some((values, _)) = &self.spectrum else {
+            return 1;
+        };
+        let l1 = values[0];
+        (0..4).filter(|&k| l1 - values[k] <= GAP_RTOL * l1).count()
     }
 
     /// The reason the chordal mean is not unique, if it is not.
     fn tie(&self) -> Option<NonUniqueMean> {
         let multiplicity = self.multiplicity();
-        (multiplicity > 1).then(|| NonUniqueMean::EigenvalueTie {
+        let (values, _) = self.spectrum.as_ref().filter(|_| multiplicity > 1)?;
+        Some(NonUniqueMean::EigenvalueTie {
             multiplicity,
-            relative_gap: (self.values[0] - self.values[1]) / self.values[0],
+            relative_gap: (values[0] - values[1]) / values[0],
         })
     }
 
@@ -681,105 +684,18 @@ impl ChordalMean {
     /// Starting rotations for the iterative methods: the mean, and when λ₁ is k-fold also every
     /// other tied eigenvector eⱼ and (e₁ ± eⱼ)/√2 (see the module documentation).
     pub(crate) fn starts(&self) -> impl Iterator<Item = UnitQuat> + '_ {
-        let e1: Vector4<f64> = self.vectors.column(0).into_owned();
-        std::iter::once(self.mean).chain((1..self.multiplicity()).flat_map(move |j| {
-            let ej: Vector4<f64> = self.vectors.column(j).into_owned();
-            [ej, e1 + ej, e1 - ej].map(|e| self.in_world(&e))
+        let tied = self
+            .spectrum
+            .as_ref()
+            .map(|(_, vectors)| (vectors, self.multiplicity()));
+        std::iter::once(self.mean).chain(tied.into_iter().flat_map(move |(vectors, k)| {
+            let e1: Vector4<f64> = vectors.column(0).into_owned();
+            (1..k).flat_map(move |j| {
+                let ej: Vector4<f64> = vectors.column(j).into_owned();
+                [ej, e1 + ej, e1 - ej].map(|e| self.in_world(&e))
+            })
         }))
     }
-}
-
-/// Sums over one block of the chordal pass: W, s = Σ w d and the ten entries of D = Σ w d dᵀ
-/// (d = σq − r), in the order 00 01 02 03 11 12 13 22 23 33.
-#[derive(Debug, Clone, Copy, Default)]
-struct Moments {
-    weight: f64,
-    first: [f64; 4],
-    second: [f64; 10],
-}
-
-impl Moments {
-    fn add(&mut self, other: &Moments) {
-        self.weight += other.weight;
-        for (a, b) in self.first.iter_mut().zip(other.first) {
-            *a += b;
-        }
-        for (a, b) in self.second.iter_mut().zip(other.second) {
-            *a += b;
-        }
-    }
-}
-
-/// One block: the moments of dᵢ = σᵢqᵢ − r, σᵢ = sign(r·qᵢ), weight `weight(i)`.
-#[inline(always)]
-fn block_moments(block: &[UnitQuat], r: &[f64; 4], weight: impl Fn(usize) -> f64) -> Moments {
-    let mut m = Moments::default();
-    for (i, q) in block.iter().enumerate() {
-        let w = weight(i);
-        let q = q.wxyz();
-        let dot = r[0] * q[0] + r[1] * q[1] + r[2] * q[2] + r[3] * q[3];
-        let sigma = if dot < 0.0 { -1.0 } else { 1.0 };
-        let d = [
-            sigma * q[0] - r[0],
-            sigma * q[1] - r[1],
-            sigma * q[2] - r[2],
-            sigma * q[3] - r[3],
-        ];
-        let wd = [w * d[0], w * d[1], w * d[2], w * d[3]];
-        m.weight += w;
-        for (f, x) in m.first.iter_mut().zip(wd) {
-            *f += x;
-        }
-        let s = &mut m.second;
-        s[0] += wd[0] * d[0];
-        s[1] += wd[0] * d[1];
-        s[2] += wd[0] * d[2];
-        s[3] += wd[0] * d[3];
-        s[4] += wd[1] * d[1];
-        s[5] += wd[1] * d[2];
-        s[6] += wd[1] * d[3];
-        s[7] += wd[2] * d[2];
-        s[8] += wd[2] * d[3];
-        s[9] += wd[3] * d[3];
-    }
-    m
-}
-
-#[inline(always)]
-fn moments_unweighted_generic(rotations: &[UnitQuat], r: &[f64; 4]) -> Moments {
-    let mut total = Moments::default();
-    for block in rotations.chunks(CHUNK) {
-        total.add(&block_moments(block, r, |_| 1.0));
-    }
-    total
-}
-
-#[inline(always)]
-fn moments_weighted_generic(
-    rotations: &[UnitQuat],
-    weights: &[f64],
-    max: f64,
-    r: &[f64; 4],
-) -> Moments {
-    let mut total = Moments::default();
-    for (block, wb) in rotations.chunks(CHUNK).zip(weights.chunks(CHUNK)) {
-        total.add(&block_moments(block, r, |i| {
-            wb.get(i).map_or(0.0, |w| w / max)
-        }));
-    }
-    total
-}
-
-super::fastmath::multiversion! {
-    /// The chordal pass without weights.
-    fn moments_unweighted(rotations: &[UnitQuat], r: &[f64; 4]) -> Moments
-        => moments_unweighted_generic
-}
-
-super::fastmath::multiversion! {
-    /// The chordal pass with weights divided by `max`.
-    fn moments_weighted(rotations: &[UnitQuat], weights: &[f64], max: f64, r: &[f64; 4]) -> Moments
-        => moments_weighted_generic
 }
 
 /// The chordal mean [Markley07 eq 13] [Hartley13 Thm 5.3]: one pass accumulating the moments
@@ -797,10 +713,7 @@ fn chordal_mean(rotations: &[UnitQuat], w: &Weights<'_>) -> ChordalMean {
         .copied()
         .unwrap_or(UnitQuat::IDENTITY);
     let r = reference.wxyz();
-    let m = match *w {
-        Weights::Unit => moments_unweighted(rotations, &r),
-        Weights::Given { values, max } => moments_weighted(rotations, values, max, &r),
-    };
+    let m = passes::moments(rotations, w, &r);
     let [a, b, c, d] = r;
     // Left multiplication by r* = (a, −b, −c, −d).
     #[rustfmt::skip]
@@ -827,13 +740,27 @@ fn chordal_mean(rotations: &[UnitQuat], w: &Weights<'_>) -> ChordalMean {
     }
     // Symmetrise the round-off of the triple product.
     let mp = (mp + mp.transpose()) * 0.5;
-    let (values, vectors) = symmetric_eigen(&mp); // [Markley07 eq 13]: λ₁ and its eigenvector
-    let e1: Vector4<f64> = vectors.column(0).into_owned();
     let mut cm = ChordalMean {
         mean: UnitQuat::IDENTITY,
         reference,
-        values,
-        vectors,
+        spectrum: None,
+    };
+    // [Markley07 eq 13]: λ₁ and its eigenvector; by repeated squaring when λ₁ is clearly
+    // simple (four times cheaper), else by Jacobi, which also resolves a tie.
+    let mut rows = [[0.0_f64; 4]; 4];
+    for (i, row) in rows.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = mp[(i, j)];
+        }
+    }
+    let e1 = match dominant_eigen_psd4(&rows) {
+        Some((_, e1)) => Vector4::from(e1),
+        None => {
+            let (values, vectors) = symmetric_eigen(&mp);
+            let e1 = vectors.column(0).into_owned();
+            cm.spectrum = Some((values, vectors));
+            e1
+        }
     };
     cm.mean = cm.in_world(&e1);
     cm

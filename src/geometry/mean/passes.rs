@@ -1,0 +1,508 @@
+//! The two passes over a set that the chordal mean makes: the moments of the set about one of
+//! its rotations ([`moments`]) and Σ wᵢ sin² hᵢ about the mean ([`sin2_sum`], the chordal
+//! objective / 8). They are the whole cost of a large set, so each has an AVX2 + FMA form (four
+//! rotations per register, chosen at run time) beside the portable one; the two compute the
+//! same operations in the same order (fused multiply-adds where the portable code calls
+//! `mul_add`), so their results are identical bit for bit (tested).
+//!
+//! Summation: blocks of [`CHUNK`] rotations sum into fresh accumulators (the rounding grows with
+//! the block size plus the number of blocks, not with n); within a block rotation 4j + l goes
+//! into lane l of four, and the lanes are added as (l₀ + l₁) + (l₂ + l₃); the block sums are
+//! added in block order. Sets of [`PARALLEL_MIN`] rotations or more have their blocks computed
+//! on every core (rayon), with the same sums in the same order: the result does not depend on
+//! the number of threads.
+
+// Indexing here is over fixed-size 4-vectors and 4×4 matrices with loop counters bounded by
+// their size, never with request data: the crate-wide `indexing_slicing` lint is relaxed for
+// this module, as in `eigen` and `mean`.
+#![allow(clippy::indexing_slicing)]
+
+use super::Weights;
+use crate::geometry::rotation::UnitQuat;
+use rayon::prelude::*;
+
+/// Summation block of the chordal passes.
+const CHUNK: usize = 256;
+
+/// A block shorter than this is summed one rotation after the other (no lanes).
+const GROUP: usize = 16;
+
+/// From this many rotations the blocks of a pass run in parallel (256 blocks: enough work per
+/// thread to pay for the hand-off, ≈ 50 µs per pass on one core).
+const PARALLEL_MIN: usize = 65_536;
+
+/// Sums over one block of the chordal pass: W, s = Σ w d and the ten entries of D = Σ w d dᵀ
+/// (d = σq − r), in the order 00 01 02 03 11 12 13 22 23 33.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Moments {
+    pub(super) weight: f64,
+    pub(super) first: [f64; 4],
+    pub(super) second: [f64; 10],
+}
+
+impl Moments {
+    fn add(&mut self, other: &Moments) {
+        self.weight += other.weight;
+        for (a, b) in self.first.iter_mut().zip(other.first) {
+            *a += b;
+        }
+        for (a, b) in self.second.iter_mut().zip(other.second) {
+            *a += b;
+        }
+    }
+
+    /// The moments from their four lanes each (W, s₀…s₃, D₀…D₉).
+    fn from_lanes(acc: &[[f64; 4]; 15]) -> Moments {
+        Moments {
+            weight: lane_total(&acc[0]),
+            first: std::array::from_fn(|k| lane_total(&acc[1 + k])),
+            second: std::array::from_fn(|e| lane_total(&acc[5 + e])),
+        }
+    }
+}
+
+/// (l₀ + l₁) + (l₂ + l₃).
+#[inline(always)]
+fn lane_total(lanes: &[f64; 4]) -> f64 {
+    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
+}
+
+/// The weights as the passes take them: `None` for unit weights, else the values and their
+/// largest.
+type Scaled<'a> = Option<(&'a [f64], f64)>;
+
+fn scaled<'a>(w: &Weights<'a>) -> Scaled<'a> {
+    match *w {
+        Weights::Unit => None,
+        Weights::Given { values, max } => Some((values, max)),
+    }
+}
+
+/// The weight of rotation `i` divided by the largest (1 without weights).
+#[inline(always)]
+fn weight_at(weights: Scaled<'_>, i: usize) -> f64 {
+    match weights {
+        None => 1.0,
+        Some((values, max)) => values.get(i).map_or(0.0, |w| w / max),
+    }
+}
+
+/// d = σq − r, σ = sign(r·q) (the dot product left to right, as every path computes it).
+#[inline(always)]
+fn difference(r: &[f64; 4], q: &[f64; 4]) -> [f64; 4] {
+    let dot = r[0] * q[0] + r[1] * q[1] + r[2] * q[2] + r[3] * q[3];
+    let sigma = if dot < 0.0 { -1.0 } else { 1.0 };
+    [
+        sigma * q[0] - r[0],
+        sigma * q[1] - r[1],
+        sigma * q[2] - r[2],
+        sigma * q[3] - r[3],
+    ]
+}
+
+/// The moments of one block, portable: rotation 4j + l into lane l.
+fn block_moments_portable(
+    block: &[UnitQuat],
+    first: usize,
+    weights: Scaled<'_>,
+    r: &[f64; 4],
+) -> Moments {
+    let mut acc = [[0.0_f64; 4]; 15];
+    for (j, group) in block.chunks(4).enumerate() {
+        for (l, q) in group.iter().enumerate() {
+            let w = weight_at(weights, first + 4 * j + l);
+            let d = difference(r, &q.wxyz());
+            acc[0][l] += w;
+            let wd = d.map(|x| w * x);
+            let mut e = 5;
+            for k in 0..4 {
+                acc[1 + k][l] += wd[k];
+                for dk in &d[k..] {
+                    acc[e][l] = wd[k].mul_add(*dk, acc[e][l]);
+                    e += 1;
+                }
+            }
+        }
+    }
+    Moments::from_lanes(&acc)
+}
+
+/// The moments of a short block, one rotation after the other (both paths; no fused
+/// multiply-add, which portable code would get from a slow software `fma`).
+fn small_moments(block: &[UnitQuat], first: usize, weights: Scaled<'_>, r: &[f64; 4]) -> Moments {
+    let mut m = Moments::default();
+    for (i, q) in block.iter().enumerate() {
+        let w = weight_at(weights, first + i);
+        let d = difference(r, &q.wxyz());
+        m.weight += w;
+        let mut e = 0;
+        for k in 0..4 {
+            let wdk = w * d[k];
+            m.first[k] += wdk;
+            for dk in &d[k..] {
+                m.second[e] += wdk * dk;
+                e += 1;
+            }
+        }
+    }
+    m
+}
+
+/// sin² h of the relative rotation q* ⊗ σqᵢ (σ = sign(q·qᵢ)), from d = σqᵢ − q:
+///
+/// ```text
+/// sin² h = |vec(q* ⊗ d)|² = |q|²|d|² − (q·d)²   (|q* ⊗ d| = |q||d|, scal(q* ⊗ d) = q·d)
+/// ```
+///
+/// with |q|² = 1. It is 1 − (q·qᵢ)² without that form's cancellation: |d|² is relatively
+/// accurate however small d is, and (q·d)² ≈ |d|⁴/4 carries an error of ≈ ε|d|³, so for small
+/// angles the result is relatively accurate; for large ones the two terms are at most 2 : 1.
+/// Unit-length rounding of the inputs changes it by ≈ 2ε relative. No division, square root
+/// or arctangent; the fused multiply-adds are those of the AVX2 path.
+#[inline(always)]
+fn sin2_half_angle(q: &[f64; 4], qi: &[f64; 4]) -> f64 {
+    let d = difference(q, qi);
+    let dd = d[3].mul_add(d[3], d[2].mul_add(d[2], d[1].mul_add(d[1], d[0] * d[0])));
+    let qd = q[3].mul_add(d[3], q[2].mul_add(d[2], q[1].mul_add(d[1], q[0] * d[0])));
+    (-qd).mul_add(qd, dd).max(0.0)
+}
+
+/// Σ wᵢ sin² hᵢ over one block, portable.
+fn block_sin2_portable(block: &[UnitQuat], first: usize, weights: Scaled<'_>, q: &[f64; 4]) -> f64 {
+    let mut lanes = [0.0_f64; 4];
+    for (j, group) in block.chunks(4).enumerate() {
+        for (l, qi) in group.iter().enumerate() {
+            lanes[l] += weight_at(weights, first + 4 * j + l) * sin2_half_angle(q, &qi.wxyz());
+        }
+    }
+    lane_total(&lanes)
+}
+
+/// Whether the AVX2 + FMA forms can run here.
+#[inline]
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The moments of one block.
+fn block_moments(block: &[UnitQuat], first: usize, weights: Scaled<'_>, r: &[f64; 4]) -> Moments {
+    if block.len() < GROUP {
+        return small_moments(block, first, weights, r);
+    }
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: the CPU has AVX2 and FMA, the only requirement of the `target_feature` function.
+        return unsafe { avx2::block_moments(block, first, weights, r) };
+    }
+    block_moments_portable(block, first, weights, r)
+}
+
+/// Σ wᵢ sin² hᵢ over one block.
+fn block_sin2(block: &[UnitQuat], first: usize, weights: Scaled<'_>, q: &[f64; 4]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: as in `block_moments`.
+        return unsafe { avx2::block_sin2(block, first, weights, q) };
+    }
+    block_sin2_portable(block, first, weights, q)
+}
+
+/// `f` over the blocks of `rotations` (with the index of each block's first rotation), summed
+/// by `add` in block order; the blocks run in parallel for a large set.
+fn over_blocks<T: Send + Default>(
+    rotations: &[UnitQuat],
+    f: impl Fn(&[UnitQuat], usize) -> T + Sync,
+    add: impl Fn(&mut T, &T),
+) -> T {
+    let mut total = T::default();
+    if rotations.len() >= PARALLEL_MIN {
+        let blocks: Vec<T> = rotations
+            .par_chunks(CHUNK)
+            .enumerate()
+            .map(|(b, block)| f(block, b * CHUNK))
+            .collect();
+        for block in &blocks {
+            add(&mut total, block);
+        }
+    } else {
+        for (b, block) in rotations.chunks(CHUNK).enumerate() {
+            add(&mut total, &f(block, b * CHUNK));
+        }
+    }
+    total
+}
+
+/// The moments of dᵢ = σᵢqᵢ − r (σᵢ = sign(r·qᵢ)) over the set, with the weights divided by
+/// the largest: W = Σ wᵢ, s = Σ wᵢdᵢ and D = Σ wᵢdᵢdᵢᵀ.
+pub(super) fn moments(rotations: &[UnitQuat], w: &Weights<'_>, r: &[f64; 4]) -> Moments {
+    let weights = scaled(w);
+    over_blocks(
+        rotations,
+        |block, first| block_moments(block, first, weights, r),
+        Moments::add,
+    )
+}
+
+/// Σ wᵢ sin² hᵢ about q, the weights divided by the largest.
+pub(super) fn sin2_sum(rotations: &[UnitQuat], w: &Weights<'_>, q: &[f64; 4]) -> f64 {
+    let weights = scaled(w);
+    over_blocks(
+        rotations,
+        |block, first| block_sin2(block, first, weights, q),
+        |total: &mut f64, x| *total += x,
+    )
+}
+
+/// The passes on AVX2 registers: the operations of the portable code, in its order, on four
+/// rotations at a time (lane l of a register holds rotation 4j + l of a block; a missing lane
+/// holds the reference rotation itself at weight 0, which adds exact zeros).
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{Moments, Scaled, UnitQuat, lane_total, weight_at};
+    use std::arch::x86_64::{
+        __m256d, _CMP_LT_OQ, _mm_cvtsd_f64, _mm_unpackhi_pd, _mm256_add_pd, _mm256_blendv_pd,
+        _mm256_castpd256_pd128, _mm256_cmp_pd, _mm256_extractf128_pd, _mm256_fmadd_pd,
+        _mm256_fnmadd_pd, _mm256_max_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_setr_pd,
+        _mm256_setzero_pd, _mm256_sub_pd,
+    };
+
+    /// Component k of up to four rotations in the lanes of register k; a missing lane is `pad`.
+    #[target_feature(enable = "avx2,fma")]
+    fn columns(group: &[UnitQuat], pad: &[f64; 4]) -> [__m256d; 4] {
+        let q = |l: usize| group.get(l).map_or(*pad, UnitQuat::wxyz);
+        let (a, b, c, d) = (q(0), q(1), q(2), q(3));
+        [
+            _mm256_setr_pd(a[0], b[0], c[0], d[0]),
+            _mm256_setr_pd(a[1], b[1], c[1], d[1]),
+            _mm256_setr_pd(a[2], b[2], c[2], d[2]),
+            _mm256_setr_pd(a[3], b[3], c[3], d[3]),
+        ]
+    }
+
+    /// The weights of rotations `first`… of a group of `n` (0 in a missing lane).
+    #[target_feature(enable = "avx2,fma")]
+    fn weight_lanes(weights: Scaled<'_>, first: usize, n: usize) -> __m256d {
+        let w = |l: usize| {
+            if l < n {
+                weight_at(weights, first + l)
+            } else {
+                0.0
+            }
+        };
+        _mm256_setr_pd(w(0), w(1), w(2), w(3))
+    }
+
+    /// The four lanes of a register.
+    #[target_feature(enable = "avx2,fma")]
+    fn lanes(x: __m256d) -> [f64; 4] {
+        let lo = _mm256_castpd256_pd128(x);
+        let hi = _mm256_extractf128_pd::<1>(x);
+        [
+            _mm_cvtsd_f64(lo),
+            _mm_cvtsd_f64(_mm_unpackhi_pd(lo, lo)),
+            _mm_cvtsd_f64(hi),
+            _mm_cvtsd_f64(_mm_unpackhi_pd(hi, hi)),
+        ]
+    }
+
+    /// A quaternion broadcast to every lane.
+    #[target_feature(enable = "avx2,fma")]
+    fn broadcast(q: &[f64; 4]) -> [__m256d; 4] {
+        [
+            _mm256_set1_pd(q[0]),
+            _mm256_set1_pd(q[1]),
+            _mm256_set1_pd(q[2]),
+            _mm256_set1_pd(q[3]),
+        ]
+    }
+
+    /// σc − p per component, σ = sign(p·c) (the dot product left to right), as `difference`.
+    #[target_feature(enable = "avx2,fma")]
+    fn differences(p: &[__m256d; 4], c: &[__m256d; 4]) -> [__m256d; 4] {
+        let m = _mm256_mul_pd;
+        let dot = _mm256_add_pd(
+            _mm256_add_pd(_mm256_add_pd(m(p[0], c[0]), m(p[1], c[1])), m(p[2], c[2])),
+            m(p[3], c[3]),
+        );
+        let negative = _mm256_cmp_pd::<_CMP_LT_OQ>(dot, _mm256_setzero_pd());
+        let sigma = _mm256_blendv_pd(_mm256_set1_pd(1.0), _mm256_set1_pd(-1.0), negative);
+        [
+            _mm256_sub_pd(m(sigma, c[0]), p[0]),
+            _mm256_sub_pd(m(sigma, c[1]), p[1]),
+            _mm256_sub_pd(m(sigma, c[2]), p[2]),
+            _mm256_sub_pd(m(sigma, c[3]), p[3]),
+        ]
+    }
+
+    /// `super::block_moments_portable` on AVX2.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn block_moments(
+        block: &[UnitQuat],
+        first: usize,
+        weights: Scaled<'_>,
+        r: &[f64; 4],
+    ) -> Moments {
+        let rv = broadcast(r);
+        // Lanes of W, s (4) and the ten entries of D.
+        let mut acc = [_mm256_setzero_pd(); 15];
+        for (j, group) in block.chunks(4).enumerate() {
+            let d = differences(&rv, &columns(group, r));
+            let w = weight_lanes(weights, first + 4 * j, group.len());
+            acc[0] = _mm256_add_pd(acc[0], w);
+            let mut e = 5;
+            for k in 0..4 {
+                let wdk = _mm256_mul_pd(w, d[k]);
+                acc[1 + k] = _mm256_add_pd(acc[1 + k], wdk);
+                for dk in &d[k..] {
+                    acc[e] = _mm256_fmadd_pd(wdk, *dk, acc[e]);
+                    e += 1;
+                }
+            }
+        }
+        let mut out = [[0.0; 4]; 15];
+        for (o, a) in out.iter_mut().zip(acc) {
+            *o = lanes(a);
+        }
+        Moments::from_lanes(&out)
+    }
+
+    /// `super::block_sin2_portable` on AVX2.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn block_sin2(
+        block: &[UnitQuat],
+        first: usize,
+        weights: Scaled<'_>,
+        q: &[f64; 4],
+    ) -> f64 {
+        let qv = broadcast(q);
+        let mut sum = _mm256_setzero_pd();
+        for (j, group) in block.chunks(4).enumerate() {
+            let d = differences(&qv, &columns(group, q));
+            let w = weight_lanes(weights, first + 4 * j, group.len());
+            let f = _mm256_fmadd_pd;
+            let dd = f(
+                d[3],
+                d[3],
+                f(d[2], d[2], f(d[1], d[1], _mm256_mul_pd(d[0], d[0]))),
+            );
+            let qd = f(
+                qv[3],
+                d[3],
+                f(qv[2], d[2], f(qv[1], d[1], _mm256_mul_pd(qv[0], d[0]))),
+            );
+            let s2 = _mm256_max_pd(_mm256_fnmadd_pd(qd, qd, dd), _mm256_setzero_pd());
+            sum = _mm256_add_pd(sum, _mm256_mul_pd(w, s2));
+        }
+        lane_total(&lanes(sum))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::testing::{random_rotation, rng};
+    use rand::Rng;
+
+    fn random_set(rng: &mut impl Rng, n: usize) -> Vec<UnitQuat> {
+        (0..n)
+            .map(|_| UnitQuat::from_rotation_matrix(&random_rotation(rng)))
+            .collect()
+    }
+
+    #[test]
+    fn the_avx2_passes_equal_the_portable_ones_bit_for_bit() {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            let mut rng = rng(20070406);
+            for n in (1..40).chain([100, 255, 256]) {
+                let set = random_set(&mut rng, n);
+                let values: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..3.0)).collect();
+                let max = values.iter().fold(0.0_f64, |m, &w| m.max(w));
+                let r = set[rng.random_range(0..n)].wxyz();
+                for weights in [None, Some((&values[..], max))] {
+                    // SAFETY: AVX2 and FMA were detected above.
+                    let (fast, fast_s2) = unsafe {
+                        (
+                            avx2::block_moments(&set, 0, weights, &r),
+                            avx2::block_sin2(&set, 0, weights, &r),
+                        )
+                    };
+                    let portable = block_moments_portable(&set, 0, weights, &r);
+                    assert_eq!(fast.weight.to_bits(), portable.weight.to_bits(), "{n}");
+                    for (a, b) in fast.first.iter().zip(&portable.first) {
+                        assert_eq!(a.to_bits(), b.to_bits(), "{n}");
+                    }
+                    for (a, b) in fast.second.iter().zip(&portable.second) {
+                        assert_eq!(a.to_bits(), b.to_bits(), "{n}");
+                    }
+                    let s2 = block_sin2_portable(&set, 0, weights, &r);
+                    assert_eq!(fast_s2.to_bits(), s2.to_bits(), "{n}");
+                    assert!(s2 > 0.0 || n == 1, "{n}");
+                }
+            }
+            return;
+        }
+        eprintln!("no AVX2 on this CPU: only the portable passes run here");
+    }
+}
+
+#[cfg(test)]
+mod more_tests {
+    use super::*;
+    use crate::geometry::mean::Relative;
+    use crate::geometry::testing::{random_rotation, rng};
+    use nalgebra::Vector3;
+    use rand::Rng;
+
+    #[test]
+    fn a_large_set_sums_its_blocks_in_order_whatever_the_threads() {
+        let mut rng = rng(20070407);
+        let set: Vec<UnitQuat> = (0..PARALLEL_MIN + 1000)
+            .map(|_| UnitQuat::from_rotation_matrix(&random_rotation(&mut rng)))
+            .collect();
+        let r = set[17].wxyz();
+        let parallel = moments(&set, &Weights::Unit, &r);
+        let mut sequential = Moments::default();
+        for (b, block) in set.chunks(CHUNK).enumerate() {
+            sequential.add(&block_moments(block, b * CHUNK, None, &r));
+        }
+        assert_eq!(parallel.weight, sequential.weight);
+        assert_eq!(parallel.first, sequential.first);
+        assert_eq!(parallel.second, sequential.second);
+        let s2 = sin2_sum(&set, &Weights::Unit, &r);
+        let want: f64 = set
+            .chunks(CHUNK)
+            .enumerate()
+            .map(|(b, block)| block_sin2(block, b * CHUNK, None, &r))
+            .fold(0.0, |t, x| t + x);
+        assert_eq!(s2.to_bits(), want.to_bits());
+    }
+
+    #[test]
+    fn sin2_is_relatively_accurate_from_1e_12_rad_to_a_half_turn() {
+        let mut rng = rng(20070408);
+        for _ in 0..2000 {
+            let q = UnitQuat::from_rotation_matrix(&random_rotation(&mut rng));
+            let axis = Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0)).normalize();
+            let angle = 10f64.powf(rng.random_range(-12.0..0.5));
+            let qi = q.compose(&UnitQuat::from_axis_angle(&axis, angle).unwrap());
+            // The reference is the module's relative rotation of the same f64 inputs (its
+            // vector part, accurate however small; sin h from atan2's parts): the inputs' own
+            // rounding (≈ ε/angle relative) is the same for both.
+            let got = sin2_half_angle(&q.wxyz(), &qi.wxyz());
+            let r = Relative::new(&q.wxyz(), &qi.wxyz());
+            let want = r.sin_h * r.sin_h;
+            assert!(
+                (got - want).abs() <= 8.0 * f64::EPSILON * want,
+                "{angle:e}: {got:e} vs {want:e}"
+            );
+        }
+    }
+}
