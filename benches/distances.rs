@@ -32,6 +32,7 @@ use rotation_service::geometry::essential::{
 };
 use rotation_service::geometry::euler::{EulerSequence, euler_distances_into};
 use rotation_service::geometry::fit::{PointProblem, fit_points};
+use rotation_service::geometry::mean::{MeanMethod, rotation_mean, spread};
 use rotation_service::geometry::rotation::UnitQuat;
 use std::hint::black_box;
 
@@ -40,6 +41,9 @@ const FIT_POINTS: usize = 1_000_000;
 const FIT_PROBLEMS: usize = 100_000;
 const FIT_PROBLEM_POINTS: usize = 10;
 const ESSENTIALS: usize = 100_000;
+const MEAN_ROTATIONS: usize = 100_000;
+const MEAN_SETS: usize = 10_000;
+const MEAN_SET_SIZE: usize = 10;
 /// The default `ROTSVC_MAX_ITEMS`.
 const MAX_ITEMS: usize = 4_000_000;
 
@@ -337,19 +341,74 @@ fn essential<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
     assert!(d.solutions.iter().any(|m| (m.rotation - r).amax() < 1e-9));
 }
 
+/// The chordal mean (scipy's `Rotation.mean`, bench/means_scipy.py) of 1e5 uniform rotations,
+/// and 1e4 sets of 10, one core: `rotation_mean` alone (the mean, its objective and the
+/// uniqueness test; scipy's gives the mean alone).
+fn means<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
+    let mut rng = ChaCha8Rng::seed_from_u64(20130617);
+    let large = random_quats(&mut rng, scaled(MEAN_ROTATIONS));
+    c.bench_function(&format!("{prefix}mean_chordal_1e5"), |bench| {
+        bench.iter(|| black_box(rotation_mean(&large, None, MeanMethod::Chordal).expect("mean")))
+    });
+    let sets = mean_sets(&mut rng);
+    c.bench_function(&format!("{prefix}mean_sets_1e4x10"), |bench| {
+        bench.iter(|| {
+            let means: Vec<_> = sets
+                .iter()
+                .map(|set| rotation_mean(set, None, MeanMethod::Chordal).expect("mean"))
+                .collect();
+            black_box(means)
+        })
+    });
+}
+
+fn mean_sets(rng: &mut ChaCha8Rng) -> Vec<Vec<UnitQuat>> {
+    (0..scaled(MEAN_SETS))
+        .map(|_| random_quats(rng, MEAN_SET_SIZE))
+        .collect()
+}
+
+/// 1e4 sets of 10 on every core with what `/v1/rotations/mean` answers per set: the chordal
+/// mean and the default spread (geodesic) about it.
+fn means_parallel(c: &mut Criterion) {
+    let mut rng = ChaCha8Rng::seed_from_u64(20130618);
+    let sets = mean_sets(&mut rng);
+    c.bench_function("mean_sets_1e4x10_par", |bench| {
+        bench.iter(|| {
+            let answers: Vec<_> = sets
+                .par_iter()
+                .map(|set| {
+                    let mean = rotation_mean(set, None, MeanMethod::Chordal).expect("mean");
+                    let spread = spread(set, None, &mean.mean, &[Metric::Geodesic], None);
+                    (mean, spread.expect("spread"))
+                })
+                .collect();
+            black_box(answers)
+        })
+    });
+}
+
 fn one_core_wall(c: &mut Criterion) {
     kernels(c, "");
     fitting(c, "");
     essential(c, "");
+    means(c, "");
 }
 
 fn one_core_cpu(c: &mut Criterion<ThreadCpu>) {
     kernels(c, "cpu_");
     fitting(c, "cpu_");
     essential(c, "cpu_");
+    means(c, "cpu_");
 }
 
-criterion_group!(wall, one_core_wall, batch_path, fitting_parallel);
+criterion_group!(
+    wall,
+    one_core_wall,
+    batch_path,
+    fitting_parallel,
+    means_parallel
+);
 criterion_group! {
     name = cpu;
     config = Criterion::default().with_measurement(ThreadCpu);
