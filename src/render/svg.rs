@@ -15,14 +15,9 @@ use std::fmt::Write;
 use super::plot::{self, Canvas, Frame};
 use crate::geometry::contour::{ContourLine, IsoErrorGrid};
 
-/// Canvas size in pixels: room for a 630 × 458 plot, its axes and a title.
-const WIDTH: f64 = 760.0;
-const HEIGHT: f64 = 600.0;
-/// Plot-area margins in pixels: left and bottom hold tick labels and axis titles.
-const MARGIN_LEFT: f64 = 90.0;
-const MARGIN_RIGHT: f64 = 40.0;
-const MARGIN_TOP: f64 = 70.0;
-const MARGIN_BOTTOM: f64 = 72.0;
+/// Canvas size in pixels, 760 × 600: room for a 630 × 458 plot, its axes and a title.
+/// Plot-area margins left, right, top, bottom: left and bottom hold tick labels and axis titles.
+const CANVAS: Canvas = Canvas([760.0, 600.0], [90.0, 40.0, 70.0, 72.0]);
 /// About this many tick intervals per axis (20° steps over 180°).
 const TARGET_TICKS: f64 = 9.0;
 /// Length of the tick marks outside the plot frame, pixels.
@@ -42,11 +37,6 @@ const PALETTE: [[f64; 3]; 5] = [
     [34.0, 168.0, 132.0],
     [90.0, 180.0, 60.0],
 ];
-/// The canvas of the plot.
-const CANVAS: Canvas = Canvas(
-    [WIDTH, HEIGHT],
-    [MARGIN_LEFT, MARGIN_RIGHT, MARGIN_TOP, MARGIN_BOTTOM],
-);
 
 /// An SVG contour plot of `grid` with the contour `lines` (as from
 /// [`IsoErrorGrid::contour_lines`]) for the true angle `theta0` (radians).
@@ -522,9 +512,10 @@ mod tests {
             assert_eq!(d.ends_with('Z'), line.closed);
             let points = path_points(d);
             assert_eq!(points.len(), line.points.len());
+            let Canvas([width, height], [left, right, top, bottom]) = CANVAS;
             for [x, y] in points {
-                assert!((MARGIN_LEFT - 0.01..=WIDTH - MARGIN_RIGHT + 0.01).contains(&x));
-                assert!((MARGIN_TOP - 0.01..=HEIGHT - MARGIN_BOTTOM + 0.01).contains(&y));
+                assert!((left - 0.01..=width - right + 0.01).contains(&x));
+                assert!((top - 0.01..=height - bottom + 0.01).contains(&y));
             }
         }
         let title = with_class(&doc, "text", "title");
@@ -581,9 +572,10 @@ mod tests {
         let doc = roxmltree::Document::parse(&svg).unwrap();
         let zero = with_class(&doc, "line", "theta1-zero");
         assert_eq!(zero.len(), 1);
-        let bottom = num(HEIGHT - MARGIN_BOTTOM, COORD_DECIMALS);
-        assert_eq!(zero[0].attribute("y1"), Some(bottom.as_str()));
-        assert_eq!(zero[0].attribute("y2"), Some(bottom.as_str()));
+        let Canvas([_, height], [_, _, top, bottom]) = CANVAS;
+        let frame_bottom = num(height - bottom, COORD_DECIMALS);
+        assert_eq!(zero[0].attribute("y1"), Some(frame_bottom.as_str()));
+        assert_eq!(zero[0].attribute("y2"), Some(frame_bottom.as_str()));
 
         // Inside the range: θ0 = 90° over differences −180°..0° puts it halfway up.
         let theta0 = 90f64.to_radians();
@@ -600,7 +592,7 @@ mod tests {
         let svg = iso_error_svg(&grid, &[], theta0, true);
         let doc = roxmltree::Document::parse(&svg).unwrap();
         let zero = with_class(&doc, "line", "theta1-zero");
-        let middle = num(0.5 * (MARGIN_TOP + HEIGHT - MARGIN_BOTTOM), COORD_DECIMALS);
+        let middle = num(0.5 * (top + height - bottom), COORD_DECIMALS);
         assert_eq!(zero[0].attribute("y1"), Some(middle.as_str()));
         assert!(with_class(&doc, "path", "contour").is_empty());
 
