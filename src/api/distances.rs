@@ -514,8 +514,8 @@ pub fn catalog() -> MetricCatalog {
             .map(|m| {
                 let i = m.info();
                 MetricInfoDto {
-                    name: i.name,
-                    alias: i.alias,
+                    name: m.name(),
+                    alias: m.alias(),
                     symbol: i.symbol,
                     equation: i.equation,
                     formula: i.formula,

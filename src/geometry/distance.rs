@@ -65,12 +65,8 @@ impl std::error::Error for UnknownMetric {}
 /// The catalog entry of a metric: Huynh's analysis as data (§3, §4, Table 1).
 #[derive(Debug, Clone, PartialEq)]
 pub struct MetricInfo {
-    /// The metric.
+    /// The metric (its name and alias: [`Metric::name`], [`Metric::alias`]).
     pub metric: Metric,
-    /// Its name ([`Metric::name`]).
-    pub name: &'static str,
-    /// Its alias (`phi1` … `phi6`).
-    pub alias: &'static str,
     /// Huynh's symbol.
     pub symbol: &'static str,
     /// The defining equation in Huynh 2009.
@@ -208,8 +204,6 @@ impl Metric {
         match self {
             Metric::Euler => MetricInfo {
                 metric: self,
-                name: self.name(),
-                alias: self.alias(),
                 symbol: "Φ1",
                 equation: "eq 17",
                 formula: "√(d(α₁,α₂)² + d(β₁,β₂)² + d(γ₁,γ₂)²), d(a,b) = min(|a−b|, 2π−|a−b|)",
@@ -228,8 +222,6 @@ impl Metric {
             },
             Metric::QuaternionDifference => MetricInfo {
                 metric: self,
-                name: self.name(),
-                alias: self.alias(),
                 symbol: "Φ2",
                 equation: "eq 18",
                 formula: "min(‖q₁ − q₂‖, ‖q₁ + q₂‖)",
@@ -246,8 +238,6 @@ impl Metric {
             },
             Metric::QuaternionAngle => MetricInfo {
                 metric: self,
-                name: self.name(),
-                alias: self.alias(),
                 symbol: "Φ3",
                 equation: "eq 19",
                 formula: "arccos |q₁·q₂|",
@@ -264,8 +254,6 @@ impl Metric {
             },
             Metric::QuaternionInner => MetricInfo {
                 metric: self,
-                name: self.name(),
-                alias: self.alias(),
                 symbol: "Φ4",
                 equation: "eq 20",
                 formula: "1 − |q₁·q₂|",
@@ -282,8 +270,6 @@ impl Metric {
             },
             Metric::Frobenius => MetricInfo {
                 metric: self,
-                name: self.name(),
-                alias: self.alias(),
                 symbol: "Φ5",
                 equation: "eq 21",
                 formula: "‖I − R₁R₂ᵀ‖_F",
@@ -303,8 +289,6 @@ impl Metric {
             },
             Metric::Geodesic => MetricInfo {
                 metric: self,
-                name: self.name(),
-                alias: self.alias(),
                 symbol: "Φ6",
                 equation: "eq 23",
                 formula: "‖log(R₁R₂ᵀ)‖",
@@ -742,7 +726,7 @@ mod tests {
                 assert!(
                     v >= info.range_min && v <= info.range_max,
                     "{}: {v}",
-                    info.name
+                    m.name()
                 );
                 maxima[k] = maxima[k].max(v);
             }
