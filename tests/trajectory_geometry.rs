@@ -195,10 +195,12 @@ fn check_case(case: &Value, reference: &Trajectory, estimate: &Trajectory, agree
         (r.errors, r.alignment, r.association, r.timestamps, None)
     } else {
         let options = RpeOptions {
-            association: association_options(case),
-            alignment: alignment_options(case),
-            errors,
-            euler_sequence: None,
+            ape: ApeOptions {
+                association: association_options(case),
+                alignment: alignment_options(case),
+                errors,
+                euler_sequence: None,
+            },
             pairs: PairOptions {
                 delta: f(&case["delta"]),
                 unit: unit_of(case["delta_unit"].as_str().unwrap()),
@@ -209,10 +211,10 @@ fn check_case(case: &Value, reference: &Trajectory, estimate: &Trajectory, agree
         let r =
             evaluate_rpe(reference, estimate, &options).unwrap_or_else(|e| panic!("{name}: {e}"));
         (
-            r.errors,
-            r.alignment,
-            r.association,
-            r.timestamps,
+            r.evaluation.errors,
+            r.evaluation.alignment,
+            r.evaluation.association,
+            r.evaluation.timestamps,
             Some(r.pairs),
         )
     };
@@ -546,20 +548,22 @@ fn rpe_does_not_change_under_a_global_rigid_motion_of_the_estimate() {
             _ => 8.0,
         };
         let options = RpeOptions {
-            errors: all_relations(),
-            euler_sequence: Some("ZXZ".parse().unwrap()),
+            ape: ApeOptions {
+                errors: all_relations(),
+                euler_sequence: Some("ZXZ".parse().unwrap()),
+                ..Default::default()
+            },
             pairs: PairOptions {
                 delta,
                 unit,
                 all_pairs: case % 2 == 0,
                 tolerance: 0.1 * delta,
             },
-            ..Default::default()
         };
         let a = evaluate_rpe(&reference, &noisy, &options).unwrap();
         let b = evaluate_rpe(&reference, &turned, &options).unwrap();
         assert_eq!(a.pairs, b.pairs, "case {case}");
-        for (sa, sb) in a.errors.iter().zip(&b.errors) {
+        for (sa, sb) in a.evaluation.errors.iter().zip(&b.evaluation.errors) {
             for (x, y) in sa.values.iter().zip(&sb.values) {
                 // The motion enters only through round-off of the relative poses (|t| ≤ 60).
                 assert!(

@@ -15,17 +15,19 @@ pub use request::{
     AlignmentMethod, ApeRequest, AssociationRequest, DeltaUnit, RpeRequest, TrajectoryFormat,
     TrajectoryInput,
 };
-pub use response::{AlignmentOut, ApeResponse, AssociationOut, RpeResponse, StatisticsOut};
+pub use response::{
+    AlignmentOut, AnswerParts, ApeResponse, AssociationOut, RpeResponse, StatisticsOut,
+};
 
 use super::error::{ApiError, ErrorResponses, Problem};
-use super::pipeline::{Call, Format, Profile, Rendered, decode};
+use super::pipeline::{Call, Context, Format, Profile, Rendered, decode};
 use super::wire::AngleUnit;
 use crate::geometry::trajectory::{
-    self as geometry, ApeOptions, RpeOptions, evaluate_ape, evaluate_rpe,
+    self as geometry, ApeOptions, Evaluation, RpeOptions, evaluate_ape, evaluate_rpe,
 };
 use axum::response::Response;
 use request::{Common, options, relations, to_trajectory};
-use response::{ByName, maps, named, plot};
+use response::{maps, named, plot};
 
 /// JSON or the plot. Bytes held per body byte: the body, the decoded text or arrays (~1 each),
 /// and the parsed and associated poses (64 bytes a pose each, against ~70 bytes of TUM text or
@@ -77,17 +79,16 @@ impl Prepared {
         }
     }
 
-    /// The answer of either endpoint from its error series: the figure of the first series
-    /// (`kind` is `"APE"` or `"RPE"`) for SVG, else `json` of the series' maps and stamps.
+    /// The answer of either endpoint from its evaluation: the figure of the first series
+    /// (`kind` is `"APE"` or `"RPE"`) for SVG, else `json` of the answer's shared parts.
     fn answer<T>(
         &self,
         kind: &str,
         format: Format,
-        errors: Vec<geometry::ErrorSeries>,
-        timestamps: Option<Vec<f64>>,
-        json: impl FnOnce(Series) -> T,
+        evaluation: Evaluation,
+        json: impl FnOnce(AnswerParts) -> T,
     ) -> Result<Rendered<T>, ApiError> {
-        let series = named(&self.names, errors, self.unit.per_radian());
+        let series = named(&self.names, evaluation.errors, self.unit.per_radian());
         if format == Format::Svg {
             let first = series.first().ok_or_else(|| {
                 ApiError::invalid("/errors", "at least one error relation is needed")
@@ -96,7 +97,7 @@ impl Prepared {
                 kind,
                 self.alignment,
                 first,
-                timestamps.as_deref(),
+                evaluation.timestamps.as_deref(),
                 self.unit.is_degrees(),
             );
             return Ok(Rendered::Svg {
@@ -105,19 +106,14 @@ impl Prepared {
             });
         }
         let (errors, statistics) = maps(series);
-        Ok(Rendered::Data(json(Series {
-            timestamps,
+        Ok(Rendered::Data(json(AnswerParts {
+            timestamps: evaluation.timestamps,
             errors,
             statistics,
+            alignment: evaluation.alignment.as_ref().map(Into::into),
+            association: evaluation.association.into(),
         })))
     }
-}
-
-/// The parts of a JSON answer that come from the error series.
-struct Series {
-    timestamps: Option<Vec<f64>>,
-    errors: ByName<Vec<f64>>,
-    statistics: ByName<StatisticsOut>,
 }
 
 /// Computes an APE request in the negotiated format.
@@ -127,44 +123,28 @@ struct Series {
 /// bad line of a file (`/estimate/text`, line and column in the message), an unknown relation
 /// (`/errors/1`), `euler` without `euler_sequence`, options out of range, no timestamps in
 /// common (`/association`), a degenerate alignment (`/alignment`).
-pub fn solve_ape(
-    req: ApeRequest,
-    format: Format,
-    max_items: usize,
-) -> Result<Rendered<ApeResponse>, ApiError> {
-    let p = prepare(req.into(), max_items)?;
+pub fn solve_ape(req: ApeRequest, ctx: &Context) -> Result<Rendered<ApeResponse>, ApiError> {
+    let p = prepare(req.into(), ctx.max_items())?;
     let r = evaluate_ape(&p.reference, &p.estimate, &p.ape_options())?;
-    p.answer("APE", format, r.errors, r.timestamps, |s| ApeResponse {
-        count: r.association.matched,
-        timestamps: s.timestamps,
-        errors: s.errors,
-        statistics: s.statistics,
-        alignment: r.alignment.as_ref().map(Into::into),
-        association: r.association.into(),
-    })
+    let count = r.association.matched;
+    p.answer("APE", ctx.format, r, |parts| ApeResponse::new(count, parts))
 }
 
 /// Computes an RPE request in the negotiated format.
 ///
 /// # Errors
 /// As [`solve_ape`], and `/delta` or `/tolerance` out of range for the unit, no pair (`/delta`).
-pub fn solve_rpe(
-    req: RpeRequest,
-    format: Format,
-    max_items: usize,
-) -> Result<Rendered<RpeResponse>, ApiError> {
+pub fn solve_rpe(req: RpeRequest, ctx: &Context) -> Result<Rendered<RpeResponse>, ApiError> {
     let (common, pairs) = req.split();
-    let p = prepare(common, max_items)?;
-    let options = RpeOptions::new(p.ape_options(), pairs);
+    let p = prepare(common, ctx.max_items())?;
+    let options = RpeOptions {
+        ape: p.ape_options(),
+        pairs,
+    };
     let r = evaluate_rpe(&p.reference, &p.estimate, &options)?;
-    p.answer("RPE", format, r.errors, r.timestamps, |s| RpeResponse {
-        count: r.pairs.len(),
-        timestamps: s.timestamps,
-        errors: s.errors,
-        statistics: s.statistics,
-        alignment: r.alignment.as_ref().map(Into::into),
-        association: r.association.into(),
-        pairs: r.pairs.into_iter().map(|(i, j)| [i, j]).collect(),
+    let pairs: Vec<[usize; 2]> = r.pairs.into_iter().map(|(i, j)| [i, j]).collect();
+    p.answer("RPE", ctx.format, r.evaluation, |parts| {
+        RpeResponse::new(pairs.len(), parts, pairs)
     })
 }
 
@@ -196,11 +176,7 @@ pub fn solve_rpe(
     )
 )]
 pub async fn ape(call: Call) -> Response {
-    let max_items = call.settings().max_items;
-    call.run(PROFILE, decode::<ApeRequest>, move |req, ctx| {
-        solve_ape(req, ctx.format, max_items)
-    })
-    .await
+    call.run(PROFILE, decode, solve_ape).await
 }
 
 /// The relative pose error of an estimated trajectory against a reference, as evo's
@@ -228,9 +204,5 @@ pub async fn ape(call: Call) -> Response {
     )
 )]
 pub async fn rpe(call: Call) -> Response {
-    let max_items = call.settings().max_items;
-    call.run(PROFILE, decode::<RpeRequest>, move |req, ctx| {
-        solve_rpe(req, ctx.format, max_items)
-    })
-    .await
+    call.run(PROFILE, decode, solve_rpe).await
 }

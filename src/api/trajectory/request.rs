@@ -61,107 +61,123 @@ pub struct AssociationRequest {
     pub offset: Option<f64>,
 }
 
-/// An APE request: the absolute pose error of `estimate` against `reference`.
-#[derive(Debug, Clone, Default, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct ApeRequest {
-    /// The reference (ground truth), P.
-    #[schema(required = true)]
-    pub reference: Option<TrajectoryInput>,
-    /// The estimate, P′.
-    #[schema(required = true)]
-    pub estimate: Option<TrajectoryInput>,
-    /// Timestamp association.
-    pub association: Option<AssociationRequest>,
-    /// The alignment of the estimate (default `none`).
-    #[serde(default)]
-    pub alignment: AlignmentMethod,
-    /// Fit the alignment on the first n associated poses only (evo's `--n_to_align`; default
-    /// all). At least 1.
-    pub align_poses: Option<usize>,
-    /// w ≥ 0: with w > 0, `se3`/`sim3` minimise Σ‖pᵢ − (s R p′ᵢ + t)‖² + w Σ‖Rᵢ − R R′ᵢ‖²_F
-    /// (Kanatani's Problem 2 with the orientations added to K). Default 0, evo's result.
-    pub orientation_weight: Option<f64>,
-    /// Pose relations: `translation`, `full` (‖E − I₄‖_F), or a Huynh metric name or alias
-    /// (`geodesic` = evo's angle, `frobenius` = evo's rotation part, `euler` needs
-    /// `euler_sequence`). Default `["translation"]`; values come back under these names.
-    #[schema(example = json!(["translation", "geodesic"]))]
-    pub errors: Option<Vec<String>>,
-    /// Angle-valued errors (and any angle of an orientation batch) in degrees.
-    #[serde(default)]
-    pub degrees: bool,
-    /// The Euler sequence of the `euler` relation (e.g. `"ZYX"`).
-    pub euler_sequence: Option<String>,
-}
-
-/// An RPE request: the relative pose error of `estimate` against `reference` over pose pairs.
-#[derive(Debug, Clone, Default, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct RpeRequest {
-    /// The reference (ground truth), P.
-    #[schema(required = true)]
-    pub reference: Option<TrajectoryInput>,
-    /// The estimate, P′.
-    #[schema(required = true)]
-    pub estimate: Option<TrajectoryInput>,
-    /// Timestamp association.
-    pub association: Option<AssociationRequest>,
-    /// The alignment of the estimate (default `none`).
-    #[serde(default)]
-    pub alignment: AlignmentMethod,
-    /// Fit the alignment on the first n associated poses only (default all). At least 1.
-    pub align_poses: Option<usize>,
-    /// w ≥ 0 of the orientation term of the alignment (see APE). Default 0.
-    pub orientation_weight: Option<f64>,
-    /// Pose relations of Eᵢⱼ, as for APE. Default `["translation"]`.
-    #[schema(example = json!(["translation", "geodesic"]))]
-    pub errors: Option<Vec<String>>,
-    /// Angle-valued errors (and any angle of an orientation batch) in degrees; `delta` and
-    /// `tolerance` follow `delta_unit` instead.
-    #[serde(default)]
-    pub degrees: bool,
-    /// The Euler sequence of the `euler` relation.
-    pub euler_sequence: Option<String>,
-    /// δ between the poses of a pair, in `delta_unit` (default 1).
-    #[schema(example = 1)]
-    pub delta: Option<f64>,
-    /// `frames` (default), `meters`, `radians` or `degrees`.
-    #[serde(default)]
-    pub delta_unit: DeltaUnit,
-    /// All pairs at distance δ (within `tolerance`) instead of consecutive ones.
-    #[serde(default)]
-    pub all_pairs: bool,
-    /// Tolerance on δ for all pairs by meters or angle, in `delta_unit` (default 0).
-    pub tolerance: Option<f64>,
-}
-
-/// The options both endpoints share, taken out of either request.
-#[derive(Debug, Default)]
-pub struct Common {
-    pub reference: Option<TrajectoryInput>,
-    pub estimate: Option<TrajectoryInput>,
-    pub association: Option<AssociationRequest>,
-    pub alignment: AlignmentMethod,
-    pub align_poses: Option<usize>,
-    pub orientation_weight: Option<f64>,
-    pub errors: Option<Vec<String>>,
-    pub degrees: bool,
-    pub euler_sequence: Option<String>,
-}
-
-impl From<ApeRequest> for Common {
-    fn from(r: ApeRequest) -> Self {
-        Self {
-            reference: r.reference,
-            estimate: r.estimate,
-            association: r.association,
-            alignment: r.alignment,
-            align_poses: r.align_poses,
-            orientation_weight: r.orientation_weight,
-            errors: r.errors,
-            degrees: r.degrees,
-            euler_sequence: r.euler_sequence,
+/// Declares the two requests from one list of the fields they share (in their order on the
+/// wire, before RPE's own), each with its attributes, and where the endpoints describe a field
+/// differently, APE's description and RPE's; and [`Common`], the shared fields taken out of
+/// either request.
+macro_rules! trajectory_requests {
+    (
+        $(#[$ape_meta:meta])* $ape:ident,
+        $(#[$rpe_meta:meta])* $rpe:ident { $($rpe_own:tt)* }
+        shared {
+            $(
+                $(#[$meta:meta])*
+                $field:ident: $ty:ty
+                $(=> ape { $(#[$ape_doc:meta])* } rpe { $(#[$rpe_doc:meta])* })?,
+            )*
         }
+    ) => {
+        trajectory_requests!(@request [$($field)*] $(#[$ape_meta])* $ape {
+            $($(#[$meta])* $($(#[$ape_doc])*)? pub $field: $ty,)*
+        });
+        trajectory_requests!(@request [$($field)*] $(#[$rpe_meta])* $rpe {
+            $($(#[$meta])* $($(#[$rpe_doc])*)? pub $field: $ty,)*
+            $($rpe_own)*
+        });
+
+        /// The options both endpoints share, taken out of either request.
+        #[derive(Debug, Default)]
+        pub struct Common {
+            $(pub $field: $ty,)*
+        }
+    };
+    (@request [$($field:ident)*] $(#[$meta:meta])* $name:ident { $($body:tt)* }) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, Default, Deserialize, ToSchema)]
+        #[serde(deny_unknown_fields)]
+        pub struct $name { $($body)* }
+
+        impl From<$name> for Common {
+            fn from(r: $name) -> Self {
+                Self { $($field: r.$field,)* }
+            }
+        }
+
+        // RPE's as APE's: `all_pairs` can give more pairs than poses, but the pairs at one δ of
+        // a trajectory are at most a few per pose.
+        impl Footprint for $name {
+            fn extra_bytes(&self) -> usize {
+                series_bytes(
+                    self.reference.as_ref(),
+                    self.estimate.as_ref(),
+                    self.errors.as_ref(),
+                )
+            }
+        }
+    };
+}
+
+trajectory_requests! {
+    /// An APE request: the absolute pose error of `estimate` against `reference`.
+    ApeRequest,
+    /// An RPE request: the relative pose error of `estimate` against `reference` over pose pairs.
+    RpeRequest {
+        /// δ between the poses of a pair, in `delta_unit` (default 1).
+        #[schema(example = 1)]
+        pub delta: Option<f64>,
+        /// `frames` (default), `meters`, `radians` or `degrees`.
+        #[serde(default)]
+        pub delta_unit: DeltaUnit,
+        /// All pairs at distance δ (within `tolerance`) instead of consecutive ones.
+        #[serde(default)]
+        pub all_pairs: bool,
+        /// Tolerance on δ for all pairs by meters or angle, in `delta_unit` (default 0).
+        pub tolerance: Option<f64>,
+    }
+    shared {
+        /// The reference (ground truth), P.
+        #[schema(required = true)]
+        reference: Option<TrajectoryInput>,
+        /// The estimate, P′.
+        #[schema(required = true)]
+        estimate: Option<TrajectoryInput>,
+        /// Timestamp association.
+        association: Option<AssociationRequest>,
+        /// The alignment of the estimate (default `none`).
+        #[serde(default)]
+        alignment: AlignmentMethod,
+        align_poses: Option<usize> => ape {
+            /// Fit the alignment on the first n associated poses only (evo's `--n_to_align`; default
+            /// all). At least 1.
+        } rpe {
+            /// Fit the alignment on the first n associated poses only (default all). At least 1.
+        },
+        orientation_weight: Option<f64> => ape {
+            /// w ≥ 0: with w > 0, `se3`/`sim3` minimise Σ‖pᵢ − (s R p′ᵢ + t)‖² + w Σ‖Rᵢ − R R′ᵢ‖²_F
+            /// (Kanatani's Problem 2 with the orientations added to K). Default 0, evo's result.
+        } rpe {
+            /// w ≥ 0 of the orientation term of the alignment (see APE). Default 0.
+        },
+        #[schema(example = json!(["translation", "geodesic"]))]
+        errors: Option<Vec<String>> => ape {
+            /// Pose relations: `translation`, `full` (‖E − I₄‖_F), or a Huynh metric name or alias
+            /// (`geodesic` = evo's angle, `frobenius` = evo's rotation part, `euler` needs
+            /// `euler_sequence`). Default `["translation"]`; values come back under these names.
+        } rpe {
+            /// Pose relations of Eᵢⱼ, as for APE. Default `["translation"]`.
+        },
+        #[serde(default)]
+        degrees: bool => ape {
+            /// Angle-valued errors (and any angle of an orientation batch) in degrees.
+        } rpe {
+            /// Angle-valued errors (and any angle of an orientation batch) in degrees; `delta` and
+            /// `tolerance` follow `delta_unit` instead.
+        },
+        euler_sequence: Option<String> => ape {
+            /// The Euler sequence of the `euler` relation (e.g. `"ZYX"`).
+        } rpe {
+            /// The Euler sequence of the `euler` relation.
+        },
     }
 }
 
@@ -175,18 +191,7 @@ impl RpeRequest {
             all_pairs: self.all_pairs,
             tolerance: self.tolerance.unwrap_or(defaults.tolerance),
         };
-        let common = Common {
-            reference: self.reference,
-            estimate: self.estimate,
-            association: self.association,
-            alignment: self.alignment,
-            align_poses: self.align_poses,
-            orientation_weight: self.orientation_weight,
-            errors: self.errors,
-            degrees: self.degrees,
-            euler_sequence: self.euler_sequence,
-        };
-        (common, pairs)
+        (self.into(), pairs)
     }
 }
 
@@ -216,28 +221,6 @@ fn series_bytes(
     let poses = pose_bound(reference).max(pose_bound(estimate));
     let series = errors.map_or(1, Vec::len) + 2;
     poses.saturating_mul(series).saturating_mul(BYTES_PER_VALUE)
-}
-
-impl Footprint for ApeRequest {
-    fn extra_bytes(&self) -> usize {
-        series_bytes(
-            self.reference.as_ref(),
-            self.estimate.as_ref(),
-            self.errors.as_ref(),
-        )
-    }
-}
-
-impl Footprint for RpeRequest {
-    /// As APE; `all_pairs` can give more pairs than poses, but the pairs at one δ of a
-    /// trajectory are at most a few per pose.
-    fn extra_bytes(&self) -> usize {
-        series_bytes(
-            self.reference.as_ref(),
-            self.estimate.as_ref(),
-            self.errors.as_ref(),
-        )
-    }
 }
 
 /// A trajectory from its wire form at `at` (`/reference`, `/estimate`).

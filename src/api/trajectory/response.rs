@@ -127,58 +127,95 @@ impl<T: Serialize> Serialize for ByName<T> {
     }
 }
 
-/// The APE answer.
-#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
-pub struct ApeResponse {
-    /// Associated poses (values per series).
-    pub count: usize,
-    /// The reference's stamps of the associated poses (the estimate's when only it has
-    /// stamps); null when neither trajectory has stamps.
+/// The parts of an answer both endpoints share, from the evaluation.
+pub struct AnswerParts {
+    /// The stamps of the values, if any.
     pub timestamps: Option<Vec<f64>>,
-    /// Per relation name: one error per associated pose (angles in radians, or degrees).
-    #[schema(value_type = std::collections::BTreeMap<String, Vec<f64>>)]
+    /// The values of each series.
     pub errors: ByName<Vec<f64>>,
-    /// Per relation name: the statistics of its errors.
-    #[schema(value_type = std::collections::BTreeMap<String, StatisticsOut>)]
+    /// Their statistics.
     pub statistics: ByName<StatisticsOut>,
-    /// The alignment applied to the estimate; null for `none`.
+    /// The alignment applied to the estimate.
     pub alignment: Option<AlignmentOut>,
-    /// Matched, reference and estimate pose counts.
+    /// The pose counts.
     pub association: AssociationOut,
 }
 
-impl Counted for ApeResponse {
-    fn item_count(&self) -> usize {
-        self.count
+/// Declares an answer of the trajectory endpoints: the count and the [`AnswerParts`] (the
+/// descriptions of the count, the timestamps and the errors given by each endpoint), then the
+/// endpoint's own fields, in this order on the wire; `new` puts them together.
+macro_rules! trajectory_answer {
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident {
+            $(#[$count:meta])* count,
+            $(#[$timestamps:meta])* timestamps,
+            $(#[$errors:meta])* errors,
+            $($(#[$own_meta:meta])* $own:ident: $own_ty:ty,)*
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+        pub struct $name {
+            $(#[$count])*
+            pub count: usize,
+            $(#[$timestamps])*
+            pub timestamps: Option<Vec<f64>>,
+            $(#[$errors])*
+            #[schema(value_type = std::collections::BTreeMap<String, Vec<f64>>)]
+            pub errors: ByName<Vec<f64>>,
+            /// Per relation name: the statistics of its errors.
+            #[schema(value_type = std::collections::BTreeMap<String, StatisticsOut>)]
+            pub statistics: ByName<StatisticsOut>,
+            /// The alignment applied to the estimate; null for `none`.
+            pub alignment: Option<AlignmentOut>,
+            /// Matched, reference and estimate pose counts.
+            pub association: AssociationOut,
+            $($(#[$own_meta])* pub $own: $own_ty,)*
+        }
+
+        impl $name {
+            /// The answer of `count` values per series, from the shared parts and its own fields.
+            pub fn new(count: usize, parts: AnswerParts, $($own: $own_ty),*) -> Self {
+                let AnswerParts { timestamps, errors, statistics, alignment, association } = parts;
+                Self { count, timestamps, errors, statistics, alignment, association, $($own),* }
+            }
+        }
+
+        impl Counted for $name {
+            fn item_count(&self) -> usize {
+                self.count
+            }
+        }
+    };
+}
+
+trajectory_answer! {
+    /// The APE answer.
+    pub struct ApeResponse {
+        /// Associated poses (values per series).
+        count,
+        /// The reference's stamps of the associated poses (the estimate's when only it has
+        /// stamps); null when neither trajectory has stamps.
+        timestamps,
+        /// Per relation name: one error per associated pose (angles in radians, or degrees).
+        errors,
     }
 }
 
-/// The RPE answer.
-#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
-pub struct RpeResponse {
-    /// Pose pairs (values per series).
-    pub count: usize,
-    /// The stamp of each pair's first pose (the reference's, else the estimate's); null when
-    /// neither trajectory has stamps.
-    pub timestamps: Option<Vec<f64>>,
-    /// Per relation name: one error per pair.
-    #[schema(value_type = std::collections::BTreeMap<String, Vec<f64>>)]
-    pub errors: ByName<Vec<f64>>,
-    /// Per relation name: the statistics of its errors.
-    #[schema(value_type = std::collections::BTreeMap<String, StatisticsOut>)]
-    pub statistics: ByName<StatisticsOut>,
-    /// The alignment applied to the estimate; null for `none`.
-    pub alignment: Option<AlignmentOut>,
-    /// Matched, reference and estimate pose counts.
-    pub association: AssociationOut,
-    /// The pairs `[i, j]`, indices into the associated poses.
-    #[schema(value_type = Vec<Vec<usize>>)]
-    pub pairs: Vec<[usize; 2]>,
-}
-
-impl Counted for RpeResponse {
-    fn item_count(&self) -> usize {
-        self.count
+trajectory_answer! {
+    /// The RPE answer.
+    pub struct RpeResponse {
+        /// Pose pairs (values per series).
+        count,
+        /// The stamp of each pair's first pose (the reference's, else the estimate's); null when
+        /// neither trajectory has stamps.
+        timestamps,
+        /// Per relation name: one error per pair.
+        errors,
+        /// The pairs `[i, j]`, indices into the associated poses.
+        #[schema(value_type = Vec<Vec<usize>>)]
+        pairs: Vec<[usize; 2]>,
     }
 }
 

@@ -102,43 +102,12 @@ impl Default for ApeOptions {
 }
 
 /// Options of [`evaluate_rpe`]: those of APE and the pair selection.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct RpeOptions {
-    /// Timestamp association.
-    pub association: AssociationOptions,
-    /// Alignment of the estimate.
-    pub alignment: AlignmentOptions,
-    /// The relations to compute, in this order (default: translation).
-    pub errors: Vec<ErrorRelation>,
-    /// The sequence for [`Metric::Euler`].
-    pub euler_sequence: Option<EulerSequence>,
+    /// Association, alignment, relations and Euler sequence, as for APE.
+    pub ape: ApeOptions,
     /// δ, its unit, all pairs, tolerance.
     pub pairs: PairOptions,
-}
-
-impl RpeOptions {
-    /// The options of APE with the pair selection.
-    pub fn new(ape: ApeOptions, pairs: PairOptions) -> Self {
-        let ApeOptions {
-            association,
-            alignment,
-            errors,
-            euler_sequence,
-        } = ape;
-        Self {
-            association,
-            alignment,
-            errors,
-            euler_sequence,
-            pairs,
-        }
-    }
-}
-
-impl Default for RpeOptions {
-    fn default() -> Self {
-        Self::new(ApeOptions::default(), PairOptions::default())
-    }
 }
 
 /// The errors of one relation.
@@ -163,13 +132,15 @@ pub struct AssociationSummary {
     pub estimate_poses: usize,
 }
 
-/// The result of [`evaluate_ape`].
+/// The errors of an evaluation and what they were computed over: the result of
+/// [`evaluate_ape`] (over the associated poses), and of [`evaluate_rpe`] over its pairs.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ApeResult {
-    /// One series per requested relation, in the order of [`ApeOptions::errors`].
+pub struct Evaluation {
+    /// One series per requested relation, in the order of [`ApeOptions::errors`]: one value per
+    /// associated pose (APE) or per pair (RPE).
     pub errors: Vec<ErrorSeries>,
-    /// The stamps of the associated poses: the reference's, else the estimate's, `None` when
-    /// neither trajectory has stamps.
+    /// APE: the stamps of the associated poses; RPE: the stamp of each pair's first pose. The
+    /// reference's, else the estimate's; `None` when neither trajectory has stamps.
     pub timestamps: Option<Vec<f64>>,
     /// The alignment applied to the estimate; `None` for [`alignment::AlignmentMethod::None`].
     pub alignment: Option<Alignment>,
@@ -177,18 +148,14 @@ pub struct ApeResult {
     pub association: AssociationSummary,
 }
 
+/// The result of [`evaluate_ape`].
+pub type ApeResult = Evaluation;
+
 /// The result of [`evaluate_rpe`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct RpeResult {
-    /// One series per requested relation (one value per pair), in the order of
-    /// [`RpeOptions::errors`].
-    pub errors: Vec<ErrorSeries>,
-    /// The stamp of each pair's first pose (the reference's, else the estimate's).
-    pub timestamps: Option<Vec<f64>>,
-    /// The alignment applied to the estimate.
-    pub alignment: Option<Alignment>,
-    /// Matched, reference and estimate pose counts.
-    pub association: AssociationSummary,
+    /// The errors, one value per pair.
+    pub evaluation: Evaluation,
     /// The pairs (i, j), indices into the associated poses.
     pub pairs: Vec<(usize, usize)>,
 }
@@ -202,21 +169,22 @@ struct Matched {
     timestamps: Option<Vec<f64>>,
 }
 
-fn check_relations(
-    errors: &[ErrorRelation],
-    euler: Option<&EulerSequence>,
-) -> Result<(), TrajectoryError> {
-    if errors.is_empty() {
+/// Checks the relations, the association and the alignment options (RPE checks its pairs'
+/// after these).
+fn check_options(options: &ApeOptions) -> Result<(), TrajectoryError> {
+    if options.errors.is_empty() {
         return Err(TrajectoryError::NoErrorRelations);
     }
-    if euler.is_none()
-        && let Some(index) = errors
+    if options.euler_sequence.is_none()
+        && let Some(index) = options
+            .errors
             .iter()
             .position(|r| *r == ErrorRelation::Rotation(Metric::Euler))
     {
         return Err(TrajectoryError::MissingEulerSequence { index });
     }
-    Ok(())
+    association::check_options(&options.association)?;
+    alignment::check_options(&options.alignment)
 }
 
 fn gather<T: Copy>(values: &[T], indices: &[usize]) -> Vec<T> {
@@ -231,13 +199,12 @@ fn gather<T: Copy>(values: &[T], indices: &[usize]) -> Vec<T> {
 fn associate_and_align(
     reference: &Trajectory,
     estimate: &Trajectory,
-    association_options: &AssociationOptions,
-    alignment_options: &AlignmentOptions,
+    options: &ApeOptions,
 ) -> Result<(Matched, Option<Alignment>, AssociationSummary), TrajectoryError> {
     let Association {
         reference: ri,
         estimate: ei,
-    } = associate(reference, estimate, association_options)?;
+    } = associate(reference, estimate, &options.association)?;
     let timestamps = match (reference.timestamps(), estimate.timestamps()) {
         (Some(t), _) => Some(gather(t, &ri)),
         (None, Some(t)) => Some(gather(t, &ei)),
@@ -255,7 +222,7 @@ fn associate_and_align(
         &m.ref_orientations,
         &m.est_positions,
         &m.est_orientations,
-        alignment_options,
+        &options.alignment,
     )?;
     if let Some(a) = &alignment {
         a.apply(&mut m.est_positions, &mut m.est_orientations);
@@ -309,13 +276,14 @@ fn full_errors(a: &[UnitQuat], b: &[UnitQuat], translation: &[f64]) -> Vec<f64> 
 /// One series per relation, in order, of the pose pairs with orientations (a_k, b_k) and
 /// translation errors `translation` (APE: the associated poses; RPE: the relative motions).
 fn error_series(
-    relations: &[ErrorRelation],
+    options: &ApeOptions,
     a: &[UnitQuat],
     b: &[UnitQuat],
     translation: &[f64],
-    euler: Option<&EulerSequence>,
 ) -> Result<Vec<ErrorSeries>, TrajectoryError> {
-    relations
+    let euler = options.euler_sequence.as_ref();
+    options
+        .errors
         .iter()
         .map(|&relation| {
             let values = match relation {
@@ -384,15 +352,8 @@ pub fn evaluate_ape(
     estimate: &Trajectory,
     options: &ApeOptions,
 ) -> Result<ApeResult, TrajectoryError> {
-    check_relations(&options.errors, options.euler_sequence.as_ref())?;
-    association::check_options(&options.association)?;
-    alignment::check_options(&options.alignment)?;
-    let (m, alignment, association) = associate_and_align(
-        reference,
-        estimate,
-        &options.association,
-        &options.alignment,
-    )?;
+    check_options(options)?;
+    let (m, alignment, association) = associate_and_align(reference, estimate, options)?;
     // [evo metrics.py APE]: translation = ‖t′ − t‖ on the positions.
     let translation: Vec<f64> = m
         .ref_positions
@@ -401,13 +362,12 @@ pub fn evaluate_ape(
         .map(|(p, pe)| (pe - p).norm())
         .collect();
     let errors = error_series(
-        &options.errors,
+        options,
         &m.ref_orientations,
         &m.est_orientations,
         &translation,
-        options.euler_sequence.as_ref(),
     )?;
-    Ok(ApeResult {
+    Ok(Evaluation {
         errors,
         timestamps: m.timestamps,
         alignment,
@@ -430,16 +390,9 @@ pub fn evaluate_rpe(
     estimate: &Trajectory,
     options: &RpeOptions,
 ) -> Result<RpeResult, TrajectoryError> {
-    check_relations(&options.errors, options.euler_sequence.as_ref())?;
-    association::check_options(&options.association)?;
-    alignment::check_options(&options.alignment)?;
+    check_options(&options.ape)?;
     pairs::check_options(&options.pairs)?;
-    let (m, alignment, association) = associate_and_align(
-        reference,
-        estimate,
-        &options.association,
-        &options.alignment,
-    )?;
+    let (m, alignment, association) = associate_and_align(reference, estimate, &options.ape)?;
     // [evo metrics.py RPE.process_data]: pairs from the (aligned) estimate.
     let pairs = select_pairs(&m.est_positions, &m.est_orientations, &options.pairs)?;
     let relative = |positions: &[Vector3<f64>], orientations: &[UnitQuat], i: usize, j: usize| {
@@ -468,13 +421,7 @@ pub fn evaluate_rpe(
         // ‖t_E‖ = ‖R_Aᵀ (t_B − t_A)‖ = ‖t_B − t_A‖.
         translation.push((tb - ta).norm());
     }
-    let errors = error_series(
-        &options.errors,
-        &ref_rel,
-        &est_rel,
-        &translation,
-        options.euler_sequence.as_ref(),
-    )?;
+    let errors = error_series(&options.ape, &ref_rel, &est_rel, &translation)?;
     let timestamps = m.timestamps.as_ref().map(|t| {
         pairs
             .iter()
@@ -482,10 +429,12 @@ pub fn evaluate_rpe(
             .collect()
     });
     Ok(RpeResult {
-        errors,
-        timestamps,
-        alignment,
-        association,
+        evaluation: Evaluation {
+            errors,
+            timestamps,
+            alignment,
+            association,
+        },
         pairs,
     })
 }
@@ -539,13 +488,16 @@ mod tests {
             &t,
             &t,
             &RpeOptions {
-                errors,
-                euler_sequence,
+                ape: ApeOptions {
+                    errors,
+                    euler_sequence,
+                    ..Default::default()
+                },
                 ..Default::default()
             },
         )
         .unwrap();
-        for s in ape.errors.iter().chain(&rpe.errors) {
+        for s in ape.errors.iter().chain(&rpe.evaluation.errors) {
             assert!(
                 s.statistics.max < 1e-14,
                 "{:?}: {}",
@@ -555,7 +507,7 @@ mod tests {
         }
         assert_eq!(ape.timestamps.unwrap().len(), 20);
         assert_eq!(rpe.pairs.len(), 19);
-        assert_eq!(rpe.timestamps.unwrap()[3], 3.0);
+        assert_eq!(rpe.evaluation.timestamps.unwrap()[3], 3.0);
     }
 
     #[test]
@@ -573,7 +525,10 @@ mod tests {
             Err(TrajectoryError::MissingEulerSequence { index: 1 })
         );
         let options = RpeOptions {
-            errors: vec![],
+            ape: ApeOptions {
+                errors: vec![],
+                ..Default::default()
+            },
             ..Default::default()
         };
         assert_eq!(
@@ -587,7 +542,7 @@ mod tests {
         let a = line_trajectory(5, true);
         let b = line_trajectory(6, false);
         let mut options = RpeOptions::default();
-        options.alignment.method = AlignmentMethod::Se3;
+        options.ape.alignment.method = AlignmentMethod::Se3;
         options.pairs.delta = 0.5;
         // The lengths differ (no association possible), but the bad δ is reported first.
         assert!(matches!(

@@ -45,8 +45,8 @@ pub mod statistics;
 pub use alignment::{Alignment, AlignmentMethod, AlignmentOptions, fit_alignment};
 pub use association::{Association, AssociationOptions, associate};
 pub use evaluate::{
-    ApeOptions, ApeResult, AssociationSummary, ErrorRelation, ErrorSeries, RpeOptions, RpeResult,
-    evaluate_ape, evaluate_rpe,
+    ApeOptions, ApeResult, AssociationSummary, ErrorRelation, ErrorSeries, Evaluation, RpeOptions,
+    RpeResult, evaluate_ape, evaluate_rpe,
 };
 pub use pairs::{DeltaUnit, PairOptions, select_pairs};
 pub use parse::{ParseError, ParseErrorKind, TrajectoryFormat, detect_format, parse_trajectory};
