@@ -1,7 +1,8 @@
 //! `POST /v1/rotations/convert`: a rotation batch into every representation.
 
 use super::batch::{RotationBatch, parse_sequence, to_rotations};
-use super::error::{ApiError, ErrorResponses};
+use super::error::ApiError;
+use super::operation::post_operations;
 use super::pipeline::parallel::map_slice;
 use super::pipeline::{Call, Counted, DATA, Footprint, decode};
 use super::wire::{AngleUnit, Mat3, Quat4, Vec3, rows};
@@ -179,19 +180,17 @@ pub fn compute_convert(req: ConvertRequest, max_items: usize) -> Result<ConvertR
     Ok(out)
 }
 
-/// Converts a rotation batch to the requested representations.
-#[utoipa::path(
-    post,
+post_operations! {
+    tag = "rotations";
+
     path = "/v1/rotations/convert",
-    tag = "rotations",
-    request_body(content = ConvertRequest, description = "A rotation batch and the representations wanted", content_type = "application/json",
+    request_body(content = ConvertRequest, description = "A rotation batch and the representations wanted",
         example = json!({"rotations": {"euler": [[0.1, 0.2, 0.3]], "sequence": "ZYX"}, "to": ["quaternion", "matrix", "rotation_vector", "axis_angle", "euler"], "euler_sequence": "xyz"})),
     responses(
-        (status = 200, description = "The rotations in each requested representation", body = ConvertResponse),
-        ErrorResponses
-    )
-)]
-pub async fn convert(call: Call) -> Response {
-    call.run_limited(DATA, decode::<ConvertRequest>, compute_convert)
-        .await
+        (status = 200, description = "The rotations in each requested representation", body = ConvertResponse)
+    );
+    /// Converts a rotation batch to the requested representations.
+    pub async fn convert(call: Call) -> Response {
+        call.run_limited(DATA, decode, compute_convert).await
+    }
 }

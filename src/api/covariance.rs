@@ -2,7 +2,8 @@
 //! the covariance of its error rotation, one frame or a batch of frames (Kanatani 1994 §V,
 //! eqs 52–64, over [`crate::geometry::covariance`]).
 
-use super::error::{ApiError, ErrorResponses};
+use super::error::ApiError;
+use super::operation::post_operations;
 use super::pipeline::{Call, DATA, Footprint, Items, OneOrMany, OneOrManyAnswer, decode};
 use super::wire::{AngleUnit, Mat3, Rotation, Vec3, components, matrix, present_fields, rows};
 use crate::geometry::covariance::{
@@ -205,13 +206,11 @@ pub fn solve(
     request.solve(max_items, |_| 1, |frame| solve_frame(frame, unit))
 }
 
-/// The best-fitting rotation to three noisy unit vectors and the covariance V[R] of its error
-/// rotation (Kanatani 1994 §V, eqs 52–64), for one frame or a batch of frames.
-#[utoipa::path(
-    post,
+post_operations! {
+    tag = "covariance";
+
     path = "/v1/covariance",
-    tag = "covariance",
-    request_body(content = CovarianceRequest, description = "One frame, or a batch of frames", content_type = "application/json",
+    request_body(content = CovarianceRequest, description = "One frame, or a batch of frames",
         example = json!({
             "vectors": [[0.244, -0.792, 0.559], [0.300, 0.636, 0.711], [-0.914, 0.030, 0.405]],
             "covariances": [
@@ -222,11 +221,11 @@ pub fn solve(
             "degrees": true
         })),
     responses(
-        (status = 200, description = "One result, or `{\"results\": [...]}` with one result or `{\"error\": problem}` per frame, in order", body = OneOrManyAnswer<FrameResult>),
-        ErrorResponses
-    )
-)]
-pub async fn covariance(call: Call) -> Response {
-    call.run_limited(DATA, decode::<CovarianceRequest>, solve)
-        .await
+        (status = 200, description = "One result, or `{\"results\": [...]}` with one result or `{\"error\": problem}` per frame, in order", body = OneOrManyAnswer<FrameResult>)
+    );
+    /// The best-fitting rotation to three noisy unit vectors and the covariance V[R] of its error
+    /// rotation (Kanatani 1994 §V, eqs 52–64), for one frame or a batch of frames.
+    pub async fn covariance(call: Call) -> Response {
+        call.run_limited(DATA, decode, solve).await
+    }
 }

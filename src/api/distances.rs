@@ -2,7 +2,8 @@
 //! batches, elementwise (with broadcasting) or cross, with summaries.
 
 use super::batch::{RotationBatch, parse_sequence, to_rotations};
-use super::error::{ApiError, ErrorResponses};
+use super::error::ApiError;
+use super::operation::post_operations;
 use super::pipeline::parallel::{fill_chunked, map_chunked};
 use super::pipeline::{Call, Counted, DATA, Footprint, decode};
 use super::wire::{AngleUnit, serialize_entries};
@@ -440,21 +441,19 @@ impl PairIndex {
     }
 }
 
-/// Distances between two rotation batches (Huynh 2009, eqs 17–23).
-#[utoipa::path(
-    post,
+post_operations! {
+    tag = "distances";
+
     path = "/v1/distances",
-    tag = "distances",
-    request_body(content = DistancesRequest, description = "Two rotation batches and the metrics to compute", content_type = "application/json",
+    request_body(content = DistancesRequest, description = "Two rotation batches and the metrics to compute",
         example = json!({"a": {"quaternions": [[1, 0, 0, 0]]}, "b": {"matrices": [[[1, 0, 0], [0, 0, -1], [0, 1, 0]]]}, "metrics": ["geodesic", "frobenius"], "summary": true})),
     responses(
-        (status = 200, description = "The distances of every pair, per metric, and their summaries when asked", body = DistancesResponse),
-        ErrorResponses
-    )
-)]
-pub async fn distances(call: Call) -> Response {
-    call.run_limited(DATA, decode::<DistancesRequest>, compute_distances)
-        .await
+        (status = 200, description = "The distances of every pair, per metric, and their summaries when asked", body = DistancesResponse)
+    );
+    /// Distances between two rotation batches (Huynh 2009, eqs 17–23).
+    pub async fn distances(call: Call) -> Response {
+        call.run_limited(DATA, decode, compute_distances).await
+    }
 }
 
 /// The range of a metric.

@@ -7,7 +7,8 @@
 //! with x̃ = x₁, x̃′ = x₂: G = E_cvᵀ, R_cv = Rᵀ, t_cv = −Rᵀ h; or, with the views swapped
 //! (x̃ = x₂, x̃′ = x₁): G = E_cv, R_cv = R, t_cv = h.
 
-use super::error::{ApiError, ErrorResponses};
+use super::error::ApiError;
+use super::operation::post_operations;
 use super::pipeline::{
     Call, DATA, Footprint, Input, Items, OneOrMany, OneOrManyAnswer, decode, rebase,
 };
@@ -232,21 +233,19 @@ pub fn compute_essential(
     solve(input.decode()?, max_items)
 }
 
-/// Decomposes essential matrices G = h × R into the twisted pair of motions (Kanatani 1994
-/// §III–IV), optimally for a noisy G, and with correspondences chooses the candidate of ±G that
-/// puts the points in front of both cameras.
-#[utoipa::path(
-    post,
+post_operations! {
+    tag = "essential";
+
     path = "/v1/essential/decompose",
-    tag = "essential",
-    request_body(content = EssentialRequest, description = "An essential matrix (or a list) and the options", content_type = "application/json",
+    request_body(content = EssentialRequest, description = "An essential matrix (or a list) and the options",
         example = json!({"matrix": [[0, -1, 0], [1, 0, 0], [0, 0, 0]], "normalize": true, "tolerance": 1e-6})),
     responses(
-        (status = 200, description = "The decomposition, or one entry per matrix (a result or {\"error\": problem}) for a list", body = OneOrManyAnswer<EssentialResult>),
-        ErrorResponses
-    )
-)]
-pub async fn decompose(call: Call) -> Response {
-    call.run_limited(DATA, decode::<EssentialRequest>, solve)
-        .await
+        (status = 200, description = "The decomposition, or one entry per matrix (a result or {\"error\": problem}) for a list", body = OneOrManyAnswer<EssentialResult>)
+    );
+    /// Decomposes essential matrices G = h × R into the twisted pair of motions (Kanatani 1994
+    /// §III–IV), optimally for a noisy G, and with correspondences chooses the candidate of ±G that
+    /// puts the points in front of both cameras.
+    pub async fn decompose(call: Call) -> Response {
+        call.run_limited(DATA, decode, solve).await
+    }
 }

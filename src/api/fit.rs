@@ -4,7 +4,8 @@
 //! Direction: R maps source onto target, minimising Σ Wα ‖targetα − (s R sourceα + t)‖²; in
 //! Kanatani's letters mα = target, m′α = source.
 
-use super::error::{ApiError, ErrorResponses};
+use super::error::ApiError;
+use super::operation::post_operations;
 use super::pipeline::{Call, DATA, Input, ItemFootprint, Items, OneOrMany, OneOrManyAnswer};
 use super::wire::{AngleUnit, Mat3, Rotation, Vec3, components, matrix, present_fields, rows};
 use crate::geometry::fit::{
@@ -404,21 +405,20 @@ pub fn compute_fit(
     solve(decode(input)?, max_items)
 }
 
-/// Fits the rotation (and translation and scale when asked) that best maps source points onto
-/// target points, or maximises tr(RᵀK) for a given correlation matrix K (Kanatani 1994 §II).
-#[utoipa::path(
-    post,
+post_operations! {
+    tag = "fitting";
+
     path = "/v1/fit",
-    tag = "fitting",
-    request_body(content = FitRequest, description = "One fitting problem, or {\"problems\": [...]}", content_type = "application/json",
+    request_body(content = FitRequest, description = "One fitting problem, or {\"problems\": [...]}",
         example = json!({"source": [[0, 0, 0], [1, 0, 0], [0, 2, 0], [0, 0, 3]], "target": [[1, 2, 3], [1, 3, 3], [-1, 2, 3], [1, 2, 6]], "method": "svd", "translation": true, "scale": false})),
     responses(
-        (status = 200, description = "The fitted rotation and its diagnostics, or one entry per problem (a result or {\"error\": problem}) for a list", body = OneOrManyAnswer<FitResult>),
-        ErrorResponses
-    )
-)]
-pub async fn fit(call: Call) -> Response {
-    call.run_limited(DATA, decode, solve).await
+        (status = 200, description = "The fitted rotation and its diagnostics, or one entry per problem (a result or {\"error\": problem}) for a list", body = OneOrManyAnswer<FitResult>)
+    );
+    /// Fits the rotation (and translation and scale when asked) that best maps source points onto
+    /// target points, or maximises tr(RᵀK) for a given correlation matrix K (Kanatani 1994 §II).
+    pub async fn fit(call: Call) -> Response {
+        call.run_limited(DATA, decode, solve).await
+    }
 }
 
 #[cfg(test)]

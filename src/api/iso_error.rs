@@ -2,7 +2,8 @@
 //! difference (Huynh 2009 §5.1, Theorem 3, Fig. 2) as JSON with its contour lines, or as an SVG
 //! contour plot, over [`crate::geometry::contour`] and [`crate::render::svg`].
 
-use super::error::{ApiError, ErrorResponses, Problem};
+use super::error::{ApiError, Problem};
+use super::operation::post_operations;
 use super::pipeline::{Call, Counted, Footprint, Format, Profile, Rendered, decode};
 use super::wire::AngleUnit;
 use crate::geometry::contour::{
@@ -292,58 +293,40 @@ pub fn compute_iso_error(
     )))
 }
 
-/// The geodesic error Φ6(R0, R1) between R0 = exp(θ0 [u]×) and R1 = exp(θ1 [v]×) over a grid of
-/// axis deviation arccos(u·v) × angle difference θ1 − θ0 (Huynh 2009 §5.1, Theorem 3).
-///
-/// The representation follows the `Accept` header: `application/json` (also for `*/*` or no
-/// `Accept`) gives the grid, the levels and the contour lines; `image/svg+xml` gives a contour
-/// plot in the manner of Huynh's Fig. 2 (axes labelled, the θ1 = 0 line marked), with default
-/// levels when none are given. Errors are `application/problem+json` whatever `Accept` says.
-#[utoipa::path(
-    post,
+post_operations! {
+    tag = "iso-error";
+
     path = "/v1/iso-error",
-    tag = "iso-error",
-    request_body(content = IsoErrorRequest, description = "θ0, the two axes and the contour levels", content_type = "application/json",
+    request_body(content = IsoErrorRequest, description = "θ0, the two axes and the contour levels",
         example = json!({"theta0": 40, "degrees": true,
             "deviation": {"min": 0, "max": 180, "steps": 181},
             "difference": {"min": -40, "max": 140, "steps": 181},
             "levels": [10, 20, 30, 40, 60, 80]})),
-    responses(
-        (status = 200, description = "The grid and its contours (JSON), or their contour plot (SVG), as `Accept` asks", content(
-            (IsoErrorResponse = "application/json"),
-            (String = "image/svg+xml")
-        )),
-        (status = 406, description = "`Accept` allows neither application/json nor image/svg+xml", body = Problem, content_type = "application/problem+json"),
-        ErrorResponses
-    )
-)]
-pub async fn iso_error(call: Call) -> Response {
-    call.run(PROFILE, decode::<IsoErrorRequest>, |req, ctx| {
-        compute_iso_error(req, ctx.format)
-    })
-    .await
-}
+    json_or_svg("The grid and its contours (JSON), or their contour plot (SVG), as `Accept` asks", IsoErrorResponse);
+    /// The geodesic error Φ6(R0, R1) between R0 = exp(θ0 [u]×) and R1 = exp(θ1 [v]×) over a grid of
+    /// axis deviation arccos(u·v) × angle difference θ1 − θ0 (Huynh 2009 §5.1, Theorem 3).
+    ///
+    /// The representation follows the `Accept` header: `application/json` (also for `*/*` or no
+    /// `Accept`) gives the grid, the levels and the contour lines; `image/svg+xml` gives a contour
+    /// plot in the manner of Huynh's Fig. 2 (axes labelled, the θ1 = 0 line marked), with default
+    /// levels when none are given. Errors are `application/problem+json` whatever `Accept` says.
+    pub async fn iso_error(call: Call) -> Response {
+        call.run(PROFILE, decode, |req, ctx| compute_iso_error(req, ctx.format)).await
+    }
 
-/// The contour plot of [`iso_error`] as `image/svg+xml` whatever `Accept` prefers (an `Accept`
-/// that excludes SVG is a 406): the same request and the same picture as `POST /v1/iso-error`
-/// with `Accept: image/svg+xml`, for generated clients, which read one media type per answer.
-#[utoipa::path(
-    post,
     path = "/v1/iso-error/svg",
-    tag = "iso-error",
-    request_body(content = IsoErrorRequest, description = "θ0, the two axes and the contour levels", content_type = "application/json",
+    request_body(content = IsoErrorRequest, description = "θ0, the two axes and the contour levels",
         example = json!({"theta0": 40, "degrees": true, "levels": [10, 20, 30, 40, 60, 80]})),
     responses(
         (status = 200, description = "The contour plot of the grid (SVG), axes labelled as in Huynh's Fig. 2", content(
             (String = "image/svg+xml")
         )),
-        (status = 406, description = "`Accept` does not allow image/svg+xml", body = Problem, content_type = "application/problem+json"),
-        ErrorResponses
-    )
-)]
-pub async fn iso_error_plot(call: Call) -> Response {
-    call.run(SVG_PROFILE, decode::<IsoErrorRequest>, |req, _| {
-        compute_iso_error(req, Format::Svg)
-    })
-    .await
+        (status = 406, description = "`Accept` does not allow image/svg+xml", body = Problem, content_type = "application/problem+json")
+    );
+    /// The contour plot of [`iso_error`] as `image/svg+xml` whatever `Accept` prefers (an `Accept`
+    /// that excludes SVG is a 406): the same request and the same picture as `POST /v1/iso-error`
+    /// with `Accept: image/svg+xml`, for generated clients, which read one media type per answer.
+    pub async fn iso_error_plot(call: Call) -> Response {
+        call.run(SVG_PROFILE, decode, |req, _| compute_iso_error(req, Format::Svg)).await
+    }
 }

@@ -5,7 +5,8 @@
 
 use super::batch::{RotationBatch, parse_sequence, to_rotations};
 use super::distances::ByMetric;
-use super::error::{ApiError, ErrorResponses};
+use super::error::ApiError;
+use super::operation::post_operations;
 use super::pipeline::{Call, DATA, Input, ItemFootprint, Items, OneOrMany, OneOrManyAnswer};
 use super::wire::{AngleUnit, Rotation, Vec3, components};
 use crate::geometry::distance::Metric;
@@ -376,27 +377,25 @@ pub fn solve(
     request.solve(max_items, rotation_count, |p| solve_problem(p, max_items))
 }
 
-/// The mean (or median) of a weighted set of rotations — chordal (scipy's `Rotation.mean`),
-/// geodesic (Karcher), geodesic median, chordal median — with its uniqueness and the spread of
-/// the set about it, for one set or a list of sets.
-#[utoipa::path(
-    post,
+post_operations! {
+    tag = "means";
+
     path = "/v1/rotations/mean",
-    tag = "means",
-    request_body(content = MeanRequest, description = "One set of rotations, or {\"problems\": [...]}", content_type = "application/json",
+    request_body(content = MeanRequest, description = "One set of rotations, or {\"problems\": [...]}",
         example = json!({
             "rotations": {"rotation_vectors": [[0.1, 0, 0], [0, 0.1, 0], [0, 0, 0.1], [2.5, 0, 0]]},
             "method": "geodesic_median",
             "spread": ["geodesic", "frobenius"]
         })),
     responses(
-        (status = 200, description = "The mean, its uniqueness and the spread about it, or one entry per set (a result or {\"error\": problem}) for a list", body = OneOrManyAnswer<MeanAnswer>),
-        ErrorResponses
-    )
-)]
-pub async fn mean(call: Call) -> Response {
-    call.run(DATA, decode, |request, ctx| solve(request, ctx.max_items()))
-        .await
+        (status = 200, description = "The mean, its uniqueness and the spread about it, or one entry per set (a result or {\"error\": problem}) for a list", body = OneOrManyAnswer<MeanAnswer>)
+    );
+    /// The mean (or median) of a weighted set of rotations — chordal (scipy's `Rotation.mean`),
+    /// geodesic (Karcher), geodesic median, chordal median — with its uniqueness and the spread of
+    /// the set about it, for one set or a list of sets.
+    pub async fn mean(call: Call) -> Response {
+        call.run_limited(DATA, decode, solve).await
+    }
 }
 
 #[cfg(test)]

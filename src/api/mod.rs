@@ -15,6 +15,7 @@ pub mod health;
 pub mod iso_error;
 pub mod mean;
 pub mod openapi;
+pub mod operation;
 pub mod ops;
 pub mod pipeline;
 pub mod schema;

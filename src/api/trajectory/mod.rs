@@ -19,7 +19,8 @@ pub use response::{
     AlignmentOut, AnswerParts, ApeResponse, AssociationOut, RpeResponse, StatisticsOut,
 };
 
-use super::error::{ApiError, ErrorResponses, Problem};
+use super::error::ApiError;
+use super::operation::post_operations;
 use super::pipeline::{Call, Context, Format, Profile, Rendered, decode};
 use super::wire::AngleUnit;
 use crate::geometry::trajectory::{
@@ -148,61 +149,43 @@ pub fn solve_rpe(req: RpeRequest, ctx: &Context) -> Result<Rendered<RpeResponse>
     })
 }
 
-/// The absolute pose error of an estimated trajectory against a reference, as evo's
-/// `evo_ape` computes it: association by timestamps, an optional alignment (Umeyama se3/sim3,
-/// scale, origin; optionally weighted by the orientations), then Eᵢ = Pᵢ⁻¹ P′ᵢ with the
-/// translation, full and any Huynh metric of the rotation part, and their statistics.
-///
-/// Trajectories come as arrays or as a TUM, KITTI or EuRoC file's text. `Accept:
-/// image/svg+xml` answers the figure of `evo_ape --plot`: the first error over time with its
-/// rmse, median, mean and the band mean ± std. Errors are `application/problem+json`.
-#[utoipa::path(
-    post,
+post_operations! {
+    tag = "trajectories";
+
     path = "/v1/trajectories/ape",
-    tag = "trajectories",
-    request_body(content = ApeRequest, description = "The two trajectories, the association, the alignment and the error relations", content_type = "application/json",
+    request_body(content = ApeRequest, description = "The two trajectories, the association, the alignment and the error relations",
         example = json!({
             "reference": {"format": "tum", "text": "0.0 0 0 0 0 0 0 1\n1.0 1 0 0 0 0 0 1\n2.0 1 1 0 0 0 0 1\n"},
             "estimate": {"timestamps": [0.0, 1.0, 2.0], "positions": [[0, 0, 0], [1.1, 0, 0], [1, 0.9, 0]],
                 "orientations": {"quaternions": [[1, 0, 0, 0], [1, 0, 0, 0.01], [1, 0, 0, 0.02]]}},
             "alignment": "se3", "errors": ["translation", "geodesic"], "degrees": true})),
-    responses(
-        (status = 200, description = "The errors and their statistics (JSON), or the plot of the first error (SVG), as `Accept` asks", content(
-            (ApeResponse = "application/json"),
-            (String = "image/svg+xml")
-        )),
-        (status = 406, description = "`Accept` allows neither application/json nor image/svg+xml", body = Problem, content_type = "application/problem+json"),
-        ErrorResponses
-    )
-)]
-pub async fn ape(call: Call) -> Response {
-    call.run(PROFILE, decode, solve_ape).await
-}
+    json_or_svg("The errors and their statistics (JSON), or the plot of the first error (SVG), as `Accept` asks", ApeResponse);
+    /// The absolute pose error of an estimated trajectory against a reference, as evo's
+    /// `evo_ape` computes it: association by timestamps, an optional alignment (Umeyama se3/sim3,
+    /// scale, origin; optionally weighted by the orientations), then Eᵢ = Pᵢ⁻¹ P′ᵢ with the
+    /// translation, full and any Huynh metric of the rotation part, and their statistics.
+    ///
+    /// Trajectories come as arrays or as a TUM, KITTI or EuRoC file's text. `Accept:
+    /// image/svg+xml` answers the figure of `evo_ape --plot`: the first error over time with its
+    /// rmse, median, mean and the band mean ± std. Errors are `application/problem+json`.
+    pub async fn ape(call: Call) -> Response {
+        call.run(PROFILE, decode, solve_ape).await
+    }
 
-/// The relative pose error of an estimated trajectory against a reference, as evo's
-/// `evo_rpe` computes it: pairs (i, j) chosen on the aligned estimate by frames, path length
-/// or rotation angle (consecutive, or all pairs), then Eᵢⱼ = (Pᵢ⁻¹ Pⱼ)⁻¹ (P′ᵢ⁻¹ P′ⱼ).
-///
-/// As APE otherwise; the answer adds the pairs, and its timestamps are those of each pair's
-/// first pose. `Accept: image/svg+xml` answers the `evo_rpe --plot` figure.
-#[utoipa::path(
-    post,
     path = "/v1/trajectories/rpe",
-    tag = "trajectories",
-    request_body(content = RpeRequest, description = "The two trajectories, the options of APE and the pair selection", content_type = "application/json",
+    request_body(content = RpeRequest, description = "The two trajectories, the options of APE and the pair selection",
         example = json!({
             "reference": {"format": "tum", "text": "0.0 0 0 0 0 0 0 1\n1.0 1 0 0 0 0 0 1\n2.0 1 1 0 0 0 0 1\n"},
             "estimate": {"format": "tum", "text": "0.0 0 0 0 0 0 0 1\n1.0 1.1 0 0 0 0 0.01 1\n2.0 1 0.9 0 0 0 0.02 1\n"},
             "errors": ["translation", "geodesic"], "delta": 1, "delta_unit": "frames"})),
-    responses(
-        (status = 200, description = "The errors over the pairs and their statistics (JSON), or the plot of the first error (SVG), as `Accept` asks", content(
-            (RpeResponse = "application/json"),
-            (String = "image/svg+xml")
-        )),
-        (status = 406, description = "`Accept` allows neither application/json nor image/svg+xml", body = Problem, content_type = "application/problem+json"),
-        ErrorResponses
-    )
-)]
-pub async fn rpe(call: Call) -> Response {
-    call.run(PROFILE, decode, solve_rpe).await
+    json_or_svg("The errors over the pairs and their statistics (JSON), or the plot of the first error (SVG), as `Accept` asks", RpeResponse);
+    /// The relative pose error of an estimated trajectory against a reference, as evo's
+    /// `evo_rpe` computes it: pairs (i, j) chosen on the aligned estimate by frames, path length
+    /// or rotation angle (consecutive, or all pairs), then Eᵢⱼ = (Pᵢ⁻¹ Pⱼ)⁻¹ (P′ᵢ⁻¹ P′ⱼ).
+    ///
+    /// As APE otherwise; the answer adds the pairs, and its timestamps are those of each pair's
+    /// first pose. `Accept: image/svg+xml` answers the `evo_rpe --plot` figure.
+    pub async fn rpe(call: Call) -> Response {
+        call.run(PROFILE, decode, solve_rpe).await
+    }
 }
