@@ -11,7 +11,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rotation_service::geometry::distance::Metric;
 use rotation_service::geometry::rotation::UnitQuat;
-use rotation_service::geometry::trajectory::alignment::fit_alignment_with_search;
+use rotation_service::geometry::trajectory::alignment::{PoseSlices, fit_alignment_with_search};
 use rotation_service::geometry::trajectory::{
     AlignmentMethod, AlignmentOptions, ApeOptions, AssociationOptions, DeltaUnit, ErrorRelation,
     PairOptions, ParseErrorKind, RpeOptions, Statistics, Trajectory, TrajectoryFormat,
@@ -660,9 +660,13 @@ fn check_weighted_optimum(reference: &Trajectory, estimate: &Trajectory, seed: u
                 align_poses: None,
                 orientation_weight: w,
             };
-            let (a, search) = fit_alignment_with_search(rp, rq, ep, eq, &options)
-                .unwrap()
-                .unwrap();
+            let (a, search) = fit_alignment_with_search(
+                PoseSlices::new(rp, rq),
+                PoseSlices::new(ep, eq),
+                &options,
+            )
+            .unwrap()
+            .unwrap();
             if let Some(search) = search {
                 assert!(search.certified, "w {w}: {search:?}");
                 eprintln!(

@@ -189,6 +189,25 @@ pub struct ScaleSearch {
     pub certified: bool,
 }
 
+/// The positions and orientations of a trajectory's poses, as the alignment reads them.
+#[derive(Debug, Clone, Copy)]
+pub struct PoseSlices<'a> {
+    /// Positions p (or p′).
+    pub positions: &'a [Vector3<f64>],
+    /// Orientations R (or R′), one per position.
+    pub orientations: &'a [UnitQuat],
+}
+
+impl<'a> PoseSlices<'a> {
+    /// The poses of `positions` and `orientations`.
+    pub fn new(positions: &'a [Vector3<f64>], orientations: &'a [UnitQuat]) -> Self {
+        Self {
+            positions,
+            orientations,
+        }
+    }
+}
+
 /// Fits the alignment of the estimate (p′, R′) onto the reference (p, R), pose k with pose k.
 ///
 /// Returns `None` for [`AlignmentMethod::None`].
@@ -199,20 +218,12 @@ pub struct ScaleSearch {
 /// [`TrajectoryError::InvalidOption`] (`align_poses` = 0, `orientation_weight` negative or not
 /// finite), [`TrajectoryError::DegenerateAlignment`], [`TrajectoryError::ZeroSpread`].
 pub fn fit_alignment(
-    reference_positions: &[Vector3<f64>],
-    reference_orientations: &[UnitQuat],
-    estimate_positions: &[Vector3<f64>],
-    estimate_orientations: &[UnitQuat],
+    reference: PoseSlices<'_>,
+    estimate: PoseSlices<'_>,
     options: &AlignmentOptions,
 ) -> Result<Option<Alignment>, TrajectoryError> {
-    fit_alignment_with_search(
-        reference_positions,
-        reference_orientations,
-        estimate_positions,
-        estimate_orientations,
-        options,
-    )
-    .map(|found| found.map(|(alignment, _)| alignment))
+    fit_alignment_with_search(reference, estimate, options)
+        .map(|found| found.map(|(alignment, _)| alignment))
 }
 
 /// Checks the alignment options.
@@ -235,13 +246,14 @@ pub(crate) fn check_options(options: &AlignmentOptions) -> Result<(), Trajectory
 
 /// [`fit_alignment`] with the diagnostics of the scale search (`None` unless sim3 with w > 0).
 pub fn fit_alignment_with_search(
-    reference_positions: &[Vector3<f64>],
-    reference_orientations: &[UnitQuat],
-    estimate_positions: &[Vector3<f64>],
-    estimate_orientations: &[UnitQuat],
+    reference: PoseSlices<'_>,
+    estimate: PoseSlices<'_>,
     options: &AlignmentOptions,
 ) -> Result<Option<(Alignment, Option<ScaleSearch>)>, TrajectoryError> {
     check_options(options)?;
+    let (reference_positions, reference_orientations) =
+        (reference.positions, reference.orientations);
+    let (estimate_positions, estimate_orientations) = (estimate.positions, estimate.orientations);
     let n = reference_positions.len();
     if n == 0
         || reference_orientations.len() != n
@@ -294,9 +306,9 @@ pub fn fit_alignment_with_search(
             umeyama(rp, ep, options.method == AlignmentMethod::Sim3)?,
             None,
         ),
-        AlignmentMethod::Se3 => (weighted_se3(rp, rq, ep, eq, w)?, None),
+        AlignmentMethod::Se3 => (weighted_se3(&moments(rp, rq, ep, eq), w)?, None),
         AlignmentMethod::Sim3 => {
-            let (alignment, search) = weighted_sim3(rp, rq, ep, eq, w)?;
+            let (alignment, search) = weighted_sim3(&moments(rp, rq, ep, eq), w)?;
             (alignment, Some(search))
         }
     }))
@@ -367,6 +379,8 @@ fn umeyama(
 /// The centred moments of the weighted problem (module documentation).
 #[derive(Debug, Clone, Copy)]
 struct Moments {
+    /// The number of pose pairs.
+    poses: usize,
     /// p̄, the reference centroid.
     ref_centroid: Vector3<f64>,
     /// p̄′, the estimate centroid.
@@ -409,6 +423,7 @@ fn moments(rp: &[Vector3<f64>], rq: &[UnitQuat], ep: &[Vector3<f64>], eq: &[Unit
         ref_magnitude += p.norm_squared();
     }
     Moments {
+        poses: rp.len(),
         ref_centroid,
         est_centroid,
         k_points,
@@ -426,19 +441,12 @@ fn trace_product(r: &Matrix3<f64>, m: &Matrix3<f64>) -> f64 {
 }
 
 /// se3 with orientations: R = argmax tr(Rᵀ(K_p + w K_R)) [Kanatani94 Thm 1, eq 13], t = p̄ − R p̄′.
-fn weighted_se3(
-    rp: &[Vector3<f64>],
-    rq: &[UnitQuat],
-    ep: &[Vector3<f64>],
-    eq: &[UnitQuat],
-    w: f64,
-) -> Result<Alignment, TrajectoryError> {
-    let m = moments(rp, rq, ep, eq);
+fn weighted_se3(m: &Moments, w: f64) -> Result<Alignment, TrajectoryError> {
     let k = m.k_points + m.k_rotations * w;
     let fit = fit_correlation(&k, FitMethod::Svd);
     if fit.rank < 2 {
         return Err(TrajectoryError::DegenerateAlignment {
-            poses: rp.len(),
+            poses: m.poses,
             rank: fit.rank,
         });
     }
@@ -520,14 +528,7 @@ fn interval_bound(l: &ScalePoint, u: &ScalePoint, spread: f64) -> f64 {
 }
 
 /// sim3 with orientations: the exact scale search of the module documentation.
-fn weighted_sim3(
-    rp: &[Vector3<f64>],
-    rq: &[UnitQuat],
-    ep: &[Vector3<f64>],
-    eq: &[UnitQuat],
-    w: f64,
-) -> Result<(Alignment, ScaleSearch), TrajectoryError> {
-    let m = moments(rp, rq, ep, eq);
+fn weighted_sim3(m: &Moments, w: f64) -> Result<(Alignment, ScaleSearch), TrajectoryError> {
     if m.est_spread <= ZERO_SPREAD_RTOL * m.est_magnitude || m.est_spread == 0.0 {
         return Err(TrajectoryError::ZeroSpread {
             trajectory: Role::Estimate,
@@ -582,7 +583,7 @@ fn weighted_sim3(
     }
     if best.rank < 2 {
         return Err(TrajectoryError::DegenerateAlignment {
-            poses: rp.len(),
+            poses: m.poses,
             rank: best.rank,
         });
     }
@@ -685,9 +686,9 @@ mod tests {
         for _ in 0..50 {
             let (rp, rq, ep, eq) = noisy_pair(&mut rng, 40, 0.05, 0.05);
             let se3 = umeyama(&rp, &ep, false).unwrap();
-            let wse3 = weighted_se3(&rp, &rq, &ep, &eq, 0.0).unwrap();
+            let wse3 = weighted_se3(&moments(&rp, &rq, &ep, &eq), 0.0).unwrap();
             let sim3 = umeyama(&rp, &ep, true).unwrap();
-            let (wsim3, search) = weighted_sim3(&rp, &rq, &ep, &eq, 0.0).unwrap();
+            let (wsim3, search) = weighted_sim3(&moments(&rp, &rq, &ep, &eq), 0.0).unwrap();
             assert!(search.certified);
             for (a, b) in [(se3, wse3), (sim3, wsim3)] {
                 assert!((a.rotation.to_matrix() - b.rotation.to_matrix()).amax() < 1e-12);
@@ -705,11 +706,11 @@ mod tests {
             let w = [0.01, 0.1, 1.0, 10.0][case % 4];
             for with_scale in [false, true] {
                 let a = if with_scale {
-                    let (a, search) = weighted_sim3(&rp, &rq, &ep, &eq, w).unwrap();
+                    let (a, search) = weighted_sim3(&moments(&rp, &rq, &ep, &eq), w).unwrap();
                     assert!(search.certified);
                     a
                 } else {
-                    weighted_se3(&rp, &rq, &ep, &eq, w).unwrap()
+                    weighted_se3(&moments(&rp, &rq, &ep, &eq), w).unwrap()
                 };
                 let f0 = objective(&a, &rp, &rq, &ep, &eq, w);
                 for _ in 0..30 {
@@ -746,7 +747,7 @@ mod tests {
                 *q = twist.compose(q);
             }
             let w = rng.random_range(0.05..5.0);
-            let (a, search) = weighted_sim3(&rp, &rq, &ep, &eq, w).unwrap();
+            let (a, search) = weighted_sim3(&moments(&rp, &rq, &ep, &eq), w).unwrap();
             assert!(search.certified);
             let f0 = objective(&a, &rp, &rq, &ep, &eq, w);
             let m = moments(&rp, &rq, &ep, &eq);
@@ -780,48 +781,55 @@ mod tests {
             align_poses: None,
             orientation_weight: 0.0,
         };
+        // Reference and estimate positions, every orientation the identity.
+        let fit =
+            |reference: &[Vector3<f64>], estimate: &[Vector3<f64>], options: &AlignmentOptions| {
+                fit_alignment(
+                    PoseSlices::new(reference, &q),
+                    PoseSlices::new(estimate, &q),
+                    options,
+                )
+            };
         assert!(matches!(
-            fit_alignment(&line, &q, &line, &q, &options(AlignmentMethod::Se3)),
+            fit(&line, &line, &options(AlignmentMethod::Se3)),
             Err(TrajectoryError::DegenerateAlignment { poses: 5, rank: 1 })
         ));
         // With the orientations the collinear positions are enough.
         let mut weighted = options(AlignmentMethod::Se3);
         weighted.orientation_weight = 1.0;
-        let a = fit_alignment(&line, &q, &line, &q, &weighted)
-            .unwrap()
-            .unwrap();
+        let a = fit(&line, &line, &weighted).unwrap().unwrap();
         assert!((a.rotation.angle()).abs() < 1e-15);
         let point = vec![Vector3::new(1.0, 2.0, 3.0); 5];
         weighted.method = AlignmentMethod::Sim3;
         assert_eq!(
-            fit_alignment(&line, &q, &point, &q, &weighted),
+            fit(&line, &point, &weighted),
             Err(TrajectoryError::ZeroSpread {
                 trajectory: Role::Estimate
             })
         );
         assert_eq!(
-            fit_alignment(&point, &q, &line, &q, &weighted),
+            fit(&point, &line, &weighted),
             Err(TrajectoryError::ZeroSpread {
                 trajectory: Role::Reference
             })
         );
         let mut zero = options(AlignmentMethod::Se3);
         zero.align_poses = Some(0);
-        assert!(matches!(
-            fit_alignment(&line, &q, &line, &q, &zero),
+        assert_eq!(
+            fit(&line, &line, &zero),
             Err(TrajectoryError::InvalidOption {
                 option: EvaluationOption::AlignPoses,
-                ..
+                value: 0.0,
             })
-        ));
+        );
         weighted.orientation_weight = -1.0;
-        assert!(matches!(
-            fit_alignment(&line, &q, &line, &q, &weighted),
+        assert_eq!(
+            fit(&line, &line, &weighted),
             Err(TrajectoryError::InvalidOption {
                 option: EvaluationOption::OrientationWeight,
-                ..
+                value: -1.0,
             })
-        ));
+        );
     }
 
     #[test]
@@ -829,10 +837,8 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let (rp, rq, mut ep, mut eq) = noisy_pair(&mut rng, 10, 0.1, 0.1);
         let a = fit_alignment(
-            &rp,
-            &rq,
-            &ep,
-            &eq,
+            PoseSlices::new(&rp, &rq),
+            PoseSlices::new(&ep, &eq),
             &AlignmentOptions {
                 method: AlignmentMethod::Origin,
                 ..Default::default()

@@ -26,7 +26,7 @@
 //! contract's Eᵢ = Pᵢ⁻¹ P′ᵢ is its inverse, with the same translation norm, the same angle and
 //! the same value of every bi-invariant metric; only Φ1 differs between the two.
 
-use super::alignment::{self, Alignment, AlignmentOptions, fit_alignment};
+use super::alignment::{self, Alignment, AlignmentOptions, PoseSlices, fit_alignment};
 use super::association::{self, Association, AssociationOptions, associate};
 use super::pairs::{self, PairOptions, select_pairs};
 use super::statistics::Statistics;
@@ -218,10 +218,8 @@ fn associate_and_align(
         timestamps,
     };
     let alignment = fit_alignment(
-        &m.ref_positions,
-        &m.ref_orientations,
-        &m.est_positions,
-        &m.est_orientations,
+        PoseSlices::new(&m.ref_positions, &m.ref_orientations),
+        PoseSlices::new(&m.est_positions, &m.est_orientations),
         &options.alignment,
     )?;
     if let Some(a) = &alignment {
@@ -256,7 +254,7 @@ fn rotation_errors(
             // [Huynh09 eq 17] of R_E against I.
             euler_distances_into(Side::Each(&angles), Side::One(&identity), 1.0, &mut out);
         }
-        // Checked by `check_relations`: Euler always comes with a sequence.
+        // Checked by `check_options`: Euler always comes with a sequence.
         (Metric::Euler, None) => out.fill(f64::NAN),
         // [Huynh09 eqs 18–23] from the chords of (a, b).
         (m, _) => metric_into(m, Side::Each(a), Side::Each(b), 1.0, &mut out),

@@ -42,7 +42,7 @@ pub mod pairs;
 pub mod parse;
 pub mod statistics;
 
-pub use alignment::{Alignment, AlignmentMethod, AlignmentOptions, fit_alignment};
+pub use alignment::{Alignment, AlignmentMethod, AlignmentOptions, PoseSlices, fit_alignment};
 pub use association::{Association, AssociationOptions, associate};
 pub use evaluate::{
     ApeOptions, ApeResult, AssociationSummary, ErrorRelation, ErrorSeries, Evaluation, RpeOptions,
