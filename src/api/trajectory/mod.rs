@@ -15,17 +15,20 @@ pub use request::{
     AlignmentMethod, ApeRequest, AssociationRequest, DeltaUnit, RpeRequest, TrajectoryFormat,
     TrajectoryInput,
 };
-pub use response::{AlignmentOut, ApeResponse, AssociationOut, RpeResponse, StatisticsOut};
+pub use response::{
+    AlignmentOut, AnswerParts, ApeResponse, AssociationOut, RpeResponse, StatisticsOut,
+};
 
-use super::error::{ApiError, ErrorResponses, Problem};
-use super::pipeline::{Call, Format, Profile, Rendered, decode};
+use super::error::ApiError;
+use super::operation::post_operations;
+use super::pipeline::{Call, Context, Format, Profile, Rendered, decode};
 use super::wire::AngleUnit;
 use crate::geometry::trajectory::{
-    self as geometry, ApeOptions, RpeOptions, evaluate_ape, evaluate_rpe,
+    self as geometry, ApeOptions, Evaluation, RpeOptions, evaluate_ape, evaluate_rpe,
 };
 use axum::response::Response;
 use request::{Common, options, relations, to_trajectory};
-use response::{ByName, maps, named, plot};
+use response::{maps, named, plot};
 
 /// JSON or the plot. Bytes held per body byte: the body, the decoded text or arrays (~1 each),
 /// and the parsed and associated poses (64 bytes a pose each, against ~70 bytes of TUM text or
@@ -77,17 +80,16 @@ impl Prepared {
         }
     }
 
-    /// The answer of either endpoint from its error series: the figure of the first series
-    /// (`kind` is `"APE"` or `"RPE"`) for SVG, else `json` of the series' maps and stamps.
+    /// The answer of either endpoint from its evaluation: the figure of the first series
+    /// (`kind` is `"APE"` or `"RPE"`) for SVG, else `json` of the answer's shared parts.
     fn answer<T>(
         &self,
         kind: &str,
         format: Format,
-        errors: Vec<geometry::ErrorSeries>,
-        timestamps: Option<Vec<f64>>,
-        json: impl FnOnce(Series) -> T,
+        evaluation: Evaluation,
+        json: impl FnOnce(AnswerParts) -> T,
     ) -> Result<Rendered<T>, ApiError> {
-        let series = named(&self.names, errors, self.unit.per_radian());
+        let series = named(&self.names, evaluation.errors, self.unit.per_radian());
         if format == Format::Svg {
             let first = series.first().ok_or_else(|| {
                 ApiError::invalid("/errors", "at least one error relation is needed")
@@ -96,7 +98,7 @@ impl Prepared {
                 kind,
                 self.alignment,
                 first,
-                timestamps.as_deref(),
+                evaluation.timestamps.as_deref(),
                 self.unit.is_degrees(),
             );
             return Ok(Rendered::Svg {
@@ -105,19 +107,14 @@ impl Prepared {
             });
         }
         let (errors, statistics) = maps(series);
-        Ok(Rendered::Data(json(Series {
-            timestamps,
+        Ok(Rendered::Data(json(AnswerParts {
+            timestamps: evaluation.timestamps,
             errors,
             statistics,
+            alignment: evaluation.alignment.as_ref().map(Into::into),
+            association: evaluation.association.into(),
         })))
     }
-}
-
-/// The parts of a JSON answer that come from the error series.
-struct Series {
-    timestamps: Option<Vec<f64>>,
-    errors: ByName<Vec<f64>>,
-    statistics: ByName<StatisticsOut>,
 }
 
 /// Computes an APE request in the negotiated format.
@@ -127,110 +124,68 @@ struct Series {
 /// bad line of a file (`/estimate/text`, line and column in the message), an unknown relation
 /// (`/errors/1`), `euler` without `euler_sequence`, options out of range, no timestamps in
 /// common (`/association`), a degenerate alignment (`/alignment`).
-pub fn solve_ape(
-    req: ApeRequest,
-    format: Format,
-    max_items: usize,
-) -> Result<Rendered<ApeResponse>, ApiError> {
-    let p = prepare(req.into(), max_items)?;
+pub fn solve_ape(req: ApeRequest, ctx: &Context) -> Result<Rendered<ApeResponse>, ApiError> {
+    let p = prepare(req.into(), ctx.max_items())?;
     let r = evaluate_ape(&p.reference, &p.estimate, &p.ape_options())?;
-    p.answer("APE", format, r.errors, r.timestamps, |s| ApeResponse {
-        count: r.association.matched,
-        timestamps: s.timestamps,
-        errors: s.errors,
-        statistics: s.statistics,
-        alignment: r.alignment.as_ref().map(Into::into),
-        association: r.association.into(),
-    })
+    let count = r.association.matched;
+    p.answer("APE", ctx.format, r, |parts| ApeResponse::new(count, parts))
 }
 
 /// Computes an RPE request in the negotiated format.
 ///
 /// # Errors
 /// As [`solve_ape`], and `/delta` or `/tolerance` out of range for the unit, no pair (`/delta`).
-pub fn solve_rpe(
-    req: RpeRequest,
-    format: Format,
-    max_items: usize,
-) -> Result<Rendered<RpeResponse>, ApiError> {
+pub fn solve_rpe(req: RpeRequest, ctx: &Context) -> Result<Rendered<RpeResponse>, ApiError> {
     let (common, pairs) = req.split();
-    let p = prepare(common, max_items)?;
-    let options = RpeOptions::new(p.ape_options(), pairs);
+    let p = prepare(common, ctx.max_items())?;
+    let options = RpeOptions {
+        ape: p.ape_options(),
+        pairs,
+    };
     let r = evaluate_rpe(&p.reference, &p.estimate, &options)?;
-    p.answer("RPE", format, r.errors, r.timestamps, |s| RpeResponse {
-        count: r.pairs.len(),
-        timestamps: s.timestamps,
-        errors: s.errors,
-        statistics: s.statistics,
-        alignment: r.alignment.as_ref().map(Into::into),
-        association: r.association.into(),
-        pairs: r.pairs.into_iter().map(|(i, j)| [i, j]).collect(),
+    let pairs: Vec<[usize; 2]> = r.pairs.into_iter().map(|(i, j)| [i, j]).collect();
+    p.answer("RPE", ctx.format, r.evaluation, |parts| {
+        RpeResponse::new(pairs.len(), parts, pairs)
     })
 }
 
-/// The absolute pose error of an estimated trajectory against a reference, as evo's
-/// `evo_ape` computes it: association by timestamps, an optional alignment (Umeyama se3/sim3,
-/// scale, origin; optionally weighted by the orientations), then Eᵢ = Pᵢ⁻¹ P′ᵢ with the
-/// translation, full and any Huynh metric of the rotation part, and their statistics.
-///
-/// Trajectories come as arrays or as a TUM, KITTI or EuRoC file's text. `Accept:
-/// image/svg+xml` answers the figure of `evo_ape --plot`: the first error over time with its
-/// rmse, median, mean and the band mean ± std. Errors are `application/problem+json`.
-#[utoipa::path(
-    post,
+post_operations! {
+    tag = "trajectories";
+
     path = "/v1/trajectories/ape",
-    tag = "trajectories",
-    request_body(content = ApeRequest, description = "The two trajectories, the association, the alignment and the error relations", content_type = "application/json",
+    request_body(content = ApeRequest, description = "The two trajectories, the association, the alignment and the error relations",
         example = json!({
             "reference": {"format": "tum", "text": "0.0 0 0 0 0 0 0 1\n1.0 1 0 0 0 0 0 1\n2.0 1 1 0 0 0 0 1\n"},
             "estimate": {"timestamps": [0.0, 1.0, 2.0], "positions": [[0, 0, 0], [1.1, 0, 0], [1, 0.9, 0]],
                 "orientations": {"quaternions": [[1, 0, 0, 0], [1, 0, 0, 0.01], [1, 0, 0, 0.02]]}},
             "alignment": "se3", "errors": ["translation", "geodesic"], "degrees": true})),
-    responses(
-        (status = 200, description = "The errors and their statistics (JSON), or the plot of the first error (SVG), as `Accept` asks", content(
-            (ApeResponse = "application/json"),
-            (String = "image/svg+xml")
-        )),
-        (status = 406, description = "`Accept` allows neither application/json nor image/svg+xml", body = Problem, content_type = "application/problem+json"),
-        ErrorResponses
-    )
-)]
-pub async fn ape(call: Call) -> Response {
-    let max_items = call.settings().max_items;
-    call.run(PROFILE, decode::<ApeRequest>, move |req, ctx| {
-        solve_ape(req, ctx.format, max_items)
-    })
-    .await
-}
+    json_or_svg("The errors and their statistics (JSON), or the plot of the first error (SVG), as `Accept` asks", ApeResponse);
+    /// The absolute pose error of an estimated trajectory against a reference, as evo's
+    /// `evo_ape` computes it: association by timestamps, an optional alignment (Umeyama se3/sim3,
+    /// scale, origin; optionally weighted by the orientations), then Eᵢ = Pᵢ⁻¹ P′ᵢ with the
+    /// translation, full and any Huynh metric of the rotation part, and their statistics.
+    ///
+    /// Trajectories come as arrays or as a TUM, KITTI or EuRoC file's text. `Accept:
+    /// image/svg+xml` answers the figure of `evo_ape --plot`: the first error over time with its
+    /// rmse, median, mean and the band mean ± std. Errors are `application/problem+json`.
+    pub async fn ape(call: Call) -> Response {
+        call.run(PROFILE, decode, solve_ape).await
+    }
 
-/// The relative pose error of an estimated trajectory against a reference, as evo's
-/// `evo_rpe` computes it: pairs (i, j) chosen on the aligned estimate by frames, path length
-/// or rotation angle (consecutive, or all pairs), then Eᵢⱼ = (Pᵢ⁻¹ Pⱼ)⁻¹ (P′ᵢ⁻¹ P′ⱼ).
-///
-/// As APE otherwise; the answer adds the pairs, and its timestamps are those of each pair's
-/// first pose. `Accept: image/svg+xml` answers the `evo_rpe --plot` figure.
-#[utoipa::path(
-    post,
     path = "/v1/trajectories/rpe",
-    tag = "trajectories",
-    request_body(content = RpeRequest, description = "The two trajectories, the options of APE and the pair selection", content_type = "application/json",
+    request_body(content = RpeRequest, description = "The two trajectories, the options of APE and the pair selection",
         example = json!({
             "reference": {"format": "tum", "text": "0.0 0 0 0 0 0 0 1\n1.0 1 0 0 0 0 0 1\n2.0 1 1 0 0 0 0 1\n"},
             "estimate": {"format": "tum", "text": "0.0 0 0 0 0 0 0 1\n1.0 1.1 0 0 0 0 0.01 1\n2.0 1 0.9 0 0 0 0.02 1\n"},
             "errors": ["translation", "geodesic"], "delta": 1, "delta_unit": "frames"})),
-    responses(
-        (status = 200, description = "The errors over the pairs and their statistics (JSON), or the plot of the first error (SVG), as `Accept` asks", content(
-            (RpeResponse = "application/json"),
-            (String = "image/svg+xml")
-        )),
-        (status = 406, description = "`Accept` allows neither application/json nor image/svg+xml", body = Problem, content_type = "application/problem+json"),
-        ErrorResponses
-    )
-)]
-pub async fn rpe(call: Call) -> Response {
-    let max_items = call.settings().max_items;
-    call.run(PROFILE, decode::<RpeRequest>, move |req, ctx| {
-        solve_rpe(req, ctx.format, max_items)
-    })
-    .await
+    json_or_svg("The errors over the pairs and their statistics (JSON), or the plot of the first error (SVG), as `Accept` asks", RpeResponse);
+    /// The relative pose error of an estimated trajectory against a reference, as evo's
+    /// `evo_rpe` computes it: pairs (i, j) chosen on the aligned estimate by frames, path length
+    /// or rotation angle (consecutive, or all pairs), then Eᵢⱼ = (Pᵢ⁻¹ Pⱼ)⁻¹ (P′ᵢ⁻¹ P′ⱼ).
+    ///
+    /// As APE otherwise; the answer adds the pairs, and its timestamps are those of each pair's
+    /// first pose. `Accept: image/svg+xml` answers the `evo_rpe --plot` figure.
+    pub async fn rpe(call: Call) -> Response {
+        call.run(PROFILE, decode, solve_rpe).await
+    }
 }
