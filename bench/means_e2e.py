@@ -10,7 +10,10 @@ Two workloads, the same as bench/means_scipy.py's and with its data (its seed):
 - `e2e_mean_1e5`: one request with the chordal mean of n rotations, against one
   `Rotation.mean` over a Rotation built beforehand;
 - `e2e_mean_loop_1e4x10`: one request with `{"problems": [...]}` of `sets` sets of `size`
-  rotations, against a Python loop of `Rotation.mean` over `sets` Rotations built beforehand.
+  rotations, against a Python loop of `Rotation.mean` over `sets` Rotations built beforehand;
+- `npy_mean_1e5`, `npy_mean_loop_1e4x10`: the same two as NPY parts (`rotations.quaternions`
+  (n, 4); `problems.rotations.quaternions` (sets, size, 4)) with an NPZ answer, checked against
+  scipy the same way.
 
 The quaternions are sent as scipy holds them, `[x, y, z, w]` with `"scalar_last": true`. A request
 is timed from the first byte sent to the last byte received on a fresh connection (the body is
@@ -23,6 +26,7 @@ endpoint (404) gives rows with "skipped". Only the standard library talks HTTP (
 """
 
 import argparse
+import io
 import json
 import os
 import sys
@@ -37,23 +41,33 @@ import common  # noqa: E402
 from common import emit, open_log  # noqa: E402
 
 PATH = "/v1/rotations/mean"
-def post(url, body, timeout=600):
+NPZ = "application/x-npz"
+
+
+def post(url, body, timeout=600, content_type="application/json", accept=None):
     """One request to the mean endpoint of the server at `url`: (status, bytes, seconds)."""
     u = urllib.parse.urlsplit(url)
-    return common.post(u.port or 80, u.path.rstrip("/") + PATH, body, timeout=timeout, host=u.hostname)
+    return common.post(u.port or 80, u.path.rstrip("/") + PATH, body, content_type=content_type,
+                       accept=accept, timeout=timeout, host=u.hostname)
 
 
-def time_request(url, body, reps):
-    """Best of `reps` requests (each must answer 200) and the first answer, decoded."""
+def time_request(url, body, reps, content_type="application/json", accept=None):
+    """Best of `reps` requests (each must answer 200) and the first answer, decoded (JSON, or
+    the NPZ answer's arrays)."""
     best, first = float("inf"), None
     for _ in range(reps):
-        status, data, seconds = post(url, body)
+        status, data, seconds = post(url, body, content_type=content_type, accept=accept)
         if status != 200:
             raise RuntimeError(f"{PATH}: HTTP {status}: {data[:500]!r}")
         best = min(best, seconds)
         if first is None:
-            first = json.loads(data)
+            first = dict(np.load(io.BytesIO(data))) if accept == NPZ else json.loads(data)
     return best, first, len(data)
+
+
+def wxyz(q):
+    """Scalar-last quaternions (scipy's order) → scalar first (the NPY parts' order)."""
+    return q[..., [3, 0, 1, 2]]
 
 
 def diff(got, want):
@@ -80,6 +94,7 @@ def large(url, n, reps):
          max_abs_diff=diff(answer["mean"]["quaternion"], scipy_row["mean"]),
          client_encode_s=encode_s, body_bytes=len(body), response_bytes=response_bytes, n=n,
          scipy=scipy_row["scipy"])
+    return scipy_row
 
 
 def loop(url, sets, size, reps):
@@ -97,6 +112,33 @@ def loop(url, sets, size, reps):
          max_abs_diff=diff(results[0]["mean"]["quaternion"], scipy_row["mean"]),
          client_encode_s=encode_s, body_bytes=len(body), response_bytes=response_bytes,
          n=sets * size, sets=sets, size=size, scipy=scipy_row["scipy"])
+    return scipy_row
+
+
+def npy_large(url, n, reps, scipy_row):
+    q = means_scipy.random_quaternions(n)
+    ctype, body = common.multipart([("rotations.quaternions", common.npy(wxyz(q)))])
+    seconds, answer, response_bytes = time_request(url, body, reps, ctype, NPZ)
+    emit(name="npy_mean_1e5", seconds=seconds, scipy_s=scipy_row["seconds"],
+         ratio_service_over_scipy=seconds / scipy_row["seconds"],
+         max_abs_diff=diff(answer["mean.quaternion"], scipy_row["mean"]), body_bytes=len(body),
+         response_bytes=response_bytes, n=n)
+
+
+def npy_loop(url, sets, size, reps, scipy_row):
+    q = means_scipy.random_quaternions(sets * size).reshape(sets, size, 4)
+    ctype, body = common.multipart([
+        ("request", b'{"problems": {}}'),
+        ("problems.rotations.quaternions", common.npy(wxyz(q))),
+    ])
+    seconds, answer, response_bytes = time_request(url, body, reps, ctype, NPZ)
+    means = answer["results.mean.quaternion"]
+    if means.shape != (sets, 4):
+        raise RuntimeError(f"results.mean.quaternion has shape {means.shape}")
+    emit(name="npy_mean_loop_1e4x10", seconds=seconds, scipy_s=scipy_row["seconds"],
+         ratio_service_over_scipy=seconds / scipy_row["seconds"],
+         max_abs_diff=diff(means[0], scipy_row["mean"]), body_bytes=len(body),
+         response_bytes=response_bytes, n=sets * size, sets=sets, size=size)
 
 
 def main():
@@ -113,11 +155,13 @@ def main():
     status, data, _ = post(args.url, json.dumps({"rotations": {"quaternions": [[1, 0, 0, 0]]}}).encode(), 30)
     if status != 200:
         why = "endpoint missing" if status == 404 else f"probe answered HTTP {status}: {data[:300]!r}"
-        for name in ("e2e_mean_1e5", "e2e_mean_loop_1e4x10"):
+        for name in ("e2e_mean_1e5", "e2e_mean_loop_1e4x10", "npy_mean_1e5", "npy_mean_loop_1e4x10"):
             emit(name=name, skipped=why)
         return
-    large(args.url, args.n, args.reps)
-    loop(args.url, args.sets, args.size, args.reps)
+    scipy_large = large(args.url, args.n, args.reps)
+    scipy_loop = loop(args.url, args.sets, args.size, args.reps)
+    npy_large(args.url, args.n, args.reps, scipy_large)
+    npy_loop(args.url, args.sets, args.size, args.reps, scipy_loop)
 
 
 if __name__ == "__main__":

@@ -25,8 +25,9 @@
 //!
 //! - **chordal** [Markley07 eqs 12–13] [Hartley13 §5.3, Thm 5.3]: sin² h = 1 − (q·qᵢ)², so the
 //!   minimiser maximises qᵀ M q with M = Σ wᵢ qᵢqᵢᵀ: the unit eigenvector of M for its largest
-//!   eigenvalue. Closed form, one pass and one 4×4 symmetric eigensolve; it is what scipy's
-//!   `Rotation.mean` computes.
+//!   eigenvalue. Closed form, one pass and one 4×4 symmetric eigensolve (repeated squaring when
+//!   λ₁ is certified simple, Jacobi otherwise: [`super::linalg::dominant_eigen_psd4`]); it is
+//!   what scipy's `Rotation.mean` computes.
 //! - **geodesic** (the Karcher mean) [Hartley13 §6.1, Alg. 1]: Newton steps on so(3) (below).
 //! - **geodesic_median** [Hartley13 §6.3, Alg. 2]: Weiszfeld on SO(3), with Newton steps where
 //!   the objective is smooth and the guard of [VardiZhang00] at a data point.
@@ -112,9 +113,10 @@
 //! q* ⊗ σqᵢ is q_w d_v − d_w q_v − q_v × d_v (the q* ⊗ q term vanishes identically), so it keeps
 //! its relative accuracy however small it is, and hᵢ = atan2(|v|, |q·qᵢ|). The chordal pass
 //! likewise accumulates the moments of dᵢ = σᵢqᵢ − r about a data rotation r and forms M in
-//! r's frame, where its small entries are relatively accurate and the Jacobi eigensolver keeps
-//! them so; a cluster of spread 1e-9 rad gets its mean to round-off (≈ 1e-16 rad), not to
-//! ε/spread. Weights are divided by the largest one (results do not depend on their scale), so
+//! r's frame, where its small entries are relatively accurate and both eigensolvers (squaring
+//! and Jacobi) keep them so; a cluster of spread 1e-9 rad gets its mean to round-off
+//! (≈ 1e-16 rad), not to ε/spread. The chordal objective is 8 Σ wᵢ sin² hᵢ with
+//! sin² h = |d|² − (q·d)² (no arctangent; `passes`). Weights are divided by the largest one (results do not depend on their scale), so
 //! no sum overflows.
 // Indexing here is over fixed-size arrays (4-vectors, 4×4 and 3×3 matrices, the ten entries of
 // a symmetric 4×4) with constant or loop indices, never with request data: the crate-wide
