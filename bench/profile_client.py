@@ -8,17 +8,15 @@
 geodesic: 1e6 pairs as NPY parts with an NPZ answer; fit: 1e5 × 10 points as (P, N, 3) NPY parts
 with an NPZ answer; ape: TUM fr2/desk (ground truth and ORB-SLAM text in JSON), se3 alignment.
 """
-import http.client
 import json
 import os
 import sys
-import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import kernels  # noqa: E402
-from common import multipart, npy  # noqa: E402
+from common import multipart, npy, post  # noqa: E402
 
 TUM = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data", "tum")
 
@@ -47,14 +45,9 @@ def main():
     port, what, reps = int(sys.argv[1]), sys.argv[2], int(sys.argv[3])
     path, ctype, body, accept = request(what)
     for _ in range(reps):
-        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=600)
-        t0 = time.perf_counter()
-        conn.request("POST", path, body=body, headers={"Content-Type": ctype, "Accept": accept})
-        resp = conn.getresponse()
-        data = resp.read()
-        assert resp.status == 200, data[:300]
-        print(f"{what}: {time.perf_counter() - t0:.4f} s, {len(data)} bytes", flush=True)
-        conn.close()
+        status, data, seconds = post(port, path, body, ctype, accept)
+        assert status == 200, data[:300]
+        print(f"{what}: {seconds:.4f} s, {len(data)} bytes", flush=True)
 
 
 if __name__ == "__main__":

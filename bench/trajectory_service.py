@@ -37,7 +37,7 @@ from common import emit, open_log, post  # noqa: E402
 def best_of(port, path, body, reps):
     best, answer = float("inf"), None
     for _ in range(reps):
-        status, data, seconds = post(port, path, body)
+        status, data, seconds = post(port, path, body, timeout=1200)
         if status != 200:
             raise RuntimeError(f"{path}: {status} {data[:300]!r}")
         best = min(best, seconds)
@@ -105,7 +105,7 @@ def synthetic(port, n, evo_too):
                        "estimate": {"format": "tum", "text": est_text},
                        "alignment": "se3", "errors": ["translation", "geodesic"]}).encode()
     make_s = time.perf_counter() - t0
-    status, data, seconds = post(port, "/v1/trajectories/ape", body)
+    status, data, seconds = post(port, "/v1/trajectories/ape", body, timeout=1200)
     if status != 200:
         emit(name="traj_synthetic_1e6", skipped=f"status {status}: {data[:300]!r}")
         return

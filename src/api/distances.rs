@@ -6,7 +6,7 @@ use super::error::ApiError;
 use super::operation::post_operations;
 use super::pipeline::parallel::{fill_chunked, map_chunked};
 use super::pipeline::{Call, Counted, DATA, Footprint, decode};
-use super::wire::{AngleUnit, serialize_entries};
+use super::wire::AngleUnit;
 use crate::geometry::distance::{Metric, Side, chords_into, metric_from_chords_into, metric_into};
 use crate::geometry::euler::{EulerSequence, euler_distances_into};
 use crate::geometry::rotation::UnitQuat;
@@ -139,7 +139,7 @@ pub struct ByMetric<T>(pub Vec<(Metric, T)>);
 
 impl<T: Serialize> Serialize for ByMetric<T> {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        serialize_entries(s, self.0.iter().map(|(m, v)| (m.name(), v)))
+        s.collect_map(self.0.iter().map(|(m, v)| (m.name(), v)))
     }
 }
 

@@ -8,14 +8,14 @@ use super::distances::ByMetric;
 use super::error::ApiError;
 use super::operation::post_operations;
 use super::pipeline::{Call, DATA, Input, ItemFootprint, Items, OneOrMany, OneOrManyAnswer};
-use super::wire::{AngleUnit, Rotation, Vec3, components};
+use super::wire::{AngleUnit, Rotation, Vec3, components, string_enum_schema};
 use crate::geometry::distance::Metric;
 use crate::geometry::euler::EulerSequence;
 use crate::geometry::mean::{MeanMethod, MeanResult, NonUniqueMean, rotation_mean, spread};
 use axum::response::Response;
 use serde::{Deserialize, Serialize};
 use utoipa::openapi::RefOr;
-use utoipa::openapi::schema::{ObjectBuilder, Schema, Type};
+use utoipa::openapi::schema::Schema;
 use utoipa::{PartialSchema, ToSchema};
 
 /// The name of a mean method in the OpenAPI document: the names [`MeanMethod`] parses, listed
@@ -24,18 +24,12 @@ pub struct MethodName;
 
 impl PartialSchema for MethodName {
     fn schema() -> RefOr<Schema> {
-        RefOr::T(Schema::Object(
-            ObjectBuilder::new()
-                .schema_type(Type::String)
-                .enum_values(Some(MeanMethod::ALL.map(MeanMethod::name)))
-                .description(Some(
-                    "chordal: argmin Σ wᵢ Φ5² (scipy's Rotation.mean, the dominant eigenvector \
-                     of Σ wᵢ qᵢqᵢᵀ); geodesic: argmin Σ wᵢ Φ6² (the Karcher mean); \
-                     geodesic_median: argmin Σ wᵢ Φ6 (Weiszfeld on SO(3)); chordal_median: \
-                     argmin Σ wᵢ Φ5.",
-                ))
-                .build(),
-        ))
+        string_enum_schema(
+            MeanMethod::ALL.map(MeanMethod::name),
+            "chordal: argmin Σ wᵢ Φ5² (scipy's Rotation.mean, the dominant eigenvector of Σ \
+             wᵢ qᵢqᵢᵀ); geodesic: argmin Σ wᵢ Φ6² (the Karcher mean); geodesic_median: argmin Σ \
+             wᵢ Φ6 (Weiszfeld on SO(3)); chordal_median: argmin Σ wᵢ Φ5.",
+        )
     }
 }
 
@@ -51,16 +45,10 @@ impl PartialSchema for SpreadMetricName {
             .into_iter()
             .flat_map(|m| [m.name(), m.alias()])
             .chain(["all"]);
-        RefOr::T(Schema::Object(
-            ObjectBuilder::new()
-                .schema_type(Type::String)
-                .enum_values(Some(names))
-                .description(Some(
-                    "A metric of Huynh 2009 by name or alias (as in /v1/distances), or all (the \
-                     six).",
-                ))
-                .build(),
-        ))
+        string_enum_schema(
+            names,
+            "A metric of Huynh 2009 by name or alias (as in /v1/distances), or all (the six).",
+        )
     }
 }
 

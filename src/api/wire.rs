@@ -9,8 +9,7 @@
 use crate::geometry::rotation::UnitQuat;
 use nalgebra::{Matrix3, Vector3};
 use serde::de::{self, DeserializeSeed, EnumAccess, Unexpected, VariantAccess, Visitor};
-use serde::ser::SerializeMap;
-use serde::{Deserializer, Serialize, Serializer};
+use serde::{Deserializer, Serialize};
 use std::fmt;
 use std::marker::PhantomData;
 use utoipa::ToSchema;
@@ -121,22 +120,6 @@ impl AngleUnit {
     }
 }
 
-/// Writes `(key, value)` pairs as one JSON object, in their order: the maps keyed by a name
-/// the request gave (a metric's, a relation's).
-///
-/// # Errors
-/// The serializer's.
-pub fn serialize_entries<'a, S: Serializer, T: Serialize + 'a>(
-    s: S,
-    entries: impl ExactSizeIterator<Item = (&'a str, &'a T)>,
-) -> Result<S::Ok, S::Error> {
-    let mut map = s.serialize_map(Some(entries.len()))?;
-    for (key, value) in entries {
-        map.serialize_entry(key, value)?;
-    }
-    map.end()
-}
-
 /// A geometry enum of unit variants that the wire carries by name (`"se3"`, `"frames"`,
 /// `"tum"`): its values and their names (the geometry's `name()`), for [`wire_enum!`].
 pub trait WireEnum: Copy + 'static {
@@ -157,15 +140,24 @@ pub fn deserialize_unit_enum<'de, D: Deserializer<'de>, T: WireEnum>(d: D) -> Re
     d.deserialize_enum(T::TYPE_NAME, T::NAMES, UnitEnum::<T>(PhantomData))
 }
 
-/// The string-enum schema of a [`WireEnum`]: its names, described.
-pub fn unit_enum_schema<T: WireEnum>(description: &str) -> RefOr<Schema> {
+/// A string-enum schema: the names, described (for [`WireEnum`]s and the name lists the
+/// parsers read, such as the mean methods).
+pub fn string_enum_schema<'a>(
+    names: impl IntoIterator<Item = &'a str>,
+    description: &str,
+) -> RefOr<Schema> {
     RefOr::T(Schema::Object(
         ObjectBuilder::new()
             .schema_type(Type::String)
-            .enum_values(Some(T::NAMES.iter().copied()))
+            .enum_values(Some(names))
             .description(Some(description))
             .build(),
     ))
+}
+
+/// The string-enum schema of a [`WireEnum`]: its names, described.
+pub fn unit_enum_schema<T: WireEnum>(description: &str) -> RefOr<Schema> {
+    string_enum_schema(T::NAMES.iter().copied(), description)
 }
 
 /// The visitor of the enum, of its variant identifier, and the seed that reads the identifier.

@@ -186,9 +186,9 @@ fn write_theta1_zero(out: &mut String, frame: &Frame, theta0: f64) {
         out,
         "<line class=\"theta1-zero\" x1=\"{}\" y1=\"{yp}\" x2=\"{}\" y2=\"{yp}\" stroke=\"#c0392b\" \
          stroke-width=\"1.5\" stroke-dasharray=\"7 4\"/>",
-        num(frame.left, COORD_DECIMALS),
-        num(frame.right, COORD_DECIMALS),
-        yp = num(y, COORD_DECIMALS),
+        plot::c(frame.left),
+        plot::c(frame.right),
+        yp = plot::c(y),
     );
     // Label above the line, or below it when the line runs along the top of the frame.
     let label_y = if y - frame.top < 18.0 {
@@ -201,8 +201,8 @@ fn write_theta1_zero(out: &mut String, frame: &Frame, theta0: f64) {
         "<text class=\"theta1-zero-label\" x=\"{}\" y=\"{}\" text-anchor=\"end\" fill=\"#c0392b\" \
          font-size=\"12\" stroke=\"white\" stroke-width=\"3\" paint-order=\"stroke\">θ₁ = 0 \
          (R₁ = I)</text>",
-        num(frame.right - 6.0, COORD_DECIMALS),
-        num(label_y, COORD_DECIMALS),
+        plot::c(frame.right - 6.0),
+        plot::c(label_y),
     );
 }
 
@@ -217,8 +217,8 @@ fn write_contour(out: &mut String, frame: &Frame, line: &ContourLine, colour: &s
         let _ = write!(
             d,
             "{command}{},{}",
-            num(frame.px(*x), COORD_DECIMALS),
-            num(frame.py(*y), COORD_DECIMALS)
+            plot::c(frame.px(*x)),
+            plot::c(frame.py(*y))
         );
     }
     if d.is_empty() {
@@ -261,8 +261,8 @@ fn write_contour_label(
          dominant-baseline=\"central\" fill=\"{colour}\" stroke=\"white\" stroke-width=\"3\" \
          paint-order=\"stroke\">{}</text>",
         trimmed(units.show(line.level), DATA_DECIMALS),
-        num(x, COORD_DECIMALS),
-        num(y, COORD_DECIMALS),
+        plot::c(x),
+        plot::c(y),
         escape(&units.level_label(line.level)),
     );
 }

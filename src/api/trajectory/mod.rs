@@ -143,8 +143,10 @@ pub fn solve_rpe(req: RpeRequest, ctx: &Context) -> Result<Rendered<RpeResponse>
         pairs,
     };
     let r = evaluate_rpe(&p.reference, &p.estimate, &options)?;
-    let pairs: Vec<[usize; 2]> = r.pairs.into_iter().map(|(i, j)| [i, j]).collect();
-    p.answer("RPE", ctx.format, r.evaluation, |parts| {
+    let (evaluation, pairs) = (r.evaluation, r.pairs);
+    // The pairs go into the JSON answer only: an SVG answer never converts them.
+    p.answer("RPE", ctx.format, evaluation, move |parts| {
+        let pairs: Vec<[usize; 2]> = pairs.into_iter().map(|(i, j)| [i, j]).collect();
         RpeResponse::new(pairs.len(), parts, pairs)
     })
 }

@@ -3,7 +3,7 @@
 //! `evo_ape --plot` style figure of the first series.
 
 use crate::api::pipeline::Counted;
-use crate::api::wire::{Rotation, Vec3, components, serialize_entries};
+use crate::api::wire::{Rotation, Vec3, components};
 use crate::geometry::trajectory::{
     Alignment, AssociationSummary, ErrorRelation, ErrorSeries, Statistics,
 };
@@ -123,7 +123,7 @@ pub struct ByName<T>(pub Vec<(String, T)>);
 
 impl<T: Serialize> Serialize for ByName<T> {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        serialize_entries(s, self.0.iter().map(|(name, v)| (name.as_str(), v)))
+        s.collect_map(self.0.iter().map(|(name, v)| (name.as_str(), v)))
     }
 }
 

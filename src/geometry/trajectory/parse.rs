@@ -68,12 +68,7 @@ impl TrajectoryFormat {
 
     /// The format of a name (`"tum"`, `"kitti"`, `"euroc"`).
     pub fn parse(name: &str) -> Option<Self> {
-        match name {
-            "tum" => Some(TrajectoryFormat::Tum),
-            "kitti" => Some(TrajectoryFormat::Kitti),
-            "euroc" => Some(TrajectoryFormat::Euroc),
-            _ => None,
-        }
+        Self::ALL.into_iter().find(|f| f.name() == name)
     }
 }
 
