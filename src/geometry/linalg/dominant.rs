@@ -34,6 +34,7 @@
 #![allow(clippy::indexing_slicing)]
 
 use super::scaling::{floor_log2, power_of_two};
+use nalgebra::{Matrix4, Vector4};
 
 /// Stop [`EXTRA_SQUARINGS`] squarings after 1 − tr(P²) ≤ this (μ₂/μ₁ ≲ 5e-5): measurable
 /// far above round-off (≈ 1e-16), and small enough that two more squarings leave μ₂/μ₁ ≲ 6e-18.
@@ -123,27 +124,15 @@ mod avx2 {
         )
     }
 
+    /// A row in a register.
+    #[target_feature(enable = "avx2")]
+    fn load(r: &[f64; 4]) -> __m256d {
+        _mm256_setr_pd(r[0], r[1], r[2], r[3])
+    }
+
     #[target_feature(enable = "avx2")]
     fn square(p: &Rows) -> Rows {
-        let load = |r: &[f64; 4]| (r[0], r[1], r[2], r[3]);
-        let regs: [__m256d; 4] = [
-            {
-                let (a, b, c, d) = load(&p[0]);
-                _mm256_setr_pd(a, b, c, d)
-            },
-            {
-                let (a, b, c, d) = load(&p[1]);
-                _mm256_setr_pd(a, b, c, d)
-            },
-            {
-                let (a, b, c, d) = load(&p[2]);
-                _mm256_setr_pd(a, b, c, d)
-            },
-            {
-                let (a, b, c, d) = load(&p[3]);
-                _mm256_setr_pd(a, b, c, d)
-            },
-        ];
+        let regs = [load(&p[0]), load(&p[1]), load(&p[2]), load(&p[3])];
         let mut q = [[0.0_f64; 4]; 4];
         for (qi, pi) in q.iter_mut().zip(regs) {
             // SAFETY: `qi` is four writable, contiguous f64 (an array); storeu has no alignment
@@ -166,9 +155,9 @@ mod avx2 {
 /// documentation); `None` otherwise (and for a matrix with a non-finite entry or a trace that
 /// is not positive), which leaves the decomposition to [`super::symmetric_eigen`]. The
 /// eigenvector's sign is that of a row of P; callers canonicalise.
-pub fn dominant_eigen_psd4(a: &[[f64; 4]; 4]) -> Option<(f64, [f64; 4])> {
-    let t = trace(a);
-    if !(t.is_finite() && t > 0.0 && a.iter().flatten().all(|x| x.is_finite())) {
+pub fn dominant_eigen_psd4(a: &Matrix4<f64>) -> Option<(f64, Vector4<f64>)> {
+    let t = a.trace();
+    if !(t.is_finite() && t > 0.0 && a.iter().all(|x| x.is_finite())) {
         return None;
     }
     // The mean of the two triangles, so that a slightly asymmetric `a` is read as its
@@ -178,23 +167,19 @@ pub fn dominant_eigen_psd4(a: &[[f64; 4]; 4]) -> Option<(f64, [f64; 4])> {
     let mut p = [[0.0_f64; 4]; 4];
     for (i, row) in p.iter_mut().enumerate() {
         for (j, x) in row.iter_mut().enumerate() {
-            *x = 0.5 * (a[i][j] + a[j][i]) * scale;
+            *x = 0.5 * (a[(i, j)] + a[(j, i)]) * scale;
         }
     }
     let p = squarings_dispatch(p)?;
     // The row (= column) with the largest diagonal entry: e₁ⱼ² ≥ ¼ there.
     let j = (1..4).fold(0, |best, i| if p[i][i] > p[best][best] { i } else { best });
-    let row = p[j];
-    let norm = row.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let row = Vector4::from(p[j]);
+    let norm = row.norm();
     if norm == 0.0 || !norm.is_finite() {
         return None;
     }
-    let v = row.map(|x| x / norm);
-    let mut lambda = 0.0;
-    for (row, vi) in a.iter().zip(v) {
-        lambda += (row[0] * v[0] + row[1] * v[1] + row[2] * v[2] + row[3] * v[3]) * vi;
-    }
-    Some((lambda, v))
+    let v = row / norm;
+    Some(((a * v).dot(&v), v))
 }
 
 /// [`squarings`] on AVX2 where the CPU has it (the same result bit for bit).
@@ -212,26 +197,13 @@ mod tests {
     use super::*;
     use crate::geometry::linalg::symmetric_eigen;
     use crate::geometry::testing::rng;
-    use nalgebra::{Matrix4, Vector4};
     use rand::Rng;
 
-    fn rows(m: &Matrix4<f64>) -> [[f64; 4]; 4] {
-        std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]))
-    }
-
-    /// A random orthogonal 4×4 matrix (Gram–Schmidt of Gaussian columns).
+    /// A random orthogonal 4×4 matrix (the Q of a random matrix's QR decomposition).
     fn random_orthogonal(rng: &mut impl Rng) -> Matrix4<f64> {
-        let mut q = Matrix4::<f64>::from_fn(|_, _| rng.random_range(-1.0..1.0));
-        for j in 0..4 {
-            for k in 0..j {
-                let d = q.column(j).dot(&q.column(k));
-                let ck = q.column(k).into_owned();
-                q.column_mut(j).axpy(-d, &ck, 1.0);
-            }
-            let n = q.column(j).norm();
-            q.column_mut(j).unscale_mut(n);
-        }
-        q
+        Matrix4::<f64>::from_fn(|_, _| rng.random_range(-1.0..1.0))
+            .qr()
+            .q()
     }
 
     #[test]
@@ -249,14 +221,14 @@ mod tests {
             let a = q * Matrix4::from_diagonal(&Vector4::from(l)) * q.transpose();
             let (values, vectors) = symmetric_eigen(&a);
             let gap = (values[0] - values[1]) / values[0];
-            match dominant_eigen_psd4(&rows(&a)) {
+            match dominant_eigen_psd4(&a) {
                 Some((lambda, v)) => {
                     certified += 1;
                     assert!(gap > 1e-7, "{trial}: certified a gap of {gap:e}");
                     assert!((lambda - values[0]).abs() <= 4e-15 * values[0] / gap.min(1.0));
                     let e = vectors.column(0);
-                    let d = Vector4::from(v).dot(&e).signum();
-                    let err = (Vector4::from(v) * d - e).amax();
+                    let d = v.dot(&e).signum();
+                    let err = (v * d - e).amax();
                     assert!(err <= 1e-14 / gap, "{trial}: {err:e} for a gap of {gap:e}");
                 }
                 None => assert!(gap < 1e-5, "{trial}: no certificate for a gap of {gap:e}"),
@@ -280,7 +252,7 @@ mod tests {
                     }
                 });
                 let a = q * Matrix4::from_diagonal(&Vector4::from(l)) * q.transpose();
-                assert_eq!(dominant_eigen_psd4(&rows(&a)), None, "{l:?}");
+                assert_eq!(dominant_eigen_psd4(&a), None, "{l:?}");
             }
         }
     }
@@ -316,8 +288,8 @@ mod tests {
             let u = Vector4::new(1.0, 0.3 * s, -0.7 * s, 0.2 * s);
             let d = Vector4::new(0.0, s * s, 2.0 * s * s, 3.0 * s * s);
             let a = Matrix4::from_fn(|i, j| u[i] * u[j] + if i == j { d[i] * 0.1 } else { 0.0 });
-            let (_, v) = dominant_eigen_psd4(&rows(&a)).expect("a clear gap");
-            let v = Vector4::from(v) * v[0].signum();
+            let (_, v) = dominant_eigen_psd4(&a).expect("a clear gap");
+            let v = v * v[0].signum();
             for (i, want) in tail.into_iter().enumerate() {
                 let got = v[i + 1];
                 assert!(
@@ -330,12 +302,12 @@ mod tests {
 
     #[test]
     fn non_finite_and_zero_matrices_are_left_to_jacobi() {
-        let mut a = [[0.0; 4]; 4];
+        let mut a = Matrix4::zeros();
         assert_eq!(dominant_eigen_psd4(&a), None);
-        a[0][0] = f64::NAN;
+        a[(0, 0)] = f64::NAN;
         assert_eq!(dominant_eigen_psd4(&a), None);
-        a[0][0] = 1.0;
-        a[1][2] = f64::INFINITY;
+        a[(0, 0)] = 1.0;
+        a[(1, 2)] = f64::INFINITY;
         assert_eq!(dominant_eigen_psd4(&a), None);
     }
     #[test]
@@ -348,7 +320,9 @@ mod tests {
                 let l: [f64; 4] = std::array::from_fn(|_| rng.random_range(0.0..1.0));
                 let a = q * Matrix4::from_diagonal(&Vector4::from(l)) * q.transpose();
                 let t = a.trace();
-                let p = rows(&(a / power_of_two(floor_log2(t))));
+                let scaled = a / power_of_two(floor_log2(t));
+                let p: [[f64; 4]; 4] =
+                    std::array::from_fn(|i| std::array::from_fn(|j| scaled[(i, j)]));
                 // SAFETY: AVX2 was detected above.
                 let fast = unsafe { avx2::squarings_avx2(p) };
                 assert_eq!(fast, squarings(p, square));

@@ -472,6 +472,15 @@ impl<'a> Weights<'a> {
         }
     }
 
+    /// The scaled weight of rotation `i` (1 without weights), as [`Weights::for_each`] gives it.
+    #[inline(always)]
+    pub(crate) fn at(&self, i: usize) -> f64 {
+        match *self {
+            Weights::Unit => 1.0,
+            Weights::Given { values, max } => values.get(i).map_or(0.0, |w| w / max),
+        }
+    }
+
     /// The index of the first rotation with a positive weight.
     fn first_positive(&self) -> usize {
         match *self {
@@ -491,8 +500,9 @@ impl<'a> Weights<'a> {
 /// chordal_median   argmin Σ wᵢ Φ5(R, Rᵢ)
 /// ```
 ///
-/// The work is one pass over the set for the chordal mean (no allocation), plus a few passes
-/// per iteration for the others (no allocation either); a single rotation is returned as it is.
+/// The work is two passes over the set for the chordal mean (its moments, then its objective;
+/// on every core from 65,536 rotations), plus a few passes per iteration for the others (no
+/// allocation); a single rotation is returned as it is.
 /// For the spread of the set about the result, call [`spread`] with `result.mean`.
 ///
 /// # Errors
@@ -561,22 +571,18 @@ fn objective_scaled(
     at: &UnitQuat,
 ) -> f64 {
     let q = at.wxyz();
-    if method == MeanMethod::Chordal {
+    let term: fn(&Relative) -> f64 = match method {
         // [Huynh09 eq 33]: Φ5² = 8 sin² h, without the half-angle itself.
-        return 8.0 * passes::sin2_sum(rotations, w, &q);
-    }
+        MeanMethod::Chordal => return 8.0 * passes::sin2_sum(rotations, w, &q),
+        // [Huynh09 eq 33]: Φ5 = 2√2 sin h
+        MeanMethod::ChordalMedian => |r| 2.0 * std::f64::consts::SQRT_2 * r.sin_h,
+        // [Huynh09 eq 34]: Φ6 = 2h
+        MeanMethod::Geodesic => |r| 4.0 * r.h * r.h,
+        MeanMethod::GeodesicMedian => |r| 2.0 * r.h,
+    };
     let mut sum = 0.0;
     w.for_each(rotations, |_, qi, wi| {
-        let r = Relative::new(&q, &qi.wxyz());
-        sum += wi
-            * match method {
-                // [Huynh09 eq 33]: Φ5 = 2√2 sin h
-                MeanMethod::Chordal => 8.0 * r.sin_h * r.sin_h,
-                MeanMethod::ChordalMedian => 2.0 * std::f64::consts::SQRT_2 * r.sin_h,
-                // [Huynh09 eq 34]: Φ6 = 2h
-                MeanMethod::Geodesic => 4.0 * r.h * r.h,
-                MeanMethod::GeodesicMedian => 2.0 * r.h,
-            };
+        sum += wi * term(&Relative::new(&q, &qi.wxyz()));
     });
     sum
 }
@@ -603,14 +609,7 @@ impl Relative {
     #[inline(always)]
     pub(crate) fn new(q: &[f64; 4], qi: &[f64; 4]) -> Self {
         let [qw, qx, qy, qz] = *q;
-        let dot = qw * qi[0] + qx * qi[1] + qy * qi[2] + qz * qi[3];
-        let sigma = if dot < 0.0 { -1.0 } else { 1.0 };
-        let d = [
-            sigma * qi[0] - qw,
-            sigma * qi[1] - qx,
-            sigma * qi[2] - qy,
-            sigma * qi[3] - qz,
-        ];
+        let (dot, d) = passes::difference(q, qi);
         // vec(q* ⊗ (q + d)) = vec(q* ⊗ d) = q_w d_v − d_w q_v − q_v × d_v
         let v = [
             qw * d[1] - d[0] * qx - (qy * d[3] - qz * d[2]),
@@ -686,17 +685,15 @@ impl ChordalMean {
     /// Starting rotations for the iterative methods: the mean, and when λ₁ is k-fold also every
     /// other tied eigenvector eⱼ and (e₁ ± eⱼ)/√2 (see the module documentation).
     pub(crate) fn starts(&self) -> impl Iterator<Item = UnitQuat> + '_ {
-        let tied = self
-            .spectrum
-            .as_ref()
-            .map(|(_, vectors)| (vectors, self.multiplicity()));
-        std::iter::once(self.mean).chain(tied.into_iter().flat_map(move |(vectors, k)| {
+        let k = self.multiplicity();
+        let tied = self.spectrum.iter().flat_map(move |(_, vectors)| {
             let e1: Vector4<f64> = vectors.column(0).into_owned();
             (1..k).flat_map(move |j| {
                 let ej: Vector4<f64> = vectors.column(j).into_owned();
                 [ej, e1 + ej, e1 - ej].map(|e| self.in_world(&e))
             })
-        }))
+        });
+        std::iter::once(self.mean).chain(tied)
     }
 }
 
@@ -749,14 +746,8 @@ fn chordal_mean(rotations: &[UnitQuat], w: &Weights<'_>) -> ChordalMean {
     };
     // [Markley07 eq 13]: λ₁ and its eigenvector; by repeated squaring when λ₁ is clearly
     // simple (four times cheaper), else by Jacobi, which also resolves a tie.
-    let mut rows = [[0.0_f64; 4]; 4];
-    for (i, row) in rows.iter_mut().enumerate() {
-        for (j, x) in row.iter_mut().enumerate() {
-            *x = mp[(i, j)];
-        }
-    }
-    let e1 = match dominant_eigen_psd4(&rows) {
-        Some((_, e1)) => Vector4::from(e1),
+    let e1 = match dominant_eigen_psd4(&mp) {
+        Some((_, e1)) => e1,
         None => {
             let (values, vectors) = symmetric_eigen(&mp);
             let e1 = vectors.column(0).into_owned();

@@ -8,7 +8,8 @@
 //! Summation: blocks of [`CHUNK`] rotations sum into fresh accumulators (the rounding grows with
 //! the block size plus the number of blocks, not with n); within a block rotation 4j + l goes
 //! into lane l of four, and the lanes are added as (l₀ + l₁) + (l₂ + l₃); the block sums are
-//! added in block order. Sets of [`PARALLEL_MIN`] rotations or more have their blocks computed
+//! added in block order (a block shorter than [`GROUP`] has its moments summed one rotation
+//! after the other, on both paths). Sets of [`PARALLEL_MIN`] rotations or more have their blocks computed
 //! on every core (rayon), with the same sums in the same order: the result does not depend on
 //! the number of threads.
 
@@ -67,51 +68,33 @@ fn lane_total(lanes: &[f64; 4]) -> f64 {
     (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
 }
 
-/// The weights as the passes take them: `None` for unit weights, else the values and their
-/// largest.
-type Scaled<'a> = Option<(&'a [f64], f64)>;
-
-fn scaled<'a>(w: &Weights<'a>) -> Scaled<'a> {
-    match *w {
-        Weights::Unit => None,
-        Weights::Given { values, max } => Some((values, max)),
-    }
-}
-
-/// The weight of rotation `i` divided by the largest (1 without weights).
+/// r·q and d = σq − r, σ = sign(r·q) (the dot product left to right, as every path computes
+/// it; also [`super::Relative::new`]'s).
 #[inline(always)]
-fn weight_at(weights: Scaled<'_>, i: usize) -> f64 {
-    match weights {
-        None => 1.0,
-        Some((values, max)) => values.get(i).map_or(0.0, |w| w / max),
-    }
-}
-
-/// d = σq − r, σ = sign(r·q) (the dot product left to right, as every path computes it).
-#[inline(always)]
-fn difference(r: &[f64; 4], q: &[f64; 4]) -> [f64; 4] {
+pub(super) fn difference(r: &[f64; 4], q: &[f64; 4]) -> (f64, [f64; 4]) {
     let dot = r[0] * q[0] + r[1] * q[1] + r[2] * q[2] + r[3] * q[3];
     let sigma = if dot < 0.0 { -1.0 } else { 1.0 };
-    [
+    let d = [
         sigma * q[0] - r[0],
         sigma * q[1] - r[1],
         sigma * q[2] - r[2],
         sigma * q[3] - r[3],
-    ]
+    ];
+    (dot, d)
 }
 
 /// The moments of one block, portable: rotation 4j + l into lane l.
 fn block_moments_portable(
     block: &[UnitQuat],
     first: usize,
-    weights: Scaled<'_>,
+    weights: Weights<'_>,
     r: &[f64; 4],
 ) -> Moments {
     let mut acc = [[0.0_f64; 4]; 15];
     for (j, group) in block.chunks(4).enumerate() {
         for (l, q) in group.iter().enumerate() {
-            let w = weight_at(weights, first + 4 * j + l);
-            let d = difference(r, &q.wxyz());
+            let w = weights.at(first + 4 * j + l);
+            let (_, d) = difference(r, &q.wxyz());
             acc[0][l] += w;
             let wd = d.map(|x| w * x);
             let mut e = 5;
@@ -129,11 +112,11 @@ fn block_moments_portable(
 
 /// The moments of a short block, one rotation after the other (both paths; no fused
 /// multiply-add, which portable code would get from a slow software `fma`).
-fn small_moments(block: &[UnitQuat], first: usize, weights: Scaled<'_>, r: &[f64; 4]) -> Moments {
+fn small_moments(block: &[UnitQuat], first: usize, weights: Weights<'_>, r: &[f64; 4]) -> Moments {
     let mut m = Moments::default();
     for (i, q) in block.iter().enumerate() {
-        let w = weight_at(weights, first + i);
-        let d = difference(r, &q.wxyz());
+        let w = weights.at(first + i);
+        let (_, d) = difference(r, &q.wxyz());
         m.weight += w;
         let mut e = 0;
         for k in 0..4 {
@@ -161,25 +144,29 @@ fn small_moments(block: &[UnitQuat], first: usize, weights: Scaled<'_>, r: &[f64
 /// or arctangent; the fused multiply-adds are those of the AVX2 path.
 #[inline(always)]
 fn sin2_half_angle(q: &[f64; 4], qi: &[f64; 4]) -> f64 {
-    let d = difference(q, qi);
+    let (_, d) = difference(q, qi);
     let dd = d[3].mul_add(d[3], d[2].mul_add(d[2], d[1].mul_add(d[1], d[0] * d[0])));
     let qd = q[3].mul_add(d[3], q[2].mul_add(d[2], q[1].mul_add(d[1], q[0] * d[0])));
     (-qd).mul_add(qd, dd).max(0.0)
 }
 
 /// Σ wᵢ sin² hᵢ over one block, portable.
-fn block_sin2_portable(block: &[UnitQuat], first: usize, weights: Scaled<'_>, q: &[f64; 4]) -> f64 {
+fn block_sin2_portable(
+    block: &[UnitQuat],
+    first: usize,
+    weights: Weights<'_>,
+    q: &[f64; 4],
+) -> f64 {
     let mut lanes = [0.0_f64; 4];
     for (j, group) in block.chunks(4).enumerate() {
         for (l, qi) in group.iter().enumerate() {
-            lanes[l] += weight_at(weights, first + 4 * j + l) * sin2_half_angle(q, &qi.wxyz());
+            lanes[l] += weights.at(first + 4 * j + l) * sin2_half_angle(q, &qi.wxyz());
         }
     }
     lane_total(&lanes)
 }
 
-/// Whether the AVX2 + FMA forms can run here.
-#[inline]
+/// Whether the AVX2 + FMA forms can run here (asked once per pass).
 fn has_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
@@ -191,23 +178,38 @@ fn has_avx2() -> bool {
     }
 }
 
-/// The moments of one block.
-fn block_moments(block: &[UnitQuat], first: usize, weights: Scaled<'_>, r: &[f64; 4]) -> Moments {
+/// The moments of one block, on AVX2 when `avx2` (which must be [`has_avx2`]'s answer).
+#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
+fn block_moments(
+    block: &[UnitQuat],
+    first: usize,
+    weights: Weights<'_>,
+    r: &[f64; 4],
+    avx2: bool,
+) -> Moments {
     if block.len() < GROUP {
         return small_moments(block, first, weights, r);
     }
     #[cfg(target_arch = "x86_64")]
-    if has_avx2() {
-        // SAFETY: the CPU has AVX2 and FMA, the only requirement of the `target_feature` function.
+    if avx2 {
+        // SAFETY: `avx2` is `has_avx2()`: the CPU has AVX2 and FMA, the only requirement of
+        // the `target_feature` function.
         return unsafe { avx2::block_moments(block, first, weights, r) };
     }
     block_moments_portable(block, first, weights, r)
 }
 
-/// Σ wᵢ sin² hᵢ over one block.
-fn block_sin2(block: &[UnitQuat], first: usize, weights: Scaled<'_>, q: &[f64; 4]) -> f64 {
+/// Σ wᵢ sin² hᵢ over one block, on AVX2 when `avx2` (as in [`block_moments`]).
+#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
+fn block_sin2(
+    block: &[UnitQuat],
+    first: usize,
+    weights: Weights<'_>,
+    q: &[f64; 4],
+    avx2: bool,
+) -> f64 {
     #[cfg(target_arch = "x86_64")]
-    if has_avx2() {
+    if avx2 {
         // SAFETY: as in `block_moments`.
         return unsafe { avx2::block_sin2(block, first, weights, q) };
     }
@@ -242,20 +244,20 @@ fn over_blocks<T: Send + Default>(
 /// The moments of dᵢ = σᵢqᵢ − r (σᵢ = sign(r·qᵢ)) over the set, with the weights divided by
 /// the largest: W = Σ wᵢ, s = Σ wᵢdᵢ and D = Σ wᵢdᵢdᵢᵀ.
 pub(super) fn moments(rotations: &[UnitQuat], w: &Weights<'_>, r: &[f64; 4]) -> Moments {
-    let weights = scaled(w);
+    let (weights, avx2) = (*w, has_avx2());
     over_blocks(
         rotations,
-        |block, first| block_moments(block, first, weights, r),
+        |block, first| block_moments(block, first, weights, r, avx2),
         Moments::add,
     )
 }
 
 /// Σ wᵢ sin² hᵢ about q, the weights divided by the largest.
 pub(super) fn sin2_sum(rotations: &[UnitQuat], w: &Weights<'_>, q: &[f64; 4]) -> f64 {
-    let weights = scaled(w);
+    let (weights, avx2) = (*w, has_avx2());
     over_blocks(
         rotations,
-        |block, first| block_sin2(block, first, weights, q),
+        |block, first| block_sin2(block, first, weights, q, avx2),
         |total: &mut f64, x| *total += x,
     )
 }
@@ -265,7 +267,7 @@ pub(super) fn sin2_sum(rotations: &[UnitQuat], w: &Weights<'_>, q: &[f64; 4]) ->
 /// holds the reference rotation itself at weight 0, which adds exact zeros).
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{Moments, Scaled, UnitQuat, lane_total, weight_at};
+    use super::{Moments, UnitQuat, Weights, lane_total};
     use std::arch::x86_64::{
         __m256d, _CMP_LT_OQ, _mm_cvtsd_f64, _mm_unpackhi_pd, _mm256_add_pd, _mm256_blendv_pd,
         _mm256_castpd256_pd128, _mm256_cmp_pd, _mm256_extractf128_pd, _mm256_fmadd_pd,
@@ -288,13 +290,9 @@ mod avx2 {
 
     /// The weights of rotations `first`… of a group of `n` (0 in a missing lane).
     #[target_feature(enable = "avx2,fma")]
-    fn weight_lanes(weights: Scaled<'_>, first: usize, n: usize) -> __m256d {
+    fn weight_lanes(weights: Weights<'_>, first: usize, n: usize) -> __m256d {
         let w = |l: usize| {
-            if l < n {
-                weight_at(weights, first + l)
-            } else {
-                0.0
-            }
+            if l < n { weights.at(first + l) } else { 0.0 }
         };
         _mm256_setr_pd(w(0), w(1), w(2), w(3))
     }
@@ -346,7 +344,7 @@ mod avx2 {
     pub(super) fn block_moments(
         block: &[UnitQuat],
         first: usize,
-        weights: Scaled<'_>,
+        weights: Weights<'_>,
         r: &[f64; 4],
     ) -> Moments {
         let rv = broadcast(r);
@@ -378,7 +376,7 @@ mod avx2 {
     pub(super) fn block_sin2(
         block: &[UnitQuat],
         first: usize,
-        weights: Scaled<'_>,
+        weights: Weights<'_>,
         q: &[f64; 4],
     ) -> f64 {
         let qv = broadcast(q);
@@ -407,14 +405,9 @@ mod avx2 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::testing::{random_rotation, rng};
+    use crate::geometry::mean::Relative;
+    use crate::geometry::testing::{random_quat, random_unit, rng};
     use rand::Rng;
-
-    fn random_set(rng: &mut impl Rng, n: usize) -> Vec<UnitQuat> {
-        (0..n)
-            .map(|_| UnitQuat::from_rotation_matrix(&random_rotation(rng)))
-            .collect()
-    }
 
     #[test]
     fn the_avx2_passes_equal_the_portable_ones_bit_for_bit() {
@@ -422,11 +415,15 @@ mod tests {
         if has_avx2() {
             let mut rng = rng(20070406);
             for n in (1..40).chain([100, 255, 256]) {
-                let set = random_set(&mut rng, n);
+                let set: Vec<UnitQuat> = (0..n).map(|_| random_quat(&mut rng)).collect();
                 let values: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..3.0)).collect();
                 let max = values.iter().fold(0.0_f64, |m, &w| m.max(w));
                 let r = set[rng.random_range(0..n)].wxyz();
-                for weights in [None, Some((&values[..], max))] {
+                let given = Weights::Given {
+                    values: &values,
+                    max,
+                };
+                for weights in [Weights::Unit, given] {
                     // SAFETY: AVX2 and FMA were detected above.
                     let (fast, fast_s2) = unsafe {
                         (
@@ -451,27 +448,19 @@ mod tests {
         }
         eprintln!("no AVX2 on this CPU: only the portable passes run here");
     }
-}
-
-#[cfg(test)]
-mod more_tests {
-    use super::*;
-    use crate::geometry::mean::Relative;
-    use crate::geometry::testing::{random_rotation, rng};
-    use nalgebra::Vector3;
-    use rand::Rng;
 
     #[test]
     fn a_large_set_sums_its_blocks_in_order_whatever_the_threads() {
         let mut rng = rng(20070407);
         let set: Vec<UnitQuat> = (0..PARALLEL_MIN + 1000)
-            .map(|_| UnitQuat::from_rotation_matrix(&random_rotation(&mut rng)))
+            .map(|_| random_quat(&mut rng))
             .collect();
         let r = set[17].wxyz();
+        let avx2 = has_avx2();
         let parallel = moments(&set, &Weights::Unit, &r);
         let mut sequential = Moments::default();
         for (b, block) in set.chunks(CHUNK).enumerate() {
-            sequential.add(&block_moments(block, b * CHUNK, None, &r));
+            sequential.add(&block_moments(block, b * CHUNK, Weights::Unit, &r, avx2));
         }
         assert_eq!(parallel.weight, sequential.weight);
         assert_eq!(parallel.first, sequential.first);
@@ -480,7 +469,7 @@ mod more_tests {
         let want: f64 = set
             .chunks(CHUNK)
             .enumerate()
-            .map(|(b, block)| block_sin2(block, b * CHUNK, None, &r))
+            .map(|(b, block)| block_sin2(block, b * CHUNK, Weights::Unit, &r, avx2))
             .fold(0.0, |t, x| t + x);
         assert_eq!(s2.to_bits(), want.to_bits());
     }
@@ -489,8 +478,8 @@ mod more_tests {
     fn sin2_is_relatively_accurate_from_1e_12_rad_to_a_half_turn() {
         let mut rng = rng(20070408);
         for _ in 0..2000 {
-            let q = UnitQuat::from_rotation_matrix(&random_rotation(&mut rng));
-            let axis = Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0)).normalize();
+            let q = random_quat(&mut rng);
+            let axis = random_unit(&mut rng);
             let angle = 10f64.powf(rng.random_range(-12.0..0.5));
             let qi = q.compose(&UnitQuat::from_axis_angle(&axis, angle).unwrap());
             // The reference is the module's relative rotation of the same f64 inputs (its
