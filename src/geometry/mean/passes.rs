@@ -26,7 +26,7 @@ use rayon::prelude::*;
 const CHUNK: usize = 256;
 
 /// A block shorter than this is summed one rotation after the other (no lanes).
-const GROUP: usize = 16;
+const GROUP: usize = 4;
 
 /// From this many rotations the blocks of a pass run in parallel (256 blocks: enough work per
 /// thread to pay for the hand-off, ≈ 50 µs per pass on one core).
@@ -270,9 +270,10 @@ mod avx2 {
     use super::{Moments, UnitQuat, Weights, lane_total};
     use std::arch::x86_64::{
         __m256d, _CMP_LT_OQ, _mm_cvtsd_f64, _mm_unpackhi_pd, _mm256_add_pd, _mm256_blendv_pd,
-        _mm256_castpd256_pd128, _mm256_cmp_pd, _mm256_extractf128_pd, _mm256_fmadd_pd,
-        _mm256_fnmadd_pd, _mm256_max_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_setr_pd,
-        _mm256_setzero_pd, _mm256_sub_pd,
+        _mm256_castpd256_pd128, _mm256_cmp_pd, _mm256_div_pd, _mm256_extractf128_pd,
+        _mm256_fmadd_pd, _mm256_fnmadd_pd, _mm256_loadu_pd, _mm256_max_pd, _mm256_mul_pd,
+        _mm256_permute2f128_pd, _mm256_set1_pd, _mm256_setr_pd, _mm256_setzero_pd,
+        _mm256_sub_pd, _mm256_unpackhi_pd, _mm256_unpacklo_pd,
     };
 
     /// Component k of up to four rotations in the lanes of register k; a missing lane is `pad`.
@@ -339,6 +340,64 @@ mod avx2 {
         ]
     }
 
+    /// Four quaternions as columns: register k holds component k of `group[0..4]` (four loads
+    /// and a 4×4 transpose in registers).
+    #[target_feature(enable = "avx2,fma")]
+    fn transpose(group: &[UnitQuat]) -> [__m256d; 4] {
+        let load = |l: usize| {
+            let q = group[l].wxyz();
+            // SAFETY: `q` is four contiguous f64; loadu has no alignment requirement.
+            unsafe { _mm256_loadu_pd(q.as_ptr()) }
+        };
+        let (a, b, c, d) = (load(0), load(1), load(2), load(3));
+        let (ab02, ab13) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
+        let (cd02, cd13) = (_mm256_unpacklo_pd(c, d), _mm256_unpackhi_pd(c, d));
+        [
+            _mm256_permute2f128_pd::<0x20>(ab02, cd02),
+            _mm256_permute2f128_pd::<0x20>(ab13, cd13),
+            _mm256_permute2f128_pd::<0x31>(ab02, cd02),
+            _mm256_permute2f128_pd::<0x31>(ab13, cd13),
+        ]
+    }
+
+    /// The scaled weights of rotations `first`…`first + 3` (all present), as `Weights::at`
+    /// computes them (w / max).
+    #[target_feature(enable = "avx2,fma")]
+    fn weight_group(values: &[f64], first: usize, max: __m256d) -> __m256d {
+        let w = &values[first..first + 4];
+        // SAFETY: `w` is four contiguous f64; loadu has no alignment requirement.
+        _mm256_div_pd(unsafe { _mm256_loadu_pd(w.as_ptr()) }, max)
+    }
+
+    /// The block's weights: `None` for unit weights (the products w·x = x are then skipped,
+    /// which changes no bit), else the given values and their largest one in every lane.
+    #[target_feature(enable = "avx2,fma")]
+    fn given(weights: Weights<'_>) -> Option<(&[f64], __m256d)> {
+        match weights {
+            Weights::Unit => None,
+            Weights::Given { values, max } => Some((values, _mm256_set1_pd(max))),
+        }
+    }
+
+    /// One group's contribution to the moment lanes: W, s and D (`w` `None`: every weight 1).
+    #[target_feature(enable = "avx2,fma")]
+    fn add_moments(acc: &mut [__m256d; 15], w: Option<__m256d>, d: &[__m256d; 4]) {
+        let one = _mm256_set1_pd(1.0);
+        acc[0] = _mm256_add_pd(acc[0], w.unwrap_or(one));
+        let mut e = 5;
+        for k in 0..4 {
+            let wdk = match w {
+                None => d[k],
+                Some(w) => _mm256_mul_pd(w, d[k]),
+            };
+            acc[1 + k] = _mm256_add_pd(acc[1 + k], wdk);
+            for dk in &d[k..] {
+                acc[e] = _mm256_fmadd_pd(wdk, *dk, acc[e]);
+                e += 1;
+            }
+        }
+    }
+
     /// `super::block_moments_portable` on AVX2.
     #[target_feature(enable = "avx2,fma")]
     pub(super) fn block_moments(
@@ -350,25 +409,48 @@ mod avx2 {
         let rv = broadcast(r);
         // Lanes of W, s (4) and the ten entries of D.
         let mut acc = [_mm256_setzero_pd(); 15];
-        for (j, group) in block.chunks(4).enumerate() {
-            let d = differences(&rv, &columns(group, r));
-            let w = weight_lanes(weights, first + 4 * j, group.len());
-            acc[0] = _mm256_add_pd(acc[0], w);
-            let mut e = 5;
-            for k in 0..4 {
-                let wdk = _mm256_mul_pd(w, d[k]);
-                acc[1 + k] = _mm256_add_pd(acc[1 + k], wdk);
-                for dk in &d[k..] {
-                    acc[e] = _mm256_fmadd_pd(wdk, *dk, acc[e]);
-                    e += 1;
+        let groups = block.chunks_exact(4);
+        let tail = groups.remainder();
+        match given(weights) {
+            None => {
+                for group in groups {
+                    add_moments(&mut acc, None, &differences(&rv, &transpose(group)));
                 }
             }
+            Some((values, max)) => {
+                for (j, group) in groups.enumerate() {
+                    let w = weight_group(values, first + 4 * j, max);
+                    add_moments(&mut acc, Some(w), &differences(&rv, &transpose(group)));
+                }
+            }
+        }
+        if !tail.is_empty() {
+            let at = first + block.len() - tail.len();
+            let w = weight_lanes(weights, at, tail.len());
+            add_moments(&mut acc, Some(w), &differences(&rv, &columns(tail, r)));
         }
         let mut out = [[0.0; 4]; 15];
         for (o, a) in out.iter_mut().zip(acc) {
             *o = lanes(a);
         }
         Moments::from_lanes(&out)
+    }
+
+    /// sin² h in four lanes from the differences d = σqᵢ − q (as `super::sin2_half_angle`).
+    #[target_feature(enable = "avx2,fma")]
+    fn sin2_lanes(qv: &[__m256d; 4], d: &[__m256d; 4]) -> __m256d {
+        let f = _mm256_fmadd_pd;
+        let dd = f(
+            d[3],
+            d[3],
+            f(d[2], d[2], f(d[1], d[1], _mm256_mul_pd(d[0], d[0]))),
+        );
+        let qd = f(
+            qv[3],
+            d[3],
+            f(qv[2], d[2], f(qv[1], d[1], _mm256_mul_pd(qv[0], d[0]))),
+        );
+        _mm256_max_pd(_mm256_fnmadd_pd(qd, qd, dd), _mm256_setzero_pd())
     }
 
     /// `super::block_sin2_portable` on AVX2.
@@ -381,21 +463,26 @@ mod avx2 {
     ) -> f64 {
         let qv = broadcast(q);
         let mut sum = _mm256_setzero_pd();
-        for (j, group) in block.chunks(4).enumerate() {
-            let d = differences(&qv, &columns(group, q));
-            let w = weight_lanes(weights, first + 4 * j, group.len());
-            let f = _mm256_fmadd_pd;
-            let dd = f(
-                d[3],
-                d[3],
-                f(d[2], d[2], f(d[1], d[1], _mm256_mul_pd(d[0], d[0]))),
-            );
-            let qd = f(
-                qv[3],
-                d[3],
-                f(qv[2], d[2], f(qv[1], d[1], _mm256_mul_pd(qv[0], d[0]))),
-            );
-            let s2 = _mm256_max_pd(_mm256_fnmadd_pd(qd, qd, dd), _mm256_setzero_pd());
+        let groups = block.chunks_exact(4);
+        let tail = groups.remainder();
+        match given(weights) {
+            None => {
+                for group in groups {
+                    let s2 = sin2_lanes(&qv, &differences(&qv, &transpose(group)));
+                    sum = _mm256_add_pd(sum, s2);
+                }
+            }
+            Some((values, max)) => {
+                for (j, group) in groups.enumerate() {
+                    let w = weight_group(values, first + 4 * j, max);
+                    let s2 = sin2_lanes(&qv, &differences(&qv, &transpose(group)));
+                    sum = _mm256_add_pd(sum, _mm256_mul_pd(w, s2));
+                }
+            }
+        }
+        if !tail.is_empty() {
+            let w = weight_lanes(weights, first + block.len() - tail.len(), tail.len());
+            let s2 = sin2_lanes(&qv, &differences(&qv, &columns(tail, q)));
             sum = _mm256_add_pd(sum, _mm256_mul_pd(w, s2));
         }
         lane_total(&lanes(sum))
