@@ -48,17 +48,17 @@ const EXTRA_SQUARINGS: usize = 2;
 /// documentation); a smaller gap is left to Jacobi.
 const MAX_SQUARINGS: usize = 24;
 
-/// P² for a symmetric P given by its rows: row i of P² is Σₖ pᵢₖ·(row k), summed as a tree,
-/// in four-wide operations on rows that the compiler keeps in vector registers. The squarings
-/// form a chain, so its latency is what counts: no division on it.
+/// P²·scale for a symmetric P given by its rows: row i of P² is Σₖ pᵢₖ·(row k), summed as a
+/// tree, then multiplied by the power of two `scale` (exact). The squarings form a chain, so
+/// its latency is what counts: no division on it.
 #[inline(always)]
-fn square(p: &[[f64; 4]; 4]) -> [[f64; 4]; 4] {
-    // Plain loops, not `array::from_fn`: its closure is not always inlined into the
-    // `target_feature` clone, and the squarings then run as scalar calls.
+fn square(p: &Rows, scale: f64) -> Rows {
+    // Plain loops, not `array::from_fn`: its closure is not always inlined.
     let mut q = [[0.0_f64; 4]; 4];
     for (qi, pi) in q.iter_mut().zip(p) {
         for (j, x) in qi.iter_mut().enumerate() {
-            *x = (pi[0] * p[0][j] + pi[1] * p[1][j]) + (pi[2] * p[2][j] + pi[3] * p[3][j]);
+            *x =
+                ((pi[0] * p[0][j] + pi[1] * p[1][j]) + (pi[2] * p[2][j] + pi[3] * p[3][j])) * scale;
         }
     }
     q
@@ -66,120 +66,159 @@ fn square(p: &[[f64; 4]; 4]) -> [[f64; 4]; 4] {
 
 /// The trace of a 4×4 matrix.
 #[inline(always)]
-fn trace(p: &[[f64; 4]; 4]) -> f64 {
+fn trace(p: &Rows) -> f64 {
     (p[0][0] + p[1][1]) + (p[2][2] + p[3][3])
 }
 
 /// A symmetric 4×4 matrix by rows.
 type Rows = [[f64; 4]; 4];
 
-/// The squarings from `p` (trace in [1, 2)) with the stopping rule of the module
-/// documentation: the last P when it converged, `None` after [`MAX_SQUARINGS`].
+/// The squarings from `p` (of trace in [1, 2)) with the stopping rule of the module
+/// documentation: the last P (up to a power of two) when it converged, `None` after
+/// [`MAX_SQUARINGS`]. `square(p, s)` is P²·s and `trace` the trace, on any representation of
+/// the rows.
+///
+/// Scaling: P_{k+1} = P_k²·2^(−c_k), with c_k taken from the trace of P_{k−1}, not of P_k, so
+/// that it is known before the squaring of P_k starts and stays off the chain of squarings.
+/// With τ = log₂ tr P and eₖ = ⌊τₖ⌋: tr(P²) ∈ [tr(P)²/4, tr(P)²] for a PSD P gives
+/// τₖ ∈ [Aₖ − 2, Aₖ + 2) for Aₖ = 2eₖ₋₁ − cₖ₋₁, and cₖ = 2Aₖ then keeps every τₖ₊₁ in
+/// [−6, 4): no entry can overflow, and none that matters can underflow. Being powers of two,
+/// the scalings change no digit of any entry or of the ratio tested.
 #[inline(always)]
-fn squarings(mut p: Rows, square: impl Fn(&Rows) -> Rows) -> Option<Rows> {
+fn squarings<R: Copy>(
+    mut p: R,
+    square: impl Fn(&R, f64) -> R,
+    trace: impl Fn(&R) -> f64,
+) -> Option<R> {
     let mut tp = trace(&p);
+    let mut e = floor_log2(tp);
+    let mut c = 2 * e;
     let mut extra = None;
     for _ in 0..MAX_SQUARINGS {
-        let q = square(&p);
+        let q = square(&p, power_of_two(-c));
         let tq = trace(&q);
-        // tr(P²)/tr(P)² = Σ μᵢ² for the trace-normalised eigenvalues μ of P (off the chain of
-        // squarings, as is the exact power-of-two scaling of the next P to a trace in [1, 2)).
-        let ratio = tq / (tp * tp);
-        let scale = power_of_two(-floor_log2(tq));
-        for (pi, qi) in p.iter_mut().zip(&q) {
-            for (x, y) in pi.iter_mut().zip(qi) {
-                *x = y * scale;
-            }
-        }
-        tp = tq * scale;
+        // tr(P²)/tr(P)² = Σ μᵢ² for the trace-normalised eigenvalues μ of P, from the scaled
+        // traces: tr(P²) = tq·2^c, tr(P) = m·2^e (off the chain of squarings).
+        let m2 = {
+            let m = tp * power_of_two(-e);
+            m * m
+        };
+        let t2 = tq * power_of_two(c - 2 * e);
+        c = 2 * (2 * e - c);
+        p = q;
+        tp = tq;
+        e = floor_log2(tq);
         match extra {
             Some(0) => return Some(p),
             Some(n) => extra = Some(n - 1),
-            None if 1.0 - ratio <= RANK_ONE_TOL => extra = Some(EXTRA_SQUARINGS - 1),
+            // 1 − tr(P²)/tr(P)² ≤ tol, without the division's latency.
+            None if m2 - t2 <= RANK_ONE_TOL * m2 => extra = Some(EXTRA_SQUARINGS - 1),
             None => {}
         }
     }
     None
 }
 
-/// The squarings on AVX2 registers: [`square`]'s operations in its order (bit-identical).
+/// The squarings on AVX2 registers, one row per register: [`square`]'s and [`trace`]'s
+/// operations in their order (bit-identical).
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::{Rows, squarings};
     use std::arch::x86_64::{
-        __m256d, _mm256_add_pd, _mm256_mul_pd, _mm256_permute4x64_pd, _mm256_setr_pd,
-        _mm256_storeu_pd,
+        __m256d, _mm_add_sd, _mm_cvtsd_f64, _mm_hadd_pd, _mm_unpackhi_pd, _mm256_add_pd,
+        _mm256_blend_pd, _mm256_castpd256_pd128, _mm256_extractf128_pd, _mm256_loadu_pd,
+        _mm256_mul_pd, _mm256_permute4x64_pd, _mm256_set1_pd, _mm256_storeu_pd,
     };
 
-    /// Row i of P² = (pᵢ₀·p₀ + pᵢ₁·p₁) + (pᵢ₂·p₂ + pᵢ₃·p₃).
+    type Regs = [__m256d; 4];
+
+    /// Row i of P²·s = ((pᵢ₀·p₀ + pᵢ₁·p₁) + (pᵢ₂·p₂ + pᵢ₃·p₃))·s.
     #[target_feature(enable = "avx2")]
-    fn row(pi: __m256d, p: &[__m256d; 4]) -> __m256d {
+    fn row(pi: __m256d, p: &Regs, s: __m256d) -> __m256d {
         let b0 = _mm256_permute4x64_pd::<0x00>(pi);
         let b1 = _mm256_permute4x64_pd::<0x55>(pi);
         let b2 = _mm256_permute4x64_pd::<0xAA>(pi);
         let b3 = _mm256_permute4x64_pd::<0xFF>(pi);
-        _mm256_add_pd(
+        let sum = _mm256_add_pd(
             _mm256_add_pd(_mm256_mul_pd(b0, p[0]), _mm256_mul_pd(b1, p[1])),
             _mm256_add_pd(_mm256_mul_pd(b2, p[2]), _mm256_mul_pd(b3, p[3])),
-        )
-    }
-
-    /// A row in a register.
-    #[target_feature(enable = "avx2")]
-    fn load(r: &[f64; 4]) -> __m256d {
-        _mm256_setr_pd(r[0], r[1], r[2], r[3])
+        );
+        _mm256_mul_pd(sum, s)
     }
 
     #[target_feature(enable = "avx2")]
-    fn square(p: &Rows) -> Rows {
-        let regs = [load(&p[0]), load(&p[1]), load(&p[2]), load(&p[3])];
-        let mut q = [[0.0_f64; 4]; 4];
-        for (qi, pi) in q.iter_mut().zip(regs) {
-            // SAFETY: `qi` is four writable, contiguous f64 (an array); storeu has no alignment
-            // requirement.
-            unsafe { _mm256_storeu_pd(qi.as_mut_ptr(), row(pi, &regs)) };
-        }
-        q
+    fn square(p: &Regs, scale: f64) -> Regs {
+        let s = _mm256_set1_pd(scale);
+        [
+            row(p[0], p, s),
+            row(p[1], p, s),
+            row(p[2], p, s),
+            row(p[3], p, s),
+        ]
     }
 
-    /// [`super::squarings`] with the AVX2 squaring.
+    /// (p₀₀ + p₁₁) + (p₂₂ + p₃₃), the diagonal gathered by blends.
+    #[target_feature(enable = "avx2")]
+    fn trace(p: &Regs) -> f64 {
+        let diagonal = _mm256_blend_pd::<0b1000>(
+            _mm256_blend_pd::<0b0100>(_mm256_blend_pd::<0b0010>(p[0], p[1]), p[2]),
+            p[3],
+        );
+        let lo = _mm256_castpd256_pd128(diagonal);
+        let hi = _mm256_extractf128_pd::<1>(diagonal);
+        let pairs = _mm_hadd_pd(lo, hi);
+        _mm_cvtsd_f64(_mm_add_sd(pairs, _mm_unpackhi_pd(pairs, pairs)))
+    }
+
+    /// [`super::squarings`] on rows in registers.
     #[target_feature(enable = "avx2")]
     pub(super) fn squarings_avx2(p: Rows) -> Option<Rows> {
-        // The closure inherits this function's target features.
-        squarings(p, |m| square(m))
+        // SAFETY: each row is four contiguous f64; loadu/storeu have no alignment requirement.
+        let load = |r: &[f64; 4]| unsafe { _mm256_loadu_pd(r.as_ptr()) };
+        let regs = [load(&p[0]), load(&p[1]), load(&p[2]), load(&p[3])];
+        // The closures inherit this function's target features.
+        let last = squarings(regs, |m, s| square(m, s), |m| trace(m))?;
+        let mut out = [[0.0_f64; 4]; 4];
+        for (o, r) in out.iter_mut().zip(last) {
+            // SAFETY: as above.
+            unsafe { _mm256_storeu_pd(o.as_mut_ptr(), r) };
+        }
+        Some(out)
     }
 }
 
 /// The largest eigenvalue λ₁ of the symmetric positive semi-definite `a` and a unit
 /// eigenvector, when λ₁ is certified simple (relative gap ≳ 5.5e-7, see the module
 /// documentation); `None` otherwise (and for a matrix with a non-finite entry or a trace that
-/// is not positive), which leaves the decomposition to [`super::symmetric_eigen`]. The
+/// is not positive), which leaves the decomposition to [`super::symmetric_eigen`]. `a` is read
+/// as the mean of its two triangles (a slightly asymmetric `a` as its symmetric part). The
 /// eigenvector's sign is that of a row of P; callers canonicalise.
 pub fn dominant_eigen_psd4(a: &Matrix4<f64>) -> Option<(f64, Vector4<f64>)> {
-    let t = a.trace();
-    if !(t.is_finite() && t > 0.0 && a.iter().all(|x| x.is_finite())) {
+    let rows: Rows =
+        std::array::from_fn(|i| std::array::from_fn(|j| 0.5 * (a[(i, j)] + a[(j, i)])));
+    let v = Vector4::from(dominant_vector_psd4(&rows)?);
+    Some(((a * v).dot(&v), v))
+}
+
+/// The unit eigenvector of the largest eigenvalue of the exactly symmetric positive
+/// semi-definite matrix with these rows, when that eigenvalue is certified simple; `None` as in
+/// [`dominant_eigen_psd4`] (which adds the eigenvalue). The sign is that of a row of P.
+pub fn dominant_vector_psd4(a: &[[f64; 4]; 4]) -> Option<[f64; 4]> {
+    let t = trace(a);
+    if !(t.is_finite() && t > 0.0 && a.iter().flatten().all(|x| x.is_finite())) {
         return None;
     }
-    // The mean of the two triangles, so that a slightly asymmetric `a` is read as its
-    // symmetric part (P stays exactly symmetric: each squaring computes pᵢⱼ and pⱼᵢ alike),
-    // scaled to a trace in [1, 2).
+    // Scaled to a trace in [1, 2) (exact).
     let scale = power_of_two(-floor_log2(t));
-    let mut p = [[0.0_f64; 4]; 4];
-    for (i, row) in p.iter_mut().enumerate() {
-        for (j, x) in row.iter_mut().enumerate() {
-            *x = 0.5 * (a[(i, j)] + a[(j, i)]) * scale;
-        }
-    }
-    let p = squarings_dispatch(p)?;
+    let p = squarings_dispatch(a.map(|row| row.map(|x| x * scale)))?;
     // The row (= column) with the largest diagonal entry: e₁ⱼ² ≥ ¼ there.
     let j = (1..4).fold(0, |best, i| if p[i][i] > p[best][best] { i } else { best });
-    let row = Vector4::from(p[j]);
-    let norm = row.norm();
+    let row = p[j];
+    let norm = ((row[0] * row[0] + row[1] * row[1]) + (row[2] * row[2] + row[3] * row[3])).sqrt();
     if norm == 0.0 || !norm.is_finite() {
         return None;
     }
-    let v = row / norm;
-    Some(((a * v).dot(&v), v))
+    Some(row.map(|x| x / norm))
 }
 
 /// [`squarings`] on AVX2 where the CPU has it (the same result bit for bit).
@@ -189,7 +228,7 @@ fn squarings_dispatch(p: Rows) -> Option<Rows> {
         // SAFETY: the CPU has just been found to support AVX2, the only requirement.
         return unsafe { avx2::squarings_avx2(p) };
     }
-    squarings(p, square)
+    squarings(p, square, trace)
 }
 
 #[cfg(test)]
@@ -325,7 +364,7 @@ mod tests {
                     std::array::from_fn(|i| std::array::from_fn(|j| scaled[(i, j)]));
                 // SAFETY: AVX2 was detected above.
                 let fast = unsafe { avx2::squarings_avx2(p) };
-                assert_eq!(fast, squarings(p, square));
+                assert_eq!(fast, squarings(p, square, trace));
             }
         }
     }

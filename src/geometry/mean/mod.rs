@@ -26,7 +26,7 @@
 //! - **chordal** [Markley07 eqs 12–13] [Hartley13 §5.3, Thm 5.3]: sin² h = 1 − (q·qᵢ)², so the
 //!   minimiser maximises qᵀ M q with M = Σ wᵢ qᵢqᵢᵀ: the unit eigenvector of M for its largest
 //!   eigenvalue. Closed form, one pass and one 4×4 symmetric eigensolve (repeated squaring when
-//!   λ₁ is certified simple, Jacobi otherwise: [`super::linalg::dominant_eigen_psd4`]); it is
+//!   λ₁ is certified simple, Jacobi otherwise: [`super::linalg::dominant_vector_psd4`]); it is
 //!   what scipy's `Rotation.mean` computes.
 //! - **geodesic** (the Karcher mean) [Hartley13 §6.1, Alg. 1]: Newton steps on so(3) (below).
 //! - **geodesic_median** [Hartley13 §6.3, Alg. 2]: Weiszfeld on SO(3), with Newton steps where
@@ -131,7 +131,7 @@ mod tests;
 
 pub use spread::{Spread, spread};
 
-use super::linalg::{dominant_eigen_psd4, symmetric_eigen};
+use super::linalg::{dominant_vector_psd4, symmetric_eigen};
 use super::rotation::{UnitQuat, quat_mul};
 use nalgebra::{Matrix4, Vector3, Vector4};
 use std::fmt;
@@ -635,7 +635,7 @@ impl Relative {
     }
 }
 
-/// `q ⊗ e` for a unit `e`, renormalised; `q` itself (bit for bit) when `e` is the identity.
+/// `q ⊗ e` for a non-zero `e`, normalised; `q` itself (bit for bit) when `e` is the identity.
 pub(crate) fn compose_unit(q: &UnitQuat, e: &[f64; 4]) -> UnitQuat {
     if *e == [1.0, 0.0, 0.0, 0.0] {
         return *q;
@@ -652,7 +652,7 @@ pub(crate) struct ChordalMean {
     reference: UnitQuat,
     /// The eigenvalues of M (scaled weights, descending) and its eigenvectors in r's frame
     /// (columns), when the fast path could not certify λ₁ simple; `None` when it did
-    /// ([`dominant_eigen_psd4`]: relative gap ≳ 5.5e-7, far above [`GAP_RTOL`]).
+    /// ([`dominant_vector_psd4`]: relative gap ≳ 5.5e-7, far above [`GAP_RTOL`]).
     spectrum: Option<(Vector4<f64>, Matrix4<f64>)>,
 }
 
@@ -676,10 +676,10 @@ impl ChordalMean {
         })
     }
 
-    /// The rotation of the unit 4-vector `e` given in r's frame.
+    /// The rotation of the non-zero 4-vector `e` given in r's frame (r ⊗ e, normalised once, by
+    /// [`compose_unit`]; r itself, bit for bit, when e is exactly the identity).
     fn in_world(&self, e: &Vector4<f64>) -> UnitQuat {
-        let n = e.norm();
-        compose_unit(&self.reference, &[e[0] / n, e[1] / n, e[2] / n, e[3] / n])
+        compose_unit(&self.reference, &[e[0], e[1], e[2], e[3]])
     }
 
     /// Starting rotations for the iterative methods: the mean, and when λ₁ is k-fold also every
@@ -698,63 +698,113 @@ impl ChordalMean {
 }
 
 /// The chordal mean [Markley07 eq 13] [Hartley13 Thm 5.3]: one pass accumulating the moments
-/// of the data about the first positive-weight rotation r, then the 4×4 eigensolve of
-/// M = Σ wᵢ (r*qᵢ)(r*qᵢ)ᵀ in r's frame:
+/// of the data relative to the first positive-weight rotation r, then the 4×4 eigensolve of
+/// M = Σ wᵢ qᵢqᵢᵀ in r's frame, M′ = L M Lᵀ with L = [r* ⊗ ·] (orthogonal, L r = e₀):
 ///
 /// ```text
-/// dᵢ = σᵢqᵢ − r,   s = Σ wᵢ dᵢ,   D = Σ wᵢ dᵢdᵢᵀ,   L = [r* ⊗ ·] (orthogonal)
-/// M′ = L M Lᵀ = W e₀e₀ᵀ + e₀(Ls)ᵀ + (Ls)e₀ᵀ + L D Lᵀ      (L r = e₀)
+/// dᵢ = σᵢqᵢ − r,  gᵢ = L dᵢ = r* ⊗ σᵢqᵢ − e₀                          (passes::moments)
+/// M′ = Σ wᵢ (e₀ + gᵢ)(e₀ + gᵢ)ᵀ = W e₀e₀ᵀ + e₀uᵀ + ue₀ᵀ + G,  u = Σ wᵢgᵢ, G = Σ wᵢgᵢgᵢᵀ
+///    = W e₀e₀ᵀ + e₀(Ls)ᵀ + (Ls)e₀ᵀ + L D Lᵀ,              s = Σ wᵢdᵢ, D = Σ wᵢdᵢdᵢᵀ
 /// mean = r ⊗ (dominant unit eigenvector of M′)
 /// ```
+///
+/// A set of up to one summation block takes the first form (gᵢ per rotation), a larger one the
+/// second (L D Lᵀ once): see [`passes::Frame`]. For a cluster of spread s about r, M′ is graded
+/// (1, s, s²) either way and its entries keep that relative accuracy: no O(1) products cancel
+/// in them.
 fn chordal_mean(rotations: &[UnitQuat], w: &Weights<'_>) -> ChordalMean {
     let reference = rotations
         .get(w.first_positive())
         .copied()
         .unwrap_or(UnitQuat::IDENTITY);
     let r = reference.wxyz();
-    let m = passes::moments(rotations, w, &r);
-    let [a, b, c, d] = r;
-    // Left multiplication by r* = (a, −b, −c, −d).
-    #[rustfmt::skip]
-    let l = Matrix4::new(
-         a,  b,  c,  d,
-        -b,  a,  d, -c,
-        -c, -d,  a,  b,
-        -d,  c, -b,  a,
-    );
-    let s = m.second;
-    #[rustfmt::skip]
-    let dm = Matrix4::new(
-        s[0], s[1], s[2], s[3],
-        s[1], s[4], s[5], s[6],
-        s[2], s[5], s[7], s[8],
-        s[3], s[6], s[8], s[9],
-    );
-    let ls = l * Vector4::from(m.first);
-    let mut mp = l * dm * l.transpose();
-    mp[(0, 0)] += m.weight + 2.0 * ls[0];
-    for k in 1..4 {
-        mp[(0, k)] += ls[k];
-        mp[(k, 0)] += ls[k];
-    }
-    // Symmetrise the round-off of the triple product.
-    let mp = (mp + mp.transpose()) * 0.5;
+    let mp = if rotations.len() <= passes::CHUNK {
+        let m = passes::moments(rotations, w, &r, passes::Frame::In);
+        let (u, g) = (m.first, m.second);
+        // Exactly symmetric: each entry is written once.
+        [
+            [
+                m.weight + 2.0 * u[0] + g[0],
+                u[1] + g[1],
+                u[2] + g[2],
+                u[3] + g[3],
+            ],
+            [u[1] + g[1], g[4], g[5], g[6]],
+            [u[2] + g[2], g[5], g[7], g[8]],
+            [u[3] + g[3], g[6], g[8], g[9]],
+        ]
+    } else {
+        in_frame(&r, &passes::moments(rotations, w, &r, passes::Frame::About))
+    };
     let mut cm = ChordalMean {
         mean: UnitQuat::IDENTITY,
         reference,
         spectrum: None,
     };
-    // [Markley07 eq 13]: λ₁ and its eigenvector; by repeated squaring when λ₁ is clearly
+    // [Markley07 eq 13]: the eigenvector of λ₁; by repeated squaring when λ₁ is clearly
     // simple (four times cheaper), else by Jacobi, which also resolves a tie.
-    let e1 = match dominant_eigen_psd4(&mp) {
-        Some((_, e1)) => e1,
+    cm.mean = match dominant_vector_psd4(&mp) {
+        Some(e1) => cm.in_world(&Vector4::from(e1)),
         None => {
-            let (values, vectors) = symmetric_eigen(&mp);
-            let e1 = vectors.column(0).into_owned();
+            let (values, vectors) = symmetric_eigen(&Matrix4::from_fn(|i, j| mp[i][j]));
+            let mean = cm.in_world(&vectors.column(0).into_owned());
             cm.spectrum = Some((values, vectors));
-            e1
+            mean
         }
     };
-    cm.mean = cm.in_world(&e1);
     cm
+}
+
+/// M′ = W e₀e₀ᵀ + e₀(Ls)ᵀ + (Ls)e₀ᵀ + L D Lᵀ from the moments about r (see [`chordal_mean`]),
+/// by rows, exactly symmetric (each entry above the diagonal computed once). L D Lᵀ is formed
+/// from D, whose entries are O(s²) for a cluster of spread s about r, so its small entries keep
+/// their relative accuracy.
+fn in_frame(r: &[f64; 4], m: &passes::Moments) -> [[f64; 4]; 4] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, the only requirement of `in_frame_avx2`.
+        return unsafe { in_frame_avx2(r, m) };
+    }
+    in_frame_body(r, m)
+}
+
+/// [`in_frame_body`] compiled for AVX2 (the same operations: Rust contracts no multiply-add,
+/// so the results are the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn in_frame_avx2(r: &[f64; 4], m: &passes::Moments) -> [[f64; 4]; 4] {
+    in_frame_body(r, m)
+}
+
+#[inline(always)]
+fn in_frame_body(r: &[f64; 4], m: &passes::Moments) -> [[f64; 4]; 4] {
+    let [a, b, c, d] = *r;
+    // Left multiplication by r* = (a, −b, −c, −d).
+    let l = [[a, b, c, d], [-b, a, d, -c], [-c, -d, a, b], [-d, c, -b, a]];
+    let g = m.second;
+    let dm = [
+        [g[0], g[1], g[2], g[3]],
+        [g[1], g[4], g[5], g[6]],
+        [g[2], g[5], g[7], g[8]],
+        [g[3], g[6], g[8], g[9]],
+    ];
+    let dot =
+        |x: &[f64; 4], y: &[f64; 4]| (x[0] * y[0] + x[1] * y[1]) + (x[2] * y[2] + x[3] * y[3]);
+    // (L D)ᵢ by rows (D symmetric: its rows are its columns), then (L D Lᵀ)ᵢⱼ = (L D)ᵢ · Lⱼ.
+    let ld = l.map(|li| dm.map(|dj| dot(&li, &dj)));
+    let ls = l.map(|li| dot(&li, &m.first));
+    let mut mp = [[0.0_f64; 4]; 4];
+    for i in 0..4 {
+        for j in i..4 {
+            let x = dot(&ld[i], &l[j]);
+            mp[i][j] = x;
+            mp[j][i] = x;
+        }
+    }
+    mp[0][0] += m.weight + 2.0 * ls[0];
+    for k in 1..4 {
+        mp[0][k] += ls[k];
+        mp[k][0] = mp[0][k];
+    }
+    mp
 }

@@ -1,5 +1,5 @@
 //! The two passes over a set that the chordal mean makes: the moments of the set about one of
-//! its rotations ([`moments`]) and Σ wᵢ sin² hᵢ about the mean ([`sin2_sum`], the chordal
+//! its rotations, or in its frame ([`moments`]), and Σ wᵢ sin² hᵢ about the mean ([`sin2_sum`], the chordal
 //! objective / 8). They are the whole cost of a large set, so each has an AVX2 + FMA form (four
 //! rotations per register, chosen at run time) beside the portable one; the two compute the
 //! same operations in the same order (fused multiply-adds where the portable code calls
@@ -23,7 +23,7 @@ use crate::geometry::rotation::UnitQuat;
 use rayon::prelude::*;
 
 /// Summation block of the chordal passes.
-const CHUNK: usize = 256;
+pub(super) const CHUNK: usize = 256;
 
 /// A block shorter than this is summed one rotation after the other (no lanes).
 const GROUP: usize = 4;
@@ -32,8 +32,9 @@ const GROUP: usize = 4;
 /// thread to pay for the hand-off, ≈ 50 µs per pass on one core).
 const PARALLEL_MIN: usize = 65_536;
 
-/// Sums over one block of the chordal pass: W, s = Σ w d and the ten entries of D = Σ w d dᵀ
-/// (d = σq − r), in the order 00 01 02 03 11 12 13 22 23 33.
+/// Sums over one block of the chordal pass: W, u = Σ w g and the ten entries of G = Σ w g gᵀ,
+/// in the order 00 01 02 03 11 12 13 22 23 33, for g = d = σq − r ([`Frame::About`]) or
+/// g = r* ⊗ d = r* ⊗ σq − 1 ([`Frame::In`], [`in_frame`]).
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct Moments {
     pub(super) weight: f64,
@@ -62,6 +63,26 @@ impl Moments {
     }
 }
 
+/// Which vectors the moments are of: d = σq − r about r, or r* ⊗ d, the same in r's frame.
+/// The frame change costs 28 operations per four rotations; forming L D Lᵀ from the moments
+/// about r afterwards costs a fixed ≈ 200, so small sets take the frame ([`super::chordal_mean`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Frame {
+    /// dᵢ = σᵢqᵢ − r.
+    About,
+    /// gᵢ = r* ⊗ dᵢ.
+    In,
+}
+
+/// The vector whose moments are taken, from d = σq − r.
+#[inline(always)]
+fn framed(frame: Frame, r: &[f64; 4], d: [f64; 4]) -> [f64; 4] {
+    match frame {
+        Frame::About => d,
+        Frame::In => in_frame(r, &d),
+    }
+}
+
 /// (l₀ + l₁) + (l₂ + l₃).
 #[inline(always)]
 fn lane_total(lanes: &[f64; 4]) -> f64 {
@@ -83,18 +104,39 @@ pub(super) fn difference(r: &[f64; 4], q: &[f64; 4]) -> (f64, [f64; 4]) {
     (dot, d)
 }
 
+/// g = r* ⊗ d for d = σq − r (σ = sign(r·q)): the rotation σq in r's frame, less the
+/// identity, with every component relatively accurate however close q is to r (no product of
+/// O(1) numbers that cancels; the vector part is [`super::Relative::new`]'s):
+///
+/// ```text
+/// g₀ = r·d,   g_v = r_w d_v − d_w r_v − r_v × d_v
+/// ```
+///
+/// Every path computes these operations in this order (no fused multiply-add).
+#[inline(always)]
+pub(super) fn in_frame(r: &[f64; 4], d: &[f64; 4]) -> [f64; 4] {
+    let [rw, rx, ry, rz] = *r;
+    [
+        rw * d[0] + rx * d[1] + ry * d[2] + rz * d[3],
+        rw * d[1] - d[0] * rx - (ry * d[3] - rz * d[2]),
+        rw * d[2] - d[0] * ry - (rz * d[1] - rx * d[3]),
+        rw * d[3] - d[0] * rz - (rx * d[2] - ry * d[1]),
+    ]
+}
+
 /// The moments of one block, portable: rotation 4j + l into lane l.
 fn block_moments_portable(
     block: &[UnitQuat],
     first: usize,
     weights: Weights<'_>,
     r: &[f64; 4],
+    frame: Frame,
 ) -> Moments {
     let mut acc = [[0.0_f64; 4]; 15];
     for (j, group) in block.chunks(4).enumerate() {
         for (l, q) in group.iter().enumerate() {
             let w = weights.at(first + 4 * j + l);
-            let (_, d) = difference(r, &q.wxyz());
+            let d = framed(frame, r, difference(r, &q.wxyz()).1);
             acc[0][l] += w;
             let wd = d.map(|x| w * x);
             let mut e = 5;
@@ -112,11 +154,17 @@ fn block_moments_portable(
 
 /// The moments of a short block, one rotation after the other (both paths; no fused
 /// multiply-add, which portable code would get from a slow software `fma`).
-fn small_moments(block: &[UnitQuat], first: usize, weights: Weights<'_>, r: &[f64; 4]) -> Moments {
+fn small_moments(
+    block: &[UnitQuat],
+    first: usize,
+    weights: Weights<'_>,
+    r: &[f64; 4],
+    frame: Frame,
+) -> Moments {
     let mut m = Moments::default();
     for (i, q) in block.iter().enumerate() {
         let w = weights.at(first + i);
-        let (_, d) = difference(r, &q.wxyz());
+        let d = framed(frame, r, difference(r, &q.wxyz()).1);
         m.weight += w;
         let mut e = 0;
         for k in 0..4 {
@@ -185,18 +233,24 @@ fn block_moments(
     first: usize,
     weights: Weights<'_>,
     r: &[f64; 4],
+    frame: Frame,
     avx2: bool,
 ) -> Moments {
     if block.len() < GROUP {
-        return small_moments(block, first, weights, r);
+        return small_moments(block, first, weights, r, frame);
     }
     #[cfg(target_arch = "x86_64")]
     if avx2 {
         // SAFETY: `avx2` is `has_avx2()`: the CPU has AVX2 and FMA, the only requirement of
-        // the `target_feature` function.
-        return unsafe { avx2::block_moments(block, first, weights, r) };
+        // the `target_feature` functions.
+        return unsafe {
+            match frame {
+                Frame::About => avx2::block_moments::<false>(block, first, weights, r),
+                Frame::In => avx2::block_moments::<true>(block, first, weights, r),
+            }
+        };
     }
-    block_moments_portable(block, first, weights, r)
+    block_moments_portable(block, first, weights, r, frame)
 }
 
 /// Σ wᵢ sin² hᵢ over one block, on AVX2 when `avx2` (as in [`block_moments`]).
@@ -241,13 +295,18 @@ fn over_blocks<T: Send + Default>(
     total
 }
 
-/// The moments of dᵢ = σᵢqᵢ − r (σᵢ = sign(r·qᵢ)) over the set, with the weights divided by
-/// the largest: W = Σ wᵢ, s = Σ wᵢdᵢ and D = Σ wᵢdᵢdᵢᵀ.
-pub(super) fn moments(rotations: &[UnitQuat], w: &Weights<'_>, r: &[f64; 4]) -> Moments {
+/// The moments of gᵢ = dᵢ = σᵢqᵢ − r (σᵢ = sign(r·qᵢ)) or gᵢ = r* ⊗ dᵢ ([`Frame`]) over the
+/// set, with the weights divided by the largest: W = Σ wᵢ, u = Σ wᵢgᵢ and G = Σ wᵢgᵢgᵢᵀ.
+pub(super) fn moments(
+    rotations: &[UnitQuat],
+    w: &Weights<'_>,
+    r: &[f64; 4],
+    frame: Frame,
+) -> Moments {
     let (weights, avx2) = (*w, has_avx2());
     over_blocks(
         rotations,
-        |block, first| block_moments(block, first, weights, r, avx2),
+        |block, first| block_moments(block, first, weights, r, frame, avx2),
         Moments::add,
     )
 }
@@ -272,8 +331,8 @@ mod avx2 {
         __m256d, _CMP_LT_OQ, _mm_cvtsd_f64, _mm_unpackhi_pd, _mm256_add_pd, _mm256_blendv_pd,
         _mm256_castpd256_pd128, _mm256_cmp_pd, _mm256_div_pd, _mm256_extractf128_pd,
         _mm256_fmadd_pd, _mm256_fnmadd_pd, _mm256_loadu_pd, _mm256_max_pd, _mm256_mul_pd,
-        _mm256_permute2f128_pd, _mm256_set1_pd, _mm256_setr_pd, _mm256_setzero_pd,
-        _mm256_sub_pd, _mm256_unpackhi_pd, _mm256_unpacklo_pd,
+        _mm256_permute2f128_pd, _mm256_set1_pd, _mm256_setr_pd, _mm256_setzero_pd, _mm256_sub_pd,
+        _mm256_unpackhi_pd, _mm256_unpacklo_pd,
     };
 
     /// Component k of up to four rotations in the lanes of register k; a missing lane is `pad`.
@@ -379,58 +438,82 @@ mod avx2 {
         }
     }
 
-    /// One group's contribution to the moment lanes: W, s and D (`w` `None`: every weight 1).
+    /// w·x, or x for unit weights (`None`), which is the same bits.
     #[target_feature(enable = "avx2,fma")]
-    fn add_moments(acc: &mut [__m256d; 15], w: Option<__m256d>, d: &[__m256d; 4]) {
-        let one = _mm256_set1_pd(1.0);
-        acc[0] = _mm256_add_pd(acc[0], w.unwrap_or(one));
-        let mut e = 5;
+    fn weighted(w: Option<__m256d>, x: __m256d) -> __m256d {
+        match w {
+            None => x,
+            Some(w) => _mm256_mul_pd(w, x),
+        }
+    }
+
+    /// One group's W, u and first row of G (lanes 0…8 of the moments: W, u₀…u₃, G₀₀…G₀₃).
+    #[target_feature(enable = "avx2,fma")]
+    fn add_first(acc: &mut [__m256d; 9], w: Option<__m256d>, g: &[__m256d; 4]) {
+        acc[0] = _mm256_add_pd(acc[0], w.unwrap_or(_mm256_set1_pd(1.0)));
+        let wg0 = weighted(w, g[0]);
         for k in 0..4 {
-            let wdk = match w {
-                None => d[k],
-                Some(w) => _mm256_mul_pd(w, d[k]),
-            };
-            acc[1 + k] = _mm256_add_pd(acc[1 + k], wdk);
-            for dk in &d[k..] {
-                acc[e] = _mm256_fmadd_pd(wdk, *dk, acc[e]);
+            acc[1 + k] = _mm256_add_pd(acc[1 + k], weighted(w, g[k]));
+            acc[5 + k] = _mm256_fmadd_pd(wg0, g[k], acc[5 + k]);
+        }
+    }
+
+    /// One group's remaining entries of G (lanes 9…14: G₁₁ G₁₂ G₁₃ G₂₂ G₂₃ G₃₃).
+    #[target_feature(enable = "avx2,fma")]
+    fn add_rest(acc: &mut [__m256d; 6], w: Option<__m256d>, g: &[__m256d; 4]) {
+        let mut e = 0;
+        for k in 1..4 {
+            let wgk = weighted(w, g[k]);
+            for gj in &g[k..] {
+                acc[e] = _mm256_fmadd_pd(wgk, *gj, acc[e]);
                 e += 1;
             }
         }
     }
 
+    /// `super::in_frame` in four lanes.
+    #[target_feature(enable = "avx2,fma")]
+    fn in_frame(r: &[__m256d; 4], d: &[__m256d; 4]) -> [__m256d; 4] {
+        let (m, add, sub) = (_mm256_mul_pd, _mm256_add_pd, _mm256_sub_pd);
+        let [rw, rx, ry, rz] = *r;
+        [
+            add(add(add(m(rw, d[0]), m(rx, d[1])), m(ry, d[2])), m(rz, d[3])),
+            sub(sub(m(rw, d[1]), m(d[0], rx)), sub(m(ry, d[3]), m(rz, d[2]))),
+            sub(sub(m(rw, d[2]), m(d[0], ry)), sub(m(rz, d[1]), m(rx, d[3]))),
+            sub(sub(m(rw, d[3]), m(d[0], rz)), sub(m(rx, d[2]), m(ry, d[1]))),
+        ]
+    }
+
     /// `super::block_moments_portable` on AVX2.
     #[target_feature(enable = "avx2,fma")]
-    pub(super) fn block_moments(
+    pub(super) fn block_moments<const FRAME: bool>(
         block: &[UnitQuat],
         first: usize,
         weights: Weights<'_>,
         r: &[f64; 4],
     ) -> Moments {
         let rv = broadcast(r);
-        // Lanes of W, s (4) and the ten entries of D.
-        let mut acc = [_mm256_setzero_pd(); 15];
+        let given = given(weights);
+        let w_of = |j: usize| given.map(|(values, max)| weight_group(values, first + 4 * j, max));
+        let framed = |d: [__m256d; 4]| if FRAME { in_frame(&rv, &d) } else { d };
+        let g_of = |group: &[UnitQuat]| framed(differences(&rv, &transpose(group)));
+        let (mut head, mut rest) = ([_mm256_setzero_pd(); 9], [_mm256_setzero_pd(); 6]);
         let groups = block.chunks_exact(4);
         let tail = groups.remainder();
-        match given(weights) {
-            None => {
-                for group in groups {
-                    add_moments(&mut acc, None, &differences(&rv, &transpose(group)));
-                }
-            }
-            Some((values, max)) => {
-                for (j, group) in groups.enumerate() {
-                    let w = weight_group(values, first + 4 * j, max);
-                    add_moments(&mut acc, Some(w), &differences(&rv, &transpose(group)));
-                }
-            }
+        for (j, group) in groups.enumerate() {
+            let (w, g) = (w_of(j), g_of(group));
+            add_first(&mut head, w, &g);
+            add_rest(&mut rest, w, &g);
         }
         if !tail.is_empty() {
             let at = first + block.len() - tail.len();
-            let w = weight_lanes(weights, at, tail.len());
-            add_moments(&mut acc, Some(w), &differences(&rv, &columns(tail, r)));
+            let w = Some(weight_lanes(weights, at, tail.len()));
+            let g = framed(differences(&rv, &columns(tail, r)));
+            add_first(&mut head, w, &g);
+            add_rest(&mut rest, w, &g);
         }
         let mut out = [[0.0; 4]; 15];
-        for (o, a) in out.iter_mut().zip(acc) {
+        for (o, a) in out.iter_mut().zip(head.into_iter().chain(rest)) {
             *o = lanes(a);
         }
         Moments::from_lanes(&out)
@@ -510,15 +593,21 @@ mod tests {
                     values: &values,
                     max,
                 };
-                for weights in [Weights::Unit, given] {
+                for (weights, frame) in [Weights::Unit, given]
+                    .into_iter()
+                    .flat_map(|w| [(w, Frame::About), (w, Frame::In)])
+                {
                     // SAFETY: AVX2 and FMA were detected above.
                     let (fast, fast_s2) = unsafe {
                         (
-                            avx2::block_moments(&set, 0, weights, &r),
+                            match frame {
+                                Frame::About => avx2::block_moments::<false>(&set, 0, weights, &r),
+                                Frame::In => avx2::block_moments::<true>(&set, 0, weights, &r),
+                            },
                             avx2::block_sin2(&set, 0, weights, &r),
                         )
                     };
-                    let portable = block_moments_portable(&set, 0, weights, &r);
+                    let portable = block_moments_portable(&set, 0, weights, &r, frame);
                     assert_eq!(fast.weight.to_bits(), portable.weight.to_bits(), "{n}");
                     for (a, b) in fast.first.iter().zip(&portable.first) {
                         assert_eq!(a.to_bits(), b.to_bits(), "{n}");
@@ -537,6 +626,54 @@ mod tests {
     }
 
     #[test]
+    fn the_moments_in_r_frame_are_those_about_r_turned_by_r_star() {
+        // u_In = L u_About and G_In = L G_About Lᵀ for L = [r* ⊗ ·], W alike, on clusters of
+        // spreads from 1e-9 to 1 rad (relative to their own size: both are graded).
+        let mut rng = rng(20070410);
+        for trial in 0..300 {
+            let n = rng.random_range(1..600);
+            let spread = 10f64.powf(rng.random_range(-9.0..0.0));
+            let centre = random_quat(&mut rng);
+            let set: Vec<UnitQuat> = (0..n)
+                .map(|_| {
+                    let axis = random_unit(&mut rng);
+                    let t = spread * rng.random_range(0.0..1.0);
+                    centre.compose(&UnitQuat::from_axis_angle(&axis, t).unwrap())
+                })
+                .collect();
+            let r = set[0].wxyz();
+            let about = moments(&set, &Weights::Unit, &r, Frame::About);
+            let inside = moments(&set, &Weights::Unit, &r, Frame::In);
+            assert_eq!(about.weight, inside.weight);
+            let turn = |v: &[f64; 4]| in_frame(&r, v);
+            let entry = |m: &Moments, i: usize, j: usize| {
+                let (i, j) = (i.min(j), i.max(j));
+                m.second[[0, 4, 7, 9][i] + j - i]
+            };
+            let u = turn(&about.first);
+            let scale = about.weight * spread;
+            for (k, (a, b)) in u.iter().zip(inside.first).enumerate() {
+                assert!((a - b).abs() <= 1e-13 * scale, "{trial} u{k}");
+            }
+            // (L G Lᵀ)ᵢⱼ = Σₖ Lᵢₖ (L G)ⱼₖ: turn the columns of G, then the rows.
+            let cols: Vec<[f64; 4]> = (0..4)
+                .map(|j| turn(&std::array::from_fn(|i| entry(&about, i, j))))
+                .collect();
+            let turned: [[f64; 4]; 4] =
+                std::array::from_fn(|i| turn(&std::array::from_fn(|j| cols[j][i])));
+            for (i, row) in turned.iter().enumerate() {
+                for (j, want) in row.iter().enumerate() {
+                    let got = entry(&inside, i, j);
+                    assert!(
+                        (want - got).abs() <= 1e-13 * scale * spread,
+                        "{trial} G{i}{j}: {want} vs {got}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn a_large_set_sums_its_blocks_in_order_whatever_the_threads() {
         let mut rng = rng(20070407);
         let set: Vec<UnitQuat> = (0..PARALLEL_MIN + 1000)
@@ -544,10 +681,11 @@ mod tests {
             .collect();
         let r = set[17].wxyz();
         let avx2 = has_avx2();
-        let parallel = moments(&set, &Weights::Unit, &r);
+        let parallel = moments(&set, &Weights::Unit, &r, Frame::About);
         let mut sequential = Moments::default();
         for (b, block) in set.chunks(CHUNK).enumerate() {
-            sequential.add(&block_moments(block, b * CHUNK, Weights::Unit, &r, avx2));
+            let m = block_moments(block, b * CHUNK, Weights::Unit, &r, Frame::About, avx2);
+            sequential.add(&m);
         }
         assert_eq!(parallel.weight, sequential.weight);
         assert_eq!(parallel.first, sequential.first);
