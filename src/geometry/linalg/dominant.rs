@@ -204,6 +204,15 @@ pub fn dominant_eigen_psd4(a: &Matrix4<f64>) -> Option<(f64, Vector4<f64>)> {
 /// semi-definite matrix with these rows, when that eigenvalue is certified simple; `None` as in
 /// [`dominant_eigen_psd4`] (which adds the eigenvalue). The sign is that of a row of P.
 pub fn dominant_vector_psd4(a: &[[f64; 4]; 4]) -> Option<[f64; 4]> {
+    let row = dominant_row_psd4(a)?;
+    let norm = ((row[0] * row[0] + row[1] * row[1]) + (row[2] * row[2] + row[3] * row[3])).sqrt();
+    Some(row.map(|x| x / norm))
+}
+
+/// [`dominant_vector_psd4`] before its normalisation: a finite eigenvector of length in
+/// (0, 4), for a caller that normalises a product of it anyway (no square root and division on
+/// its path twice).
+pub(crate) fn dominant_row_psd4(a: &[[f64; 4]; 4]) -> Option<[f64; 4]> {
     let t = trace(a);
     if !(t.is_finite() && t > 0.0 && a.iter().flatten().all(|x| x.is_finite())) {
         return None;
@@ -211,14 +220,10 @@ pub fn dominant_vector_psd4(a: &[[f64; 4]; 4]) -> Option<[f64; 4]> {
     // Scaled to a trace in [1, 2) (exact).
     let scale = power_of_two(-floor_log2(t));
     let p = squarings_dispatch(a.map(|row| row.map(|x| x * scale)))?;
-    // The row (= column) with the largest diagonal entry: e₁ⱼ² ≥ ¼ there.
+    // The row (= column) with the largest diagonal entry: e₁ⱼ² ≥ ¼ there, so its length is
+    // at least ¼·tr P ≥ 2⁻⁸ (tr P ∈ [2⁻⁶, 2⁴), see `squarings`) and at most tr P.
     let j = (1..4).fold(0, |best, i| if p[i][i] > p[best][best] { i } else { best });
-    let row = p[j];
-    let norm = ((row[0] * row[0] + row[1] * row[1]) + (row[2] * row[2] + row[3] * row[3])).sqrt();
-    if norm == 0.0 || !norm.is_finite() {
-        return None;
-    }
-    Some(row.map(|x| x / norm))
+    Some(p[j]).filter(|row| row.iter().all(|x| x.is_finite()) && row[j] > 0.0)
 }
 
 /// [`squarings`] on AVX2 where the CPU has it (the same result bit for bit).

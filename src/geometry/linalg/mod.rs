@@ -26,6 +26,7 @@ pub(crate) mod scaling;
 mod svd3;
 pub(crate) mod vectors;
 
+pub(crate) use dominant::dominant_row_psd4;
 pub use dominant::{dominant_eigen_psd4, dominant_vector_psd4};
 pub use eigen::symmetric_eigen;
 pub use psd::{COVARIANCE_RTOL, CovarianceDefect, check_covariance};

@@ -131,7 +131,7 @@ mod tests;
 
 pub use spread::{Spread, spread};
 
-use super::linalg::{dominant_vector_psd4, symmetric_eigen};
+use super::linalg::{dominant_row_psd4, symmetric_eigen};
 use super::rotation::{UnitQuat, quat_mul};
 use nalgebra::{Matrix4, Vector3, Vector4};
 use std::fmt;
@@ -652,7 +652,7 @@ pub(crate) struct ChordalMean {
     reference: UnitQuat,
     /// The eigenvalues of M (scaled weights, descending) and its eigenvectors in r's frame
     /// (columns), when the fast path could not certify λ₁ simple; `None` when it did
-    /// ([`dominant_vector_psd4`]: relative gap ≳ 5.5e-7, far above [`GAP_RTOL`]).
+    /// ([`super::linalg::dominant_vector_psd4`]: relative gap ≳ 5.5e-7, far above [`GAP_RTOL`]).
     spectrum: Option<(Vector4<f64>, Matrix4<f64>)>,
 }
 
@@ -743,7 +743,7 @@ fn chordal_mean(rotations: &[UnitQuat], w: &Weights<'_>) -> ChordalMean {
     };
     // [Markley07 eq 13]: the eigenvector of λ₁; by repeated squaring when λ₁ is clearly
     // simple (four times cheaper), else by Jacobi, which also resolves a tie.
-    cm.mean = match dominant_vector_psd4(&mp) {
+    cm.mean = match dominant_row_psd4(&mp) {
         Some(e1) => cm.in_world(&Vector4::from(e1)),
         None => {
             let (values, vectors) = symmetric_eigen(&Matrix4::from_fn(|i, j| mp[i][j]));

@@ -330,9 +330,9 @@ mod avx2 {
     use std::arch::x86_64::{
         __m256d, _CMP_LT_OQ, _mm_cvtsd_f64, _mm_unpackhi_pd, _mm256_add_pd, _mm256_blendv_pd,
         _mm256_castpd256_pd128, _mm256_cmp_pd, _mm256_div_pd, _mm256_extractf128_pd,
-        _mm256_fmadd_pd, _mm256_fnmadd_pd, _mm256_loadu_pd, _mm256_max_pd, _mm256_mul_pd,
-        _mm256_permute2f128_pd, _mm256_set1_pd, _mm256_setr_pd, _mm256_setzero_pd, _mm256_sub_pd,
-        _mm256_unpackhi_pd, _mm256_unpacklo_pd,
+        _mm256_fmadd_pd, _mm256_fnmadd_pd, _mm256_hadd_pd, _mm256_loadu_pd, _mm256_max_pd,
+        _mm256_mul_pd, _mm256_permute2f128_pd, _mm256_set1_pd, _mm256_setr_pd, _mm256_setzero_pd,
+        _mm256_storeu_pd, _mm256_sub_pd, _mm256_unpackhi_pd, _mm256_unpacklo_pd,
     };
 
     /// Component k of up to four rotations in the lanes of register k; a missing lane is `pad`.
@@ -512,11 +512,33 @@ mod avx2 {
             add_first(&mut head, w, &g);
             add_rest(&mut rest, w, &g);
         }
-        let mut out = [[0.0; 4]; 15];
-        for (o, a) in out.iter_mut().zip(head.into_iter().chain(rest)) {
-            *o = lanes(a);
+        // The fifteen lane totals, four at a time, into W, u₀…u₃, G₀₀…G₃₃ (and one zero).
+        let mut all = [_mm256_setzero_pd(); 16];
+        for (a, x) in all.iter_mut().zip(head.into_iter().chain(rest)) {
+            *a = x;
         }
-        Moments::from_lanes(&out)
+        let mut t = [0.0_f64; 16];
+        for (four, out) in all.chunks_exact(4).zip(t.chunks_exact_mut(4)) {
+            let sums = totals(four[0], four[1], four[2], four[3]);
+            // SAFETY: `out` is four contiguous f64; storeu has no alignment requirement.
+            unsafe { _mm256_storeu_pd(out.as_mut_ptr(), sums) };
+        }
+        Moments {
+            weight: t[0],
+            first: [t[1], t[2], t[3], t[4]],
+            second: std::array::from_fn(|e| t[5 + e]),
+        }
+    }
+
+    /// The lane totals (l₀ + l₁) + (l₂ + l₃) of four registers, as `lane_total` adds them, in
+    /// one register: two horizontal adds, two lane swaps and one add.
+    #[target_feature(enable = "avx2,fma")]
+    fn totals(a: __m256d, b: __m256d, c: __m256d, d: __m256d) -> __m256d {
+        // [a₀+a₁, b₀+b₁, a₂+a₃, b₂+b₃] and the same for c, d.
+        let (ab, cd) = (_mm256_hadd_pd(a, b), _mm256_hadd_pd(c, d));
+        let low = _mm256_permute2f128_pd::<0x20>(ab, cd);
+        let high = _mm256_permute2f128_pd::<0x31>(ab, cd);
+        _mm256_add_pd(low, high)
     }
 
     /// sin² h in four lanes from the differences d = σqᵢ − q (as `super::sin2_half_angle`).
