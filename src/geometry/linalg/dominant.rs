@@ -210,8 +210,8 @@ pub fn dominant_vector_psd4(a: &[[f64; 4]; 4]) -> Option<[f64; 4]> {
 }
 
 /// [`dominant_vector_psd4`] before its normalisation: a finite eigenvector of length in
-/// (0, 4), for a caller that normalises a product of it anyway (no square root and division on
-/// its path twice).
+/// [2⁻⁸, 16), for a caller that normalises a product of it anyway (no square root and division
+/// on its path twice).
 pub(crate) fn dominant_row_psd4(a: &[[f64; 4]; 4]) -> Option<[f64; 4]> {
     let t = trace(a);
     if !(t.is_finite() && t > 0.0 && a.iter().flatten().all(|x| x.is_finite())) {

@@ -52,15 +52,6 @@ impl Moments {
             *a += b;
         }
     }
-
-    /// The moments from their four lanes each (W, s₀…s₃, D₀…D₉).
-    fn from_lanes(acc: &[[f64; 4]; 15]) -> Moments {
-        Moments {
-            weight: lane_total(&acc[0]),
-            first: std::array::from_fn(|k| lane_total(&acc[1 + k])),
-            second: std::array::from_fn(|e| lane_total(&acc[5 + e])),
-        }
-    }
 }
 
 /// Which vectors the moments are of: d = σq − r about r, or r* ⊗ d, the same in r's frame.
@@ -124,18 +115,21 @@ pub(super) fn in_frame(r: &[f64; 4], d: &[f64; 4]) -> [f64; 4] {
     ]
 }
 
-/// The moments of one block, portable: rotation 4j + l into lane l.
-fn block_moments_portable(
+/// The moments of one block, portable: rotation `LANES`·j + l into lane l, its products fused
+/// (`mul_add`) when `FUSED`. Four fused lanes are the AVX2 path's operations; one unfused
+/// lane is a short block's sum, one rotation after the other, on both paths (no fused
+/// multiply-add, which portable code would get from a slow software `fma`).
+fn block_moments_portable<const LANES: usize, const FUSED: bool>(
     block: &[UnitQuat],
     first: usize,
     weights: Weights<'_>,
     r: &[f64; 4],
     frame: Frame,
 ) -> Moments {
-    let mut acc = [[0.0_f64; 4]; 15];
-    for (j, group) in block.chunks(4).enumerate() {
+    let mut acc = [[0.0_f64; LANES]; 15];
+    for (j, group) in block.chunks(LANES).enumerate() {
         for (l, q) in group.iter().enumerate() {
-            let w = weights.at(first + 4 * j + l);
+            let w = weights.at(first + LANES * j + l);
             let d = framed(frame, r, difference(r, &q.wxyz()).1);
             acc[0][l] += w;
             let wd = d.map(|x| w * x);
@@ -143,40 +137,26 @@ fn block_moments_portable(
             for k in 0..4 {
                 acc[1 + k][l] += wd[k];
                 for dk in &d[k..] {
-                    acc[e][l] = wd[k].mul_add(*dk, acc[e][l]);
+                    acc[e][l] = if FUSED {
+                        wd[k].mul_add(*dk, acc[e][l])
+                    } else {
+                        acc[e][l] + wd[k] * dk
+                    };
                     e += 1;
                 }
             }
         }
     }
-    Moments::from_lanes(&acc)
-}
-
-/// The moments of a short block, one rotation after the other (both paths; no fused
-/// multiply-add, which portable code would get from a slow software `fma`).
-fn small_moments(
-    block: &[UnitQuat],
-    first: usize,
-    weights: Weights<'_>,
-    r: &[f64; 4],
-    frame: Frame,
-) -> Moments {
-    let mut m = Moments::default();
-    for (i, q) in block.iter().enumerate() {
-        let w = weights.at(first + i);
-        let d = framed(frame, r, difference(r, &q.wxyz()).1);
-        m.weight += w;
-        let mut e = 0;
-        for k in 0..4 {
-            let wdk = w * d[k];
-            m.first[k] += wdk;
-            for dk in &d[k..] {
-                m.second[e] += wdk * dk;
-                e += 1;
-            }
-        }
+    // Four lanes as `lane_total` adds them; one lane as it is (−0 + x = x for every x).
+    let total = |lanes: &[f64; LANES]| match lanes.as_slice() {
+        [l0, l1, l2, l3] => (l0 + l1) + (l2 + l3),
+        _ => lanes.iter().fold(-0.0, |t, x| t + x),
+    };
+    Moments {
+        weight: total(&acc[0]),
+        first: std::array::from_fn(|k| total(&acc[1 + k])),
+        second: std::array::from_fn(|e| total(&acc[5 + e])),
     }
-    m
 }
 
 /// sin² h of the relative rotation q* ⊗ σqᵢ (σ = sign(q·qᵢ)), from d = σqᵢ − q:
@@ -237,7 +217,7 @@ fn block_moments(
     avx2: bool,
 ) -> Moments {
     if block.len() < GROUP {
-        return small_moments(block, first, weights, r, frame);
+        return block_moments_portable::<1, false>(block, first, weights, r, frame);
     }
     #[cfg(target_arch = "x86_64")]
     if avx2 {
@@ -250,7 +230,7 @@ fn block_moments(
             }
         };
     }
-    block_moments_portable(block, first, weights, r, frame)
+    block_moments_portable::<4, true>(block, first, weights, r, frame)
 }
 
 /// Σ wᵢ sin² hᵢ over one block, on AVX2 when `avx2` (as in [`block_moments`]).
@@ -629,7 +609,7 @@ mod tests {
                             avx2::block_sin2(&set, 0, weights, &r),
                         )
                     };
-                    let portable = block_moments_portable(&set, 0, weights, &r, frame);
+                    let portable = block_moments_portable::<4, true>(&set, 0, weights, &r, frame);
                     assert_eq!(fast.weight.to_bits(), portable.weight.to_bits(), "{n}");
                     for (a, b) in fast.first.iter().zip(&portable.first) {
                         assert_eq!(a.to_bits(), b.to_bits(), "{n}");
