@@ -430,7 +430,10 @@ mod avx2 {
     /// One group's W, u and first row of G (lanes 0…8 of the moments: W, u₀…u₃, G₀₀…G₀₃).
     #[target_feature(enable = "avx2,fma")]
     fn add_first(acc: &mut [__m256d; 9], w: Option<__m256d>, g: &[__m256d; 4]) {
-        acc[0] = _mm256_add_pd(acc[0], w.unwrap_or(_mm256_set1_pd(1.0)));
+        // Unit weights: W is the count, set by the caller.
+        if let Some(w) = w {
+            acc[0] = _mm256_add_pd(acc[0], w);
+        }
         let wg0 = weighted(w, g[0]);
         for k in 0..4 {
             acc[1 + k] = _mm256_add_pd(acc[1 + k], weighted(w, g[k]));
@@ -502,6 +505,10 @@ mod avx2 {
             let sums = totals(four[0], four[1], four[2], four[3]);
             // SAFETY: `out` is four contiguous f64; storeu has no alignment requirement.
             unsafe { _mm256_storeu_pd(out.as_mut_ptr(), sums) };
+        }
+        if given.is_none() {
+            // The lanes of W would hold the counts of their rotations: their total, exactly.
+            t[0] = block.len() as f64;
         }
         Moments {
             weight: t[0],
