@@ -196,22 +196,17 @@ mod avx2 {
 pub fn dominant_eigen_psd4(a: &Matrix4<f64>) -> Option<(f64, Vector4<f64>)> {
     let rows: Rows =
         std::array::from_fn(|i| std::array::from_fn(|j| 0.5 * (a[(i, j)] + a[(j, i)])));
-    let v = Vector4::from(dominant_vector_psd4(&rows)?);
+    let row = dominant_row_psd4(&rows)?;
+    let norm = ((row[0] * row[0] + row[1] * row[1]) + (row[2] * row[2] + row[3] * row[3])).sqrt();
+    let v = Vector4::from(row.map(|x| x / norm));
     Some(((a * v).dot(&v), v))
 }
 
-/// The unit eigenvector of the largest eigenvalue of the exactly symmetric positive
-/// semi-definite matrix with these rows, when that eigenvalue is certified simple; `None` as in
-/// [`dominant_eigen_psd4`] (which adds the eigenvalue). The sign is that of a row of P.
-pub fn dominant_vector_psd4(a: &[[f64; 4]; 4]) -> Option<[f64; 4]> {
-    let row = dominant_row_psd4(a)?;
-    let norm = ((row[0] * row[0] + row[1] * row[1]) + (row[2] * row[2] + row[3] * row[3])).sqrt();
-    Some(row.map(|x| x / norm))
-}
-
-/// [`dominant_vector_psd4`] before its normalisation: a finite eigenvector of length in
-/// [2⁻⁸, 16), for a caller that normalises a product of it anyway (no square root and division
-/// on its path twice).
+/// The dominant eigenvector of the exactly symmetric positive semi-definite matrix with these
+/// rows, unnormalised, when its eigenvalue is certified simple; `None` as in
+/// [`dominant_eigen_psd4`]. It is a finite row of P of length in [2⁻⁸, 16), for a caller that
+/// normalises a product of it anyway (the chordal mean: no square root and division on its
+/// path twice). The sign is that of the row.
 pub(crate) fn dominant_row_psd4(a: &[[f64; 4]; 4]) -> Option<[f64; 4]> {
     let t = trace(a);
     if !(t.is_finite() && t > 0.0 && a.iter().flatten().all(|x| x.is_finite())) {

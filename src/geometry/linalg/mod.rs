@@ -7,7 +7,7 @@
 //! |---|---|---|
 //! | [`svd3()`], [`Svd3`] | K = V Λ Uᵀ by one-sided Jacobi, in Kanatani's letters | Hestenes 1958; Kanatani 1994 eq 12 |
 //! | [`symmetric_eigen`] | symmetric eigen-decomposition, any N, eigenvalues descending | Rutishauser 1966; Golub & Van Loan §8.5 |
-//! | [`dominant_eigen_psd4`], [`dominant_vector_psd4`] | the top eigenpair (eigenvector) of a PSD 4×4 by repeated squaring, certified simple | — (power method by squaring) |
+//! | [`dominant_eigen_psd4`] | the top eigenpair of a PSD 4×4 by repeated squaring, certified simple (`dominant_row_psd4`: its eigenvector unnormalised, on rows) | — (power method by squaring) |
 //! | [`check_covariance`], [`COVARIANCE_RTOL`] | the covariance check, one tolerance policy | Smith 1961 (closed-form 3×3 extremes, for reporting) |
 //! | [`any_perpendicular`], [`canonical_sign`] | perpendicular unit vectors, canonical signs | — |
 //! | `scaling` (crate-internal) | exact scaling by powers of two | IEEE 754 binary64 layout |
@@ -26,8 +26,8 @@ pub(crate) mod scaling;
 mod svd3;
 pub(crate) mod vectors;
 
+pub use dominant::dominant_eigen_psd4;
 pub(crate) use dominant::dominant_row_psd4;
-pub use dominant::{dominant_eigen_psd4, dominant_vector_psd4};
 pub use eigen::symmetric_eigen;
 pub use psd::{COVARIANCE_RTOL, CovarianceDefect, check_covariance};
 pub use svd3::{Svd3, svd3};

@@ -26,7 +26,7 @@
 //! - **chordal** [Markley07 eqs 12–13] [Hartley13 §5.3, Thm 5.3]: sin² h = 1 − (q·qᵢ)², so the
 //!   minimiser maximises qᵀ M q with M = Σ wᵢ qᵢqᵢᵀ: the unit eigenvector of M for its largest
 //!   eigenvalue. Closed form, one pass and one 4×4 symmetric eigensolve (repeated squaring when
-//!   λ₁ is certified simple, Jacobi otherwise: [`super::linalg::dominant_vector_psd4`]); it is
+//!   λ₁ is certified simple, Jacobi otherwise: [`super::linalg::dominant_eigen_psd4`]); it is
 //!   what scipy's `Rotation.mean` computes.
 //! - **geodesic** (the Karcher mean) [Hartley13 §6.1, Alg. 1]: Newton steps on so(3) (below).
 //! - **geodesic_median** [Hartley13 §6.3, Alg. 2]: Weiszfeld on SO(3), with Newton steps where
@@ -652,7 +652,7 @@ pub(crate) struct ChordalMean {
     reference: UnitQuat,
     /// The eigenvalues of M (scaled weights, descending) and its eigenvectors in r's frame
     /// (columns), when the fast path could not certify λ₁ simple; `None` when it did
-    /// ([`super::linalg::dominant_vector_psd4`]: relative gap ≳ 5.5e-7, far above [`GAP_RTOL`]).
+    /// ([`super::linalg::dominant_eigen_psd4`]: relative gap ≳ 5.5e-7, far above [`GAP_RTOL`]).
     spectrum: Option<(Vector4<f64>, Matrix4<f64>)>,
 }
 
@@ -718,24 +718,24 @@ fn chordal_mean(rotations: &[UnitQuat], w: &Weights<'_>) -> ChordalMean {
         .copied()
         .unwrap_or(UnitQuat::IDENTITY);
     let r = reference.wxyz();
-    let mp = if rotations.len() <= passes::CHUNK {
-        let m = passes::moments(rotations, w, &r, passes::Frame::In);
-        let (u, g) = (m.first, m.second);
-        // Exactly symmetric: each entry is written once.
-        [
-            [
-                m.weight + 2.0 * u[0] + g[0],
-                u[1] + g[1],
-                u[2] + g[2],
-                u[3] + g[3],
-            ],
-            [u[1] + g[1], g[4], g[5], g[6]],
-            [u[2] + g[2], g[5], g[7], g[8]],
-            [u[3] + g[3], g[6], g[8], g[9]],
-        ]
+    let m = if rotations.len() <= passes::CHUNK {
+        passes::moments(rotations, w, &r, passes::Frame::In)
     } else {
-        in_frame(&r, &passes::moments(rotations, w, &r, passes::Frame::About))
+        turned(&r, &passes::moments(rotations, w, &r, passes::Frame::About))
     };
+    let (u, g) = (m.first, m.second);
+    // M′ = W e₀e₀ᵀ + e₀uᵀ + ue₀ᵀ + G, exactly symmetric: each entry is written once.
+    let mp = [
+        [
+            m.weight + 2.0 * u[0] + g[0],
+            u[1] + g[1],
+            u[2] + g[2],
+            u[3] + g[3],
+        ],
+        [u[1] + g[1], g[4], g[5], g[6]],
+        [u[2] + g[2], g[5], g[7], g[8]],
+        [u[3] + g[3], g[6], g[8], g[9]],
+    ];
     let mut cm = ChordalMean {
         mean: UnitQuat::IDENTITY,
         reference,
@@ -755,56 +755,34 @@ fn chordal_mean(rotations: &[UnitQuat], w: &Weights<'_>) -> ChordalMean {
     cm
 }
 
-/// M′ = W e₀e₀ᵀ + e₀(Ls)ᵀ + (Ls)e₀ᵀ + L D Lᵀ from the moments about r (see [`chordal_mean`]),
-/// by rows, exactly symmetric (each entry above the diagonal computed once). L D Lᵀ is formed
-/// from D, whose entries are O(s²) for a cluster of spread s about r, so its small entries keep
-/// their relative accuracy.
-fn in_frame(r: &[f64; 4], m: &passes::Moments) -> [[f64; 4]; 4] {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, the only requirement of `in_frame_avx2`.
-        return unsafe { in_frame_avx2(r, m) };
-    }
-    in_frame_body(r, m)
-}
-
-/// [`in_frame_body`] compiled for AVX2 (the same operations: Rust contracts no multiply-add,
-/// so the results are the same bits).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn in_frame_avx2(r: &[f64; 4], m: &passes::Moments) -> [[f64; 4]; 4] {
-    in_frame_body(r, m)
-}
-
-#[inline(always)]
-fn in_frame_body(r: &[f64; 4], m: &passes::Moments) -> [[f64; 4]; 4] {
-    let [a, b, c, d] = *r;
-    // Left multiplication by r* = (a, −b, −c, −d).
-    let l = [[a, b, c, d], [-b, a, d, -c], [-c, -d, a, b], [-d, c, -b, a]];
-    let g = m.second;
+/// The moments about r (s, D) turned into r's frame (L s, L D Lᵀ), the form that
+/// `passes::Frame::In` accumulates directly: `passes::in_frame` (L·v) on the columns of D, then
+/// on the rows of L D. D's entries are O(s²) for a cluster of spread s about r, so the small
+/// entries of L D Lᵀ keep their relative accuracy.
+fn turned(r: &[f64; 4], m: &passes::Moments) -> passes::Moments {
+    let d = m.second;
     let dm = [
-        [g[0], g[1], g[2], g[3]],
-        [g[1], g[4], g[5], g[6]],
-        [g[2], g[5], g[7], g[8]],
-        [g[3], g[6], g[8], g[9]],
+        [d[0], d[1], d[2], d[3]],
+        [d[1], d[4], d[5], d[6]],
+        [d[2], d[5], d[7], d[8]],
+        [d[3], d[6], d[8], d[9]],
     ];
-    let dot =
-        |x: &[f64; 4], y: &[f64; 4]| (x[0] * y[0] + x[1] * y[1]) + (x[2] * y[2] + x[3] * y[3]);
-    // (L D)ᵢ by rows (D symmetric: its rows are its columns), then (L D Lᵀ)ᵢⱼ = (L D)ᵢ · Lⱼ.
-    let ld = l.map(|li| dm.map(|dj| dot(&li, &dj)));
-    let ls = l.map(|li| dot(&li, &m.first));
-    let mut mp = [[0.0_f64; 4]; 4];
+    // Column j of L D (D symmetric: its columns are its rows), then column i of L (L D)ᵀ.
+    let ld = dm.map(|dj| passes::in_frame(r, &dj));
+    let ldl: [[f64; 4]; 4] =
+        std::array::from_fn(|i| passes::in_frame(r, &std::array::from_fn(|j| ld[j][i])));
+    // The upper triangle in the moments' order 00 01 … 33, read once (column j's entry i).
+    let mut second = [0.0_f64; 10];
+    let mut e = 0;
     for i in 0..4 {
-        for j in i..4 {
-            let x = dot(&ld[i], &l[j]);
-            mp[i][j] = x;
-            mp[j][i] = x;
+        for column in &ldl[i..] {
+            second[e] = column[i];
+            e += 1;
         }
     }
-    mp[0][0] += m.weight + 2.0 * ls[0];
-    for k in 1..4 {
-        mp[0][k] += ls[k];
-        mp[k][0] = mp[0][k];
+    passes::Moments {
+        weight: m.weight,
+        first: passes::in_frame(r, &m.first),
+        second,
     }
-    mp
 }

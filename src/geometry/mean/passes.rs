@@ -427,26 +427,17 @@ mod avx2 {
         }
     }
 
-    /// One group's W, u and first row of G (lanes 0…8 of the moments: W, u₀…u₃, G₀₀…G₀₃).
+    /// One group's contribution to the moment lanes W, u₀…u₃, G₀₀ G₀₁ … G₃₃ (fifteen of
+    /// sixteen registers; `w` `None`: unit weights, whose W the caller sets to the count).
     #[target_feature(enable = "avx2,fma")]
-    fn add_first(acc: &mut [__m256d; 9], w: Option<__m256d>, g: &[__m256d; 4]) {
-        // Unit weights: W is the count, set by the caller.
+    fn add_moments(acc: &mut [__m256d; 16], w: Option<__m256d>, g: &[__m256d; 4]) {
         if let Some(w) = w {
             acc[0] = _mm256_add_pd(acc[0], w);
         }
-        let wg0 = weighted(w, g[0]);
+        let mut e = 5;
         for k in 0..4 {
-            acc[1 + k] = _mm256_add_pd(acc[1 + k], weighted(w, g[k]));
-            acc[5 + k] = _mm256_fmadd_pd(wg0, g[k], acc[5 + k]);
-        }
-    }
-
-    /// One group's remaining entries of G (lanes 9…14: G₁₁ G₁₂ G₁₃ G₂₂ G₂₃ G₃₃).
-    #[target_feature(enable = "avx2,fma")]
-    fn add_rest(acc: &mut [__m256d; 6], w: Option<__m256d>, g: &[__m256d; 4]) {
-        let mut e = 0;
-        for k in 1..4 {
             let wgk = weighted(w, g[k]);
+            acc[1 + k] = _mm256_add_pd(acc[1 + k], wgk);
             for gj in &g[k..] {
                 acc[e] = _mm256_fmadd_pd(wgk, *gj, acc[e]);
                 e += 1;
@@ -480,28 +471,20 @@ mod avx2 {
         let w_of = |j: usize| given.map(|(values, max)| weight_group(values, first + 4 * j, max));
         let framed = |d: [__m256d; 4]| if FRAME { in_frame(&rv, &d) } else { d };
         let g_of = |group: &[UnitQuat]| framed(differences(&rv, &transpose(group)));
-        let (mut head, mut rest) = ([_mm256_setzero_pd(); 9], [_mm256_setzero_pd(); 6]);
+        let mut acc = [_mm256_setzero_pd(); 16];
         let groups = block.chunks_exact(4);
         let tail = groups.remainder();
         for (j, group) in groups.enumerate() {
-            let (w, g) = (w_of(j), g_of(group));
-            add_first(&mut head, w, &g);
-            add_rest(&mut rest, w, &g);
+            add_moments(&mut acc, w_of(j), &g_of(group));
         }
         if !tail.is_empty() {
             let at = first + block.len() - tail.len();
             let w = Some(weight_lanes(weights, at, tail.len()));
-            let g = framed(differences(&rv, &columns(tail, r)));
-            add_first(&mut head, w, &g);
-            add_rest(&mut rest, w, &g);
+            add_moments(&mut acc, w, &framed(differences(&rv, &columns(tail, r))));
         }
         // The fifteen lane totals, four at a time, into W, u₀…u₃, G₀₀…G₃₃ (and one zero).
-        let mut all = [_mm256_setzero_pd(); 16];
-        for (a, x) in all.iter_mut().zip(head.into_iter().chain(rest)) {
-            *a = x;
-        }
         let mut t = [0.0_f64; 16];
-        for (four, out) in all.chunks_exact(4).zip(t.chunks_exact_mut(4)) {
+        for (four, out) in acc.chunks_exact(4).zip(t.chunks_exact_mut(4)) {
             let sums = totals(four[0], four[1], four[2], four[3]);
             // SAFETY: `out` is four contiguous f64; storeu has no alignment requirement.
             unsafe { _mm256_storeu_pd(out.as_mut_ptr(), sums) };
@@ -554,23 +537,14 @@ mod avx2 {
         q: &[f64; 4],
     ) -> f64 {
         let qv = broadcast(q);
+        let given = given(weights);
+        let w_of = |j: usize| given.map(|(values, max)| weight_group(values, first + 4 * j, max));
         let mut sum = _mm256_setzero_pd();
         let groups = block.chunks_exact(4);
         let tail = groups.remainder();
-        match given(weights) {
-            None => {
-                for group in groups {
-                    let s2 = sin2_lanes(&qv, &differences(&qv, &transpose(group)));
-                    sum = _mm256_add_pd(sum, s2);
-                }
-            }
-            Some((values, max)) => {
-                for (j, group) in groups.enumerate() {
-                    let w = weight_group(values, first + 4 * j, max);
-                    let s2 = sin2_lanes(&qv, &differences(&qv, &transpose(group)));
-                    sum = _mm256_add_pd(sum, _mm256_mul_pd(w, s2));
-                }
-            }
+        for (j, group) in groups.enumerate() {
+            let s2 = sin2_lanes(&qv, &differences(&qv, &transpose(group)));
+            sum = _mm256_add_pd(sum, weighted(w_of(j), s2));
         }
         if !tail.is_empty() {
             let w = weight_lanes(weights, first + block.len() - tail.len(), tail.len());
