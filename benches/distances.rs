@@ -32,7 +32,9 @@ use rotation_service::geometry::essential::{
 };
 use rotation_service::geometry::euler::{EulerSequence, euler_distances_into};
 use rotation_service::geometry::fit::{PointProblem, fit_points};
-use rotation_service::geometry::mean::{MeanMethod, rotation_mean, spread};
+use rotation_service::geometry::mean::{
+    MeanInput, MeanMethod, rotation_mean, rotation_means, spread,
+};
 use rotation_service::geometry::rotation::UnitQuat;
 use std::hint::black_box;
 
@@ -352,6 +354,19 @@ fn means<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
     });
     let sets = mean_sets(&mut rng);
     c.bench_function(&format!("{prefix}mean_sets_1e4x10"), |bench| {
+        bench.iter(|| {
+            let inputs: Vec<_> = sets
+                .iter()
+                .map(|set| MeanInput {
+                    rotations: set,
+                    weights: None,
+                    method: MeanMethod::Chordal,
+                })
+                .collect();
+            black_box(rotation_means(&inputs))
+        })
+    });
+    c.bench_function(&format!("{prefix}mean_sets_1e4x10_one_by_one"), |bench| {
         bench.iter(|| {
             let means: Vec<_> = sets
                 .iter()

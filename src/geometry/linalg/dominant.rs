@@ -123,11 +123,15 @@ fn squarings<R: Copy>(
 /// operations in their order (bit-identical).
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{Rows, squarings};
+    use super::{EXTRA_SQUARINGS, LANES, MAX_SQUARINGS, RANK_ONE_TOL, Rows, Sym, squarings, sym};
     use std::arch::x86_64::{
-        __m256d, _mm_add_sd, _mm_cvtsd_f64, _mm_hadd_pd, _mm_unpackhi_pd, _mm256_add_pd,
-        _mm256_blend_pd, _mm256_castpd256_pd128, _mm256_extractf128_pd, _mm256_loadu_pd,
-        _mm256_mul_pd, _mm256_permute4x64_pd, _mm256_set1_pd, _mm256_storeu_pd,
+        __m256d, __m256i, _CMP_LE_OQ, _mm_add_sd, _mm_cvtsd_f64, _mm_hadd_pd, _mm_unpackhi_pd,
+        _mm256_add_epi64, _mm256_add_pd, _mm256_and_si256, _mm256_blend_pd, _mm256_blendv_epi8,
+        _mm256_blendv_pd, _mm256_castpd_si256, _mm256_castpd256_pd128, _mm256_castsi256_pd,
+        _mm256_cmp_pd, _mm256_cmpeq_epi64, _mm256_extractf128_pd, _mm256_loadu_pd,
+        _mm256_movemask_pd, _mm256_mul_pd, _mm256_permute4x64_pd, _mm256_set1_epi64x,
+        _mm256_set1_pd, _mm256_setzero_si256, _mm256_slli_epi64, _mm256_srli_epi64,
+        _mm256_storeu_pd, _mm256_sub_epi64, _mm256_sub_pd,
     };
 
     type Regs = [__m256d; 4];
@@ -170,6 +174,116 @@ mod avx2 {
         _mm_cvtsd_f64(_mm_add_sd(pairs, _mm_unpackhi_pd(pairs, pairs)))
     }
 
+    /// Entry (I, J) of P²·s in every lane, as [`super::square`] forms it:
+    /// ((pᵢ₀·p₀ⱼ + pᵢ₁·p₁ⱼ) + (pᵢ₂·p₂ⱼ + pᵢ₃·p₃ⱼ))·s.
+    #[target_feature(enable = "avx2")]
+    fn entry<const I: usize, const J: usize>(p: &[__m256d; 10], s: __m256d) -> __m256d {
+        let t = |k: usize, l: usize| _mm256_mul_pd(p[sym(I, k)], p[sym(l, J)]);
+        let sum = _mm256_add_pd(
+            _mm256_add_pd(t(0, 0), t(1, 1)),
+            _mm256_add_pd(t(2, 2), t(3, 3)),
+        );
+        _mm256_mul_pd(sum, s)
+    }
+
+    /// The exponent ⌊log₂ x⌋ of each lane's positive normal x, as an integer.
+    #[target_feature(enable = "avx2")]
+    fn exponent(x: __m256d) -> __m256i {
+        _mm256_sub_epi64(
+            _mm256_srli_epi64::<52>(_mm256_castpd_si256(x)),
+            _mm256_set1_epi64x(1023),
+        )
+    }
+
+    /// 2^e in each lane, for e in the normal range (which every lane's scale stays in: see
+    /// [`super::squarings`]).
+    #[target_feature(enable = "avx2")]
+    fn power_of_two(e: __m256i) -> __m256d {
+        _mm256_castsi256_pd(_mm256_slli_epi64::<52>(_mm256_add_epi64(
+            e,
+            _mm256_set1_epi64x(1023),
+        )))
+    }
+
+    /// [`super::squarings`] on four matrices, one per lane: the same products, traces,
+    /// scalings and rank-one test, so each lane's P is bit for bit the one [`super::squarings`]
+    /// returns for that matrix, taken from the squaring at which it would return it. A lane
+    /// that has stopped goes on squaring (its P is saved when it stops), so nothing in the
+    /// loop depends on one lane; `None` for the lanes not `active` or not converged.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn lanes_avx2(p: &Sym, active: [bool; LANES]) -> [Option<Rows>; LANES] {
+        // SAFETY: each entry is four contiguous f64; loadu has no alignment requirement.
+        let mut p: [__m256d; 10] = p.map(|e| unsafe { _mm256_loadu_pd(e.as_ptr()) });
+        let trace =
+            |p: &[__m256d; 10]| _mm256_add_pd(_mm256_add_pd(p[0], p[4]), _mm256_add_pd(p[7], p[9]));
+        let zero = _mm256_setzero_si256();
+        let tol = _mm256_set1_pd(RANK_ONE_TOL);
+        // "Never passed" is far below any squaring count, so passed + EXTRA never equals k.
+        let never = _mm256_set1_epi64x(-1024);
+        let extra = _mm256_set1_epi64x(EXTRA_SQUARINGS as i64);
+        let mut tp = trace(&p);
+        let mut e = exponent(tp);
+        let mut c = _mm256_add_epi64(e, e);
+        let mut passed = never;
+        let mut last = p;
+        let mut finished = 0;
+        let all = (1 << LANES) - 1;
+        let inactive = (0..LANES).fold(0, |m, l| if active[l] { m } else { m | 1 << l });
+        for k in 0..MAX_SQUARINGS {
+            let s = power_of_two(_mm256_sub_epi64(zero, c));
+            let q = [
+                entry::<0, 0>(&p, s),
+                entry::<0, 1>(&p, s),
+                entry::<0, 2>(&p, s),
+                entry::<0, 3>(&p, s),
+                entry::<1, 1>(&p, s),
+                entry::<1, 2>(&p, s),
+                entry::<1, 3>(&p, s),
+                entry::<2, 2>(&p, s),
+                entry::<2, 3>(&p, s),
+                entry::<3, 3>(&p, s),
+            ];
+            let tq = trace(&q);
+            // tr(P²)/tr(P)² from the scaled traces, as in `squarings`.
+            let m = _mm256_mul_pd(tp, power_of_two(_mm256_sub_epi64(zero, e)));
+            let m2 = _mm256_mul_pd(m, m);
+            let t2 = _mm256_mul_pd(
+                tq,
+                power_of_two(_mm256_sub_epi64(c, _mm256_add_epi64(e, e))),
+            );
+            let a = _mm256_sub_epi64(_mm256_add_epi64(e, e), c);
+            c = _mm256_add_epi64(a, a);
+            e = exponent(tq);
+            let test = _mm256_castpd_si256(_mm256_cmp_pd::<_CMP_LE_OQ>(
+                _mm256_sub_pd(m2, t2),
+                _mm256_mul_pd(tol, m2),
+            ));
+            let first = _mm256_and_si256(_mm256_cmpeq_epi64(passed, never), test);
+            let kv = _mm256_set1_epi64x(k as i64);
+            passed = _mm256_blendv_epi8(passed, kv, first);
+            let stops =
+                _mm256_castsi256_pd(_mm256_cmpeq_epi64(_mm256_add_epi64(passed, extra), kv));
+            for (l, qe) in last.iter_mut().zip(&q) {
+                *l = _mm256_blendv_pd(*l, *qe, stops);
+            }
+            finished |= _mm256_movemask_pd(stops);
+            p = q;
+            tp = tq;
+            if (finished | inactive) == all {
+                break;
+            }
+        }
+        let mut rows = [[0.0_f64; LANES]; 10];
+        for (r, l) in rows.iter_mut().zip(last) {
+            // SAFETY: as above.
+            unsafe { _mm256_storeu_pd(r.as_mut_ptr(), l) };
+        }
+        std::array::from_fn(|l| {
+            (active[l] && finished & (1 << l) != 0)
+                .then(|| std::array::from_fn(|i| std::array::from_fn(|j| rows[sym(i, j)][l])))
+        })
+    }
+
     /// [`super::squarings`] on rows in registers.
     #[target_feature(enable = "avx2")]
     pub(super) fn squarings_avx2(p: Rows) -> Option<Rows> {
@@ -208,15 +322,83 @@ pub fn dominant_eigen_psd4(a: &Matrix4<f64>) -> Option<(f64, Vector4<f64>)> {
 /// normalises a product of it anyway (the chordal mean: no square root and division on its
 /// path twice). The sign is that of the row.
 pub(crate) fn dominant_row_psd4(a: &[[f64; 4]; 4]) -> Option<[f64; 4]> {
+    dominant_of(&squarings_dispatch(scaled_to_unit_trace(a)?)?)
+}
+
+/// Matrices that [`dominant_rows_psd4`] squares at once, one per f64 lane of a 256-bit
+/// register.
+pub(crate) const LANES: usize = 4;
+
+/// The dominant rows of up to [`LANES`] matrices at once, each exactly what
+/// [`dominant_row_psd4`] gives for it (bit for bit: the same operations in the same order, in
+/// the lanes of one register); `None` for the lanes past `matrices.len()`.
+///
+/// One matrix's squarings are a chain of dependent products, so its cost is their latency;
+/// the lanes fill the register and the execution ports that one chain leaves idle. Each lane
+/// keeps its own scaling and stopping rule: a lane that has stopped keeps squaring (its last P
+/// is saved when it stops), so the loop has no per-lane branch, and the loop ends when every
+/// lane has stopped or after [`MAX_SQUARINGS`].
+pub(crate) fn dominant_rows_psd4(matrices: &[[[f64; 4]; 4]]) -> [Option<[f64; 4]>; LANES] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        let mut p: Sym = [[0.0; LANES]; 10];
+        let mut active = [false; LANES];
+        for l in 0..LANES {
+            let scaled = matrices.get(l).and_then(scaled_to_unit_trace);
+            active[l] = scaled.is_some();
+            // A lane that is not squared holds e₀e₀ᵀ, whose squares are exact (no subnormals).
+            let scaled = scaled.unwrap_or([[1.0, 0.0, 0.0, 0.0], [0.0; 4], [0.0; 4], [0.0; 4]]);
+            for (e, &(i, j)) in UPPER.iter().enumerate() {
+                p[e][l] = scaled[i][j];
+            }
+        }
+        // SAFETY: the CPU has just been found to support AVX2, the only requirement.
+        let last = unsafe { avx2::lanes_avx2(&p, active) };
+        return std::array::from_fn(|l| last[l].as_ref().and_then(dominant_of));
+    }
+    std::array::from_fn(|l| matrices.get(l).and_then(dominant_row_psd4))
+}
+
+/// A symmetric 4×4 matrix by its upper triangle, 00 01 02 03 11 12 13 22 23 33, each entry
+/// across the lanes.
+type Sym = [[f64; LANES]; 10];
+
+/// The (row, column) of each entry of [`Sym`].
+const UPPER: [(usize, usize); 10] = [
+    (0, 0),
+    (0, 1),
+    (0, 2),
+    (0, 3),
+    (1, 1),
+    (1, 2),
+    (1, 3),
+    (2, 2),
+    (2, 3),
+    (3, 3),
+];
+
+/// The index in [`Sym`] of entry (i, j) = (j, i).
+const fn sym(i: usize, j: usize) -> usize {
+    let (i, j) = if i <= j { (i, j) } else { (j, i) };
+    [0, 4, 7, 9][i] + j - i
+}
+
+/// `a` scaled by a power of two to a trace in [1, 2) (exact), when it is finite with a
+/// positive trace.
+#[inline(always)]
+fn scaled_to_unit_trace(a: &Rows) -> Option<Rows> {
     let t = trace(a);
     if !(t.is_finite() && t > 0.0 && a.iter().flatten().all(|x| x.is_finite())) {
         return None;
     }
-    // Scaled to a trace in [1, 2) (exact).
     let scale = power_of_two(-floor_log2(t));
-    let p = squarings_dispatch(a.map(|row| row.map(|x| x * scale)))?;
-    // The row (= column) with the largest diagonal entry: e₁ⱼ² ≥ ¼ there, so its length is
-    // at least ¼·tr P ≥ 2⁻⁸ (tr P ∈ [2⁻⁶, 2⁴), see `squarings`) and at most tr P.
+    Some(a.map(|row| row.map(|x| x * scale)))
+}
+
+/// The row (= column) of the converged P with the largest diagonal entry: e₁ⱼ² ≥ ¼ there, so
+/// its length is at least ¼·tr P ≥ 2⁻⁸ (tr P ∈ [2⁻⁶, 2⁴), see `squarings`) and at most tr P.
+#[inline(always)]
+fn dominant_of(p: &Rows) -> Option<[f64; 4]> {
     let j = (1..4).fold(0, |best, i| if p[i][i] > p[best][best] { i } else { best });
     Some(p[j]).filter(|row| row.iter().all(|x| x.is_finite()) && row[j] > 0.0)
 }
@@ -349,6 +531,57 @@ mod tests {
         a[(1, 2)] = f64::INFINITY;
         assert_eq!(dominant_eigen_psd4(&a), None);
     }
+    #[test]
+    fn the_lanes_give_each_matrix_its_own_row_bit_for_bit() {
+        // Random spectra with gaps from 1 down to ties, graded matrices, and matrices that are
+        // left to Jacobi (zero, non-finite), in groups of one to four.
+        let mut rng = rng(20070410);
+        let mut both = [0usize; 2];
+        for trial in 0..3000 {
+            let count = 1 + trial % LANES;
+            let matrices: Vec<Rows> = (0..count)
+                .map(|_| {
+                    let kind = rng.random_range(0..10);
+                    let q = random_orthogonal(&mut rng);
+                    let mut l: [f64; 4] = std::array::from_fn(|_| rng.random_range(0.0..1.0));
+                    l.sort_by(|a, b| b.total_cmp(a));
+                    match kind {
+                        0 => l[1] = l[0],
+                        1 => l[1] = l[0] * (1.0 - 10f64.powi(-rng.random_range(3..10))),
+                        2 => l = [1.0, 1e-8, 1e-9, 0.0],
+                        _ => {}
+                    }
+                    let a = q * Matrix4::from_diagonal(&Vector4::from(l)) * q.transpose();
+                    let mut rows: Rows = std::array::from_fn(|i| {
+                        std::array::from_fn(|j| 0.5 * (a[(i, j)] + a[(j, i)]))
+                    });
+                    match kind {
+                        3 => rows = [[0.0; 4]; 4],
+                        4 => (rows[1][2], rows[2][1]) = (f64::NAN, f64::NAN),
+                        _ => {}
+                    }
+                    rows
+                })
+                .collect();
+            let lanes = dominant_rows_psd4(&matrices);
+            for (l, got) in lanes.iter().enumerate() {
+                match matrices.get(l) {
+                    Some(a) => {
+                        let want = dominant_row_psd4(a);
+                        assert_eq!(
+                            got.map(|r| r.map(f64::to_bits)),
+                            want.map(|r| r.map(f64::to_bits))
+                        );
+                        both[usize::from(want.is_some())] += 1;
+                    }
+                    None => assert_eq!(*got, None),
+                }
+            }
+        }
+        // Both outcomes occur often.
+        assert!(both[0] > 500 && both[1] > 3000, "{both:?}");
+    }
+
     #[test]
     fn the_avx2_squarings_equal_the_portable_ones_bit_for_bit() {
         #[cfg(target_arch = "x86_64")]

@@ -131,7 +131,7 @@ mod tests;
 
 pub use spread::{Spread, spread};
 
-use super::linalg::{dominant_row_psd4, symmetric_eigen};
+use super::linalg::{DOMINANT_LANES, dominant_row_psd4, dominant_rows_psd4, symmetric_eigen};
 use super::rotation::{UnitQuat, quat_mul};
 use nalgebra::{Matrix4, Vector3, Vector4};
 use std::fmt;
@@ -527,10 +527,68 @@ pub fn rotation_mean(
     method: MeanMethod,
 ) -> Result<MeanResult, MeanError> {
     let w = Weights::new(rotations.len(), weights)?;
-    let chordal = chordal_mean(rotations, &w);
-    Ok(match method {
+    let setup = ChordalSetup::new(rotations, &w);
+    let chordal = setup.finish(dominant_row_psd4(&setup.mp));
+    Ok(from_chordal(rotations, &w, method, &chordal))
+}
+
+/// One set of [`rotation_means`]: its rotations, optional weights and method, as the
+/// arguments of [`rotation_mean`].
+#[derive(Debug, Clone, Copy)]
+pub struct MeanInput<'a> {
+    /// The rotations.
+    pub rotations: &'a [UnitQuat],
+    /// One non-negative weight per rotation, or `None` for all 1.
+    pub weights: Option<&'a [f64]>,
+    /// The method.
+    pub method: MeanMethod,
+}
+
+/// [`rotation_mean`] of every set, in order, with the same results bit for bit; faster for
+/// many small sets, whose chordal eigensolves (every method starts from the chordal mean) run
+/// four at a time in the lanes of one register ([`super::linalg::dominant_rows_psd4`]) instead
+/// of one after another.
+///
+/// # Errors
+/// Each set's entry is [`rotation_mean`]'s error for it.
+pub fn rotation_means(sets: &[MeanInput<'_>]) -> Vec<Result<MeanResult, MeanError>> {
+    let mut out = Vec::with_capacity(sets.len());
+    for group in sets.chunks(DOMINANT_LANES) {
+        // Each set's pass and M′ (the valid ones' in the lanes, in order), or its error.
+        let mut setups: [Result<(Weights<'_>, ChordalSetup), MeanError>; DOMINANT_LANES] =
+            std::array::from_fn(|_| Err(MeanError::Empty));
+        let mut matrices = [[[0.0_f64; 4]; 4]; DOMINANT_LANES];
+        let mut count = 0;
+        for (slot, set) in setups.iter_mut().zip(group) {
+            *slot = Weights::new(set.rotations.len(), set.weights).map(|w| {
+                let setup = ChordalSetup::new(set.rotations, &w);
+                matrices[count] = setup.mp;
+                count += 1;
+                (w, setup)
+            });
+        }
+        let mut rows = dominant_rows_psd4(&matrices[..count]).into_iter();
+        for (set, slot) in group.iter().zip(setups) {
+            out.push(slot.map(|(w, setup)| {
+                let chordal = setup.finish(rows.next().flatten());
+                from_chordal(set.rotations, &w, set.method, &chordal)
+            }));
+        }
+    }
+    out
+}
+
+/// The result of `method` from the set's chordal mean (the answer itself for the chordal
+/// method, the start of the iterations for the others).
+fn from_chordal(
+    rotations: &[UnitQuat],
+    w: &Weights<'_>,
+    method: MeanMethod,
+    chordal: &ChordalMean,
+) -> MeanResult {
+    match method {
         MeanMethod::Chordal => {
-            let objective = objective_scaled(rotations, &w, method, &chordal.mean) * w.scale();
+            let objective = objective_scaled(rotations, w, method, &chordal.mean) * w.scale();
             let reason = chordal.tie();
             MeanResult {
                 mean: chordal.mean,
@@ -542,10 +600,10 @@ pub fn rotation_mean(
                 objective,
             }
         }
-        MeanMethod::Geodesic => solver::solve::<solver::SquaredGeodesic>(rotations, &w, &chordal),
-        MeanMethod::GeodesicMedian => solver::solve::<solver::Geodesic>(rotations, &w, &chordal),
-        MeanMethod::ChordalMedian => solver::solve::<solver::Chordal>(rotations, &w, &chordal),
-    })
+        MeanMethod::Geodesic => solver::solve::<solver::SquaredGeodesic>(rotations, w, chordal),
+        MeanMethod::GeodesicMedian => solver::solve::<solver::Geodesic>(rotations, w, chordal),
+        MeanMethod::ChordalMedian => solver::solve::<solver::Chordal>(rotations, w, chordal),
+    }
 }
 
 /// The objective of `method` at `at`, with the weights as given: Σ wᵢ Φ5², Σ wᵢ Φ6², Σ wᵢ Φ6
@@ -653,13 +711,14 @@ pub(crate) struct ChordalMean {
     /// The eigenvalues of M (scaled weights, descending) and its eigenvectors in r's frame
     /// (columns), when the fast path could not certify λ₁ simple; `None` when it did
     /// ([`super::linalg::dominant_eigen_psd4`]: relative gap ≳ 5.5e-7, far above [`GAP_RTOL`]).
-    spectrum: Option<(Vector4<f64>, Matrix4<f64>)>,
+    /// (Boxed: it is rare, and the mean is passed around without it.)
+    spectrum: Option<Box<(Vector4<f64>, Matrix4<f64>)>>,
 }
 
 impl ChordalMean {
     /// The multiplicity of λ₁ within [`GAP_RTOL`].
     pub(crate) fn multiplicity(&self) -> usize {
-        let Some((values, _)) = &self.spectrum else {
+        let Some((values, _)) = self.spectrum.as_deref() else {
             return 1;
         };
         let l1 = values[0];
@@ -669,7 +728,7 @@ impl ChordalMean {
     /// The reason the chordal mean is not unique, if it is not.
     fn tie(&self) -> Option<NonUniqueMean> {
         let multiplicity = self.multiplicity();
-        let (values, _) = self.spectrum.as_ref().filter(|_| multiplicity > 1)?;
+        let (values, _) = self.spectrum.as_deref().filter(|_| multiplicity > 1)?;
         Some(NonUniqueMean::EigenvalueTie {
             multiplicity,
             relative_gap: (values[0] - values[1]) / values[0],
@@ -686,13 +745,17 @@ impl ChordalMean {
     /// other tied eigenvector eⱼ and (e₁ ± eⱼ)/√2 (see the module documentation).
     pub(crate) fn starts(&self) -> impl Iterator<Item = UnitQuat> + '_ {
         let k = self.multiplicity();
-        let tied = self.spectrum.iter().flat_map(move |(_, vectors)| {
-            let e1: Vector4<f64> = vectors.column(0).into_owned();
-            (1..k).flat_map(move |j| {
-                let ej: Vector4<f64> = vectors.column(j).into_owned();
-                [ej, e1 + ej, e1 - ej].map(|e| self.in_world(&e))
-            })
-        });
+        let tied = self
+            .spectrum
+            .as_deref()
+            .into_iter()
+            .flat_map(move |(_, vectors)| {
+                let e1: Vector4<f64> = vectors.column(0).into_owned();
+                (1..k).flat_map(move |j| {
+                    let ej: Vector4<f64> = vectors.column(j).into_owned();
+                    [ej, e1 + ej, e1 - ej].map(|e| self.in_world(&e))
+                })
+            });
         std::iter::once(self.mean).chain(tied)
     }
 }
@@ -711,48 +774,67 @@ impl ChordalMean {
 /// A set of up to one summation block takes the first form (gᵢ per rotation), a larger one the
 /// second (L D Lᵀ once): see [`passes::Frame`]. For a cluster of spread s about r, M′ is graded
 /// (1, s, s²) either way and its entries keep that relative accuracy: no O(1) products cancel
-/// in them.
-fn chordal_mean(rotations: &[UnitQuat], w: &Weights<'_>) -> ChordalMean {
-    let reference = rotations
-        .get(w.first_positive())
-        .copied()
-        .unwrap_or(UnitQuat::IDENTITY);
-    let r = reference.wxyz();
-    let m = if rotations.len() <= passes::CHUNK {
-        passes::moments(rotations, w, &r, passes::Frame::In)
-    } else {
-        turned(&r, &passes::moments(rotations, w, &r, passes::Frame::About))
-    };
-    let (u, g) = (m.first, m.second);
-    // M′ = W e₀e₀ᵀ + e₀uᵀ + ue₀ᵀ + G, exactly symmetric: each entry is written once.
-    let mp = [
-        [
-            m.weight + 2.0 * u[0] + g[0],
-            u[1] + g[1],
-            u[2] + g[2],
-            u[3] + g[3],
-        ],
-        [u[1] + g[1], g[4], g[5], g[6]],
-        [u[2] + g[2], g[5], g[7], g[8]],
-        [u[3] + g[3], g[6], g[8], g[9]],
-    ];
-    let mut cm = ChordalMean {
-        mean: UnitQuat::IDENTITY,
-        reference,
-        spectrum: None,
-    };
-    // [Markley07 eq 13]: the eigenvector of λ₁; by repeated squaring when λ₁ is clearly
-    // simple (four times cheaper), else by Jacobi, which also resolves a tie.
-    cm.mean = match dominant_row_psd4(&mp) {
-        Some(e1) => cm.in_world(&Vector4::from(e1)),
-        None => {
-            let (values, vectors) = symmetric_eigen(&Matrix4::from_fn(|i, j| mp[i][j]));
-            let mean = cm.in_world(&vectors.column(0).into_owned());
-            cm.spectrum = Some((values, vectors));
-            mean
-        }
-    };
-    cm
+/// in them. [`ChordalSetup::new`] is the pass and M′, [`ChordalSetup::finish`] what follows the
+/// eigensolve, so that [`rotation_means`] can solve several sets' M′ at once.
+#[derive(Debug, Clone, Copy)]
+struct ChordalSetup {
+    /// The data rotation r in whose frame M′ is formed.
+    reference: UnitQuat,
+    /// M′ by rows, exactly symmetric.
+    mp: [[f64; 4]; 4],
+}
+
+impl ChordalSetup {
+    /// The pass over the set and M′.
+    fn new(rotations: &[UnitQuat], w: &Weights<'_>) -> Self {
+        let reference = rotations
+            .get(w.first_positive())
+            .copied()
+            .unwrap_or(UnitQuat::IDENTITY);
+        let r = reference.wxyz();
+        let m = if rotations.len() <= passes::CHUNK {
+            passes::moments(rotations, w, &r, passes::Frame::In)
+        } else {
+            turned(&r, &passes::moments(rotations, w, &r, passes::Frame::About))
+        };
+        let (u, g) = (m.first, m.second);
+        // M′ = W e₀e₀ᵀ + e₀uᵀ + ue₀ᵀ + G, exactly symmetric: each entry is written once.
+        let mp = [
+            [
+                m.weight + 2.0 * u[0] + g[0],
+                u[1] + g[1],
+                u[2] + g[2],
+                u[3] + g[3],
+            ],
+            [u[1] + g[1], g[4], g[5], g[6]],
+            [u[2] + g[2], g[5], g[7], g[8]],
+            [u[3] + g[3], g[6], g[8], g[9]],
+        ];
+        ChordalSetup { reference, mp }
+    }
+
+    /// The chordal mean from M′'s dominant row, `dominant_row_psd4(&self.mp)` (computed alone
+    /// or in lanes with other sets'); `None` sends M′ to Jacobi.
+    fn finish(&self, dominant: Option<[f64; 4]>) -> ChordalMean {
+        let mut cm = ChordalMean {
+            mean: UnitQuat::IDENTITY,
+            reference: self.reference,
+            spectrum: None,
+        };
+        // [Markley07 eq 13]: the eigenvector of λ₁; by repeated squaring when λ₁ is clearly
+        // simple (four times cheaper), else by Jacobi, which also resolves a tie.
+        cm.mean = match dominant {
+            Some(e1) => cm.in_world(&Vector4::from(e1)),
+            None => {
+                let mp = &self.mp;
+                let (values, vectors) = symmetric_eigen(&Matrix4::from_fn(|i, j| mp[i][j]));
+                let mean = cm.in_world(&vectors.column(0).into_owned());
+                cm.spectrum = Some(Box::new((values, vectors)));
+                mean
+            }
+        };
+        cm
+    }
 }
 
 /// The moments about r (s, D) turned into r's frame (L s, L D Lᵀ), the form that

@@ -56,7 +56,7 @@ impl Moments {
 
 /// Which vectors the moments are of: d = σq − r about r, or r* ⊗ d, the same in r's frame.
 /// The frame change costs 28 operations per four rotations; forming L D Lᵀ from the moments
-/// about r afterwards costs a fixed ≈ 200, so small sets take the frame ([`super::chordal_mean`]).
+/// about r afterwards costs a fixed ≈ 200, so small sets take the frame ([`super::ChordalSetup`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Frame {
     /// dᵢ = σᵢqᵢ − r.

@@ -3,6 +3,7 @@
 //! perturbations, uniqueness, bad input, accuracy for tiny and near-π sets.
 
 mod accuracy;
+mod batch;
 mod input;
 mod optimality;
 mod scipy;
