@@ -127,11 +127,11 @@ mod avx2 {
     use std::arch::x86_64::{
         __m256d, __m256i, _CMP_LE_OQ, _mm_add_sd, _mm_cvtsd_f64, _mm_hadd_pd, _mm_unpackhi_pd,
         _mm256_add_epi64, _mm256_add_pd, _mm256_and_si256, _mm256_blend_pd, _mm256_blendv_epi8,
-        _mm256_blendv_pd, _mm256_castpd_si256, _mm256_castpd256_pd128, _mm256_castsi256_pd,
-        _mm256_cmp_pd, _mm256_cmpeq_epi64, _mm256_extractf128_pd, _mm256_loadu_pd,
-        _mm256_movemask_pd, _mm256_mul_pd, _mm256_permute4x64_pd, _mm256_set1_epi64x,
-        _mm256_set1_pd, _mm256_setzero_si256, _mm256_slli_epi64, _mm256_srli_epi64,
-        _mm256_storeu_pd, _mm256_sub_epi64, _mm256_sub_pd,
+        _mm256_castpd_si256, _mm256_castpd256_pd128, _mm256_castsi256_pd, _mm256_cmp_pd,
+        _mm256_cmpeq_epi64, _mm256_extractf128_pd, _mm256_loadu_pd, _mm256_movemask_pd,
+        _mm256_mul_pd, _mm256_permute4x64_pd, _mm256_set1_epi64x, _mm256_set1_pd,
+        _mm256_setzero_si256, _mm256_slli_epi64, _mm256_srli_epi64, _mm256_storeu_pd,
+        _mm256_sub_epi64, _mm256_sub_pd,
     };
 
     type Regs = [__m256d; 4];
@@ -225,11 +225,14 @@ mod avx2 {
         let mut e = exponent(tp);
         let mut c = _mm256_add_epi64(e, e);
         let mut passed = never;
-        let mut last = p;
+        // Every squaring's P, stored as it is formed (stores are off the chain and cheap; a
+        // blend per entry and lane into a saved P each squaring was not).
+        let mut history = [[[0.0_f64; LANES]; 10]; MAX_SQUARINGS];
+        let mut stopped_at = [0usize; LANES];
         let mut finished = 0;
         let all = (1 << LANES) - 1;
         let inactive = (0..LANES).fold(0, |m, l| if active[l] { m } else { m | 1 << l });
-        for k in 0..MAX_SQUARINGS {
+        for (k, saved) in history.iter_mut().enumerate() {
             let s = power_of_two(_mm256_sub_epi64(zero, c));
             let q = [
                 entry::<0, 0>(&p, s),
@@ -263,24 +266,29 @@ mod avx2 {
             passed = _mm256_blendv_epi8(passed, kv, first);
             let stops =
                 _mm256_castsi256_pd(_mm256_cmpeq_epi64(_mm256_add_epi64(passed, extra), kv));
-            for (l, qe) in last.iter_mut().zip(&q) {
-                *l = _mm256_blendv_pd(*l, *qe, stops);
+            for (h, qe) in saved.iter_mut().zip(&q) {
+                // SAFETY: four contiguous f64; storeu has no alignment requirement.
+                unsafe { _mm256_storeu_pd(h.as_mut_ptr(), *qe) };
             }
-            finished |= _mm256_movemask_pd(stops);
+            let stopping = _mm256_movemask_pd(stops);
+            if stopping != 0 {
+                for (l, at) in stopped_at.iter_mut().enumerate() {
+                    if stopping & (1 << l) != 0 {
+                        *at = k;
+                    }
+                }
+                finished |= stopping;
+            }
             p = q;
             tp = tq;
             if (finished | inactive) == all {
                 break;
             }
         }
-        let mut rows = [[0.0_f64; LANES]; 10];
-        for (r, l) in rows.iter_mut().zip(last) {
-            // SAFETY: as above.
-            unsafe { _mm256_storeu_pd(r.as_mut_ptr(), l) };
-        }
         std::array::from_fn(|l| {
+            let last = &history[stopped_at[l]];
             (active[l] && finished & (1 << l) != 0)
-                .then(|| std::array::from_fn(|i| std::array::from_fn(|j| rows[sym(i, j)][l])))
+                .then(|| std::array::from_fn(|i| std::array::from_fn(|j| last[sym(i, j)][l])))
         })
     }
 

@@ -554,6 +554,10 @@ pub struct MeanInput<'a> {
 pub fn rotation_means(sets: &[MeanInput<'_>]) -> Vec<Result<MeanResult, MeanError>> {
     let mut out = Vec::with_capacity(sets.len());
     for group in sets.chunks(DOMINANT_LANES) {
+        if let Some(results) = in_lanes(group) {
+            out.extend(results.map(Ok));
+            continue;
+        }
         // Each set's pass and M′ (the valid ones' in the lanes, in order), or its error.
         let mut setups: [Result<(Weights<'_>, ChordalSetup), MeanError>; DOMINANT_LANES] =
             std::array::from_fn(|_| Err(MeanError::Empty));
@@ -578,6 +582,40 @@ pub fn rotation_means(sets: &[MeanInput<'_>]) -> Vec<Result<MeanResult, MeanErro
     out
 }
 
+/// Four valid sets of one summation block each (`passes::sets_in_lanes`) with their passes in
+/// lanes too (`passes::set_moments`, and `passes::set_sin2_sums` for the chordal objective when
+/// every method is chordal); `None` for any other group, which is answered set by set. The
+/// same operations as [`rotation_mean`]'s on each set.
+fn in_lanes(group: &[MeanInput<'_>]) -> Option<[MeanResult; DOMINANT_LANES]> {
+    let group: &[MeanInput<'_>; DOMINANT_LANES] = group.try_into().ok()?;
+    let rotations = group.each_ref().map(|set| set.rotations);
+    if !passes::sets_in_lanes(&rotations) {
+        return None;
+    }
+    let mut weights = [Weights::Unit; DOMINANT_LANES];
+    for (w, set) in weights.iter_mut().zip(group) {
+        *w = Weights::new(set.rotations.len(), set.weights).ok()?;
+    }
+    let references: [UnitQuat; DOMINANT_LANES] =
+        std::array::from_fn(|s| ChordalSetup::reference(rotations[s], &weights[s]));
+    let moments = passes::set_moments(&rotations, &weights, &references.map(|r| r.wxyz()));
+    let setups: [ChordalSetup; DOMINANT_LANES] =
+        std::array::from_fn(|s| ChordalSetup::from_moments(references[s], &moments[s]));
+    let rows = dominant_rows_psd4(&setups.map(|setup| setup.mp));
+    let chordal: [ChordalMean; DOMINANT_LANES] = std::array::from_fn(|s| setups[s].finish(rows[s]));
+    if group.iter().all(|set| set.method == MeanMethod::Chordal) {
+        let means = chordal.each_ref().map(|c| c.mean.wxyz());
+        let sums = passes::set_sin2_sums(&rotations, &weights, &means);
+        // [Huynh09 eq 33]: Φ5² = 8 sin² h, as objective_scaled forms it.
+        return Some(std::array::from_fn(|s| {
+            chordal[s].result(8.0 * sums[s] * weights[s].scale())
+        }));
+    }
+    Some(std::array::from_fn(|s| {
+        from_chordal(rotations[s], &weights[s], group[s].method, &chordal[s])
+    }))
+}
+
 /// The result of `method` from the set's chordal mean (the answer itself for the chordal
 /// method, the start of the iterations for the others).
 fn from_chordal(
@@ -589,16 +627,7 @@ fn from_chordal(
     match method {
         MeanMethod::Chordal => {
             let objective = objective_scaled(rotations, w, method, &chordal.mean) * w.scale();
-            let reason = chordal.tie();
-            MeanResult {
-                mean: chordal.mean,
-                method,
-                iterations: 0,
-                converged: true,
-                unique: reason.is_none(),
-                reason,
-                objective,
-            }
+            chordal.result(objective)
         }
         MeanMethod::Geodesic => solver::solve::<solver::SquaredGeodesic>(rotations, w, chordal),
         MeanMethod::GeodesicMedian => solver::solve::<solver::Geodesic>(rotations, w, chordal),
@@ -716,6 +745,20 @@ pub(crate) struct ChordalMean {
 }
 
 impl ChordalMean {
+    /// The chordal method's answer, with its objective Σ wᵢ Φ5² (the weights as given).
+    fn result(&self, objective: f64) -> MeanResult {
+        let reason = self.tie();
+        MeanResult {
+            mean: self.mean,
+            method: MeanMethod::Chordal,
+            iterations: 0,
+            converged: true,
+            unique: reason.is_none(),
+            reason,
+            objective,
+        }
+    }
+
     /// The multiplicity of λ₁ within [`GAP_RTOL`].
     pub(crate) fn multiplicity(&self) -> usize {
         let Some((values, _)) = self.spectrum.as_deref() else {
@@ -785,18 +828,28 @@ struct ChordalSetup {
 }
 
 impl ChordalSetup {
-    /// The pass over the set and M′.
-    fn new(rotations: &[UnitQuat], w: &Weights<'_>) -> Self {
-        let reference = rotations
+    /// The data rotation r: the first with a positive weight.
+    fn reference(rotations: &[UnitQuat], w: &Weights<'_>) -> UnitQuat {
+        rotations
             .get(w.first_positive())
             .copied()
-            .unwrap_or(UnitQuat::IDENTITY);
+            .unwrap_or(UnitQuat::IDENTITY)
+    }
+
+    /// The pass over the set and M′.
+    fn new(rotations: &[UnitQuat], w: &Weights<'_>) -> Self {
+        let reference = Self::reference(rotations, w);
         let r = reference.wxyz();
         let m = if rotations.len() <= passes::CHUNK {
             passes::moments(rotations, w, &r, passes::Frame::In)
         } else {
             turned(&r, &passes::moments(rotations, w, &r, passes::Frame::About))
         };
+        Self::from_moments(reference, &m)
+    }
+
+    /// M′ from the moments in r's frame.
+    fn from_moments(reference: UnitQuat, m: &passes::Moments) -> Self {
         let (u, g) = (m.first, m.second);
         // M′ = W e₀e₀ᵀ + e₀uᵀ + ue₀ᵀ + G, exactly symmetric: each entry is written once.
         let mp = [

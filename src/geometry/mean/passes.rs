@@ -301,12 +301,58 @@ pub(super) fn sin2_sum(rotations: &[UnitQuat], w: &Weights<'_>, q: &[f64; 4]) ->
     )
 }
 
+/// Sets that [`set_moments`] and [`set_sin2_sums`] take at once, one per lane.
+pub(super) const SETS: usize = 4;
+
+/// Whether [`set_moments`] and [`set_sin2_sums`] take these sets: the CPU has AVX2 and FMA, and
+/// each set fills one summation block of at least a group ([`moments`] sums shorter ones one
+/// rotation after the other, longer ones about r in several blocks).
+pub(super) fn sets_in_lanes(sets: &[&[UnitQuat]; SETS]) -> bool {
+    has_avx2() && sets.iter().all(|s| (GROUP..=CHUNK).contains(&s.len()))
+}
+
+/// `moments(set, w, r, Frame::In)` of four sets at once, one set per lane (sets that
+/// [`sets_in_lanes`] accepts): the same values bit for bit. Rotation i of a set is added to the
+/// partial sums that [`moments`] adds it to (lane i mod 4 of its block), which are kept apart
+/// here and added in its order, with the same operations; a set shorter than the longest is
+/// padded with its reference rotation, whose g is exactly zero and adds nothing.
+pub(super) fn set_moments(
+    sets: &[&[UnitQuat]; SETS],
+    weights: &[Weights<'_>; SETS],
+    refs: &[[f64; 4]; SETS],
+) -> [Moments; SETS] {
+    assert!(sets_in_lanes(sets), "sets the lanes do not take");
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: `sets_in_lanes` found AVX2 and FMA, the only requirement.
+        unsafe { avx2::set_moments(sets, weights, refs) }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    unreachable!("no lanes without AVX2")
+}
+
+/// `sin2_sum(set, w, q)` of four sets at once, one per lane, bit for bit (as [`set_moments`]).
+pub(super) fn set_sin2_sums(
+    sets: &[&[UnitQuat]; SETS],
+    weights: &[Weights<'_>; SETS],
+    qs: &[[f64; 4]; SETS],
+) -> [f64; SETS] {
+    assert!(sets_in_lanes(sets), "sets the lanes do not take");
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: as in `set_moments`.
+        unsafe { avx2::set_sin2_sums(sets, weights, qs) }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    unreachable!("no lanes without AVX2")
+}
+
 /// The passes on AVX2 registers: the operations of the portable code, in its order, on four
 /// rotations at a time (lane l of a register holds rotation 4j + l of a block; a missing lane
 /// holds the reference rotation itself at weight 0, which adds exact zeros).
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{Moments, UnitQuat, Weights, lane_total};
+    use super::{Moments, SETS, UnitQuat, Weights, lane_total};
     use std::arch::x86_64::{
         __m256d, _CMP_LT_OQ, _mm_cvtsd_f64, _mm_unpackhi_pd, _mm256_add_pd, _mm256_blendv_pd,
         _mm256_castpd256_pd128, _mm256_cmp_pd, _mm256_div_pd, _mm256_extractf128_pd,
@@ -502,6 +548,102 @@ mod avx2 {
 
     /// The lane totals (l₀ + l₁) + (l₂ + l₃) of four registers, as `lane_total` adds them, in
     /// one register: two horizontal adds, two lane swaps and one add.
+    /// Four quaternions as the columns of four registers (register k: their components k).
+    #[target_feature(enable = "avx2,fma")]
+    fn transpose_quats(q: &[[f64; 4]; 4]) -> [__m256d; 4] {
+        // SAFETY: four contiguous f64 each; loadu has no alignment requirement.
+        let load = |v: &[f64; 4]| unsafe { _mm256_loadu_pd(v.as_ptr()) };
+        let (a, b, c, d) = (load(&q[0]), load(&q[1]), load(&q[2]), load(&q[3]));
+        let (ab02, ab13) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
+        let (cd02, cd13) = (_mm256_unpacklo_pd(c, d), _mm256_unpackhi_pd(c, d));
+        [
+            _mm256_permute2f128_pd::<0x20>(ab02, cd02),
+            _mm256_permute2f128_pd::<0x20>(ab13, cd13),
+            _mm256_permute2f128_pd::<0x31>(ab02, cd02),
+            _mm256_permute2f128_pd::<0x31>(ab13, cd13),
+        ]
+    }
+
+    /// Rotation i of each set in its lane (the set's `pad` past its end), and the weights in
+    /// lanes when any set is weighted (0 past the end; 1 for an unweighted set). A macro, not
+    /// a function: this is the loop body of both passes, and a `target_feature` function is
+    /// not inlined into it.
+    macro_rules! rotation_i {
+        ($sets:expr, $weights:expr, $pad:expr, $i:expr, $any_weights:expr) => {{
+            let (sets, weights, pad, i) = ($sets, $weights, $pad, $i);
+            let q: [[f64; 4]; SETS] =
+                std::array::from_fn(|s| sets[s].get(i).map_or(pad[s], UnitQuat::wxyz));
+            let w = $any_weights.then(|| {
+                let w = |s: usize| {
+                    if i < sets[s].len() {
+                        weights[s].at(i)
+                    } else {
+                        0.0
+                    }
+                };
+                _mm256_setr_pd(w(0), w(1), w(2), w(3))
+            });
+            (transpose_quats(&q), w)
+        }};
+    }
+
+    /// [`super::set_moments`]: block_moments::<true>'s operations on each lane, its four
+    /// partial sums per lane kept in `acc[i % 4]`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn set_moments(
+        sets: &[&[UnitQuat]; SETS],
+        weights: &[Weights<'_>; SETS],
+        refs: &[[f64; 4]; SETS],
+    ) -> [Moments; SETS] {
+        let rv = transpose_quats(refs);
+        let any_weights = weights.iter().any(|w| matches!(w, Weights::Given { .. }));
+        let n = sets.iter().map(|s| s.len()).max().unwrap_or(0);
+        let mut acc = [[_mm256_setzero_pd(); 16]; 4];
+        for i in 0..n {
+            let (c, w) = rotation_i!(sets, weights, refs, i, any_weights);
+            add_moments(&mut acc[i % 4], w, &in_frame(&rv, &differences(&rv, &c)));
+        }
+        let mut t = [[0.0_f64; 4]; 15];
+        for (m, out) in t.iter_mut().enumerate() {
+            let sum = _mm256_add_pd(
+                _mm256_add_pd(acc[0][m], acc[1][m]),
+                _mm256_add_pd(acc[2][m], acc[3][m]),
+            );
+            *out = lanes(sum);
+        }
+        std::array::from_fn(|s| Moments {
+            weight: match weights[s] {
+                Weights::Unit => sets[s].len() as f64,
+                Weights::Given { .. } => t[0][s],
+            },
+            first: std::array::from_fn(|k| t[1 + k][s]),
+            second: std::array::from_fn(|e| t[5 + e][s]),
+        })
+    }
+
+    /// [`super::set_sin2_sums`]: block_sin2's operations on each lane, its four partial sums
+    /// per lane kept in `acc[i % 4]`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn set_sin2_sums(
+        sets: &[&[UnitQuat]; SETS],
+        weights: &[Weights<'_>; SETS],
+        qs: &[[f64; 4]; SETS],
+    ) -> [f64; SETS] {
+        let qv = transpose_quats(qs);
+        let any_weights = weights.iter().any(|w| matches!(w, Weights::Given { .. }));
+        let n = sets.iter().map(|s| s.len()).max().unwrap_or(0);
+        let mut acc = [_mm256_setzero_pd(); 4];
+        for i in 0..n {
+            let (c, w) = rotation_i!(sets, weights, qs, i, any_weights);
+            let s2 = sin2_lanes(&qv, &differences(&qv, &c));
+            acc[i % 4] = _mm256_add_pd(acc[i % 4], weighted(w, s2));
+        }
+        lanes(_mm256_add_pd(
+            _mm256_add_pd(acc[0], acc[1]),
+            _mm256_add_pd(acc[2], acc[3]),
+        ))
+    }
+
     #[target_feature(enable = "avx2,fma")]
     fn totals(a: __m256d, b: __m256d, c: __m256d, d: __m256d) -> __m256d {
         // [a₀+a₁, b₀+b₁, a₂+a₃, b₂+b₃] and the same for c, d.

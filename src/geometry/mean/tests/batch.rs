@@ -73,3 +73,95 @@ fn every_set_of_a_batch_gets_its_own_result_bit_for_bit() {
     // Ties, unique means and errors all occur.
     assert!(seen.iter().all(|&k| k >= 20), "{seen:?}");
 }
+
+#[test]
+fn sets_in_lanes_get_their_own_result_bit_for_bit() {
+    // Every group of four is valid and of 4 to 256 rotations, so it takes the passes in lanes:
+    // lengths differ within a group (the shorter sets are padded), weighted sets sit beside
+    // unweighted ones, ties (a 4-rotation set of two rotations π apart, twice each) beside
+    // clear gaps, and the methods are all chordal for the first half, mixed for the second.
+    let mut rng = rng(20130620);
+    let mut sets = Vec::new();
+    for k in 0..400 {
+        let n = if k % 9 == 0 {
+            256
+        } else {
+            rng.random_range(4..40)
+        };
+        let sigma = 10f64.powf(rng.random_range(-9.0..1.0));
+        let (set, weights) = match k % 13 {
+            6 => {
+                let x = half_turn(Vector3::x());
+                (vec![UnitQuat::IDENTITY, x, UnitQuat::IDENTITY, x], None)
+            }
+            _ => random_problem(&mut rng, n, sigma, k % 3 == 1),
+        };
+        let method = if k < 200 {
+            MeanMethod::Chordal
+        } else {
+            MeanMethod::ALL[k % 4]
+        };
+        sets.push((set, weights, method));
+    }
+    let inputs: Vec<MeanInput<'_>> = sets
+        .iter()
+        .map(|(set, weights, method)| MeanInput {
+            rotations: set,
+            weights: weights.as_deref(),
+            method: *method,
+        })
+        .collect();
+    let batch = rotation_means(&inputs);
+    let mut ties = 0;
+    for (input, got) in inputs.iter().zip(batch) {
+        let want = rotation_mean(input.rotations, input.weights, input.method).unwrap();
+        let got = got.unwrap();
+        assert_eq!(
+            got.mean.wxyz().map(f64::to_bits),
+            want.mean.wxyz().map(f64::to_bits)
+        );
+        assert_eq!(got.objective.to_bits(), want.objective.to_bits());
+        assert_eq!(got, want);
+        ties += usize::from(!got.unique);
+    }
+    assert!(ties >= 30, "{ties}");
+}
+
+#[test]
+fn the_passes_in_lanes_equal_the_set_by_set_passes_bit_for_bit() {
+    let mut rng = rng(20130621);
+    for trial in 0..300 {
+        let sets: Vec<(Vec<UnitQuat>, Option<Vec<f64>>)> = (0..passes::SETS)
+            .map(|s| {
+                let n = rng.random_range(4..=passes::CHUNK);
+                let sigma = 10f64.powf(rng.random_range(-9.0..1.0));
+                random_problem(&mut rng, n, sigma, (trial + s) % 2 == 0)
+            })
+            .collect();
+        let rotations: [&[UnitQuat]; passes::SETS] = std::array::from_fn(|s| &sets[s].0[..]);
+        if !passes::sets_in_lanes(&rotations) {
+            eprintln!("no AVX2 + FMA here: only the set-by-set passes run");
+            return;
+        }
+        let weights: [Weights<'_>; passes::SETS] =
+            std::array::from_fn(|s| Weights::new(sets[s].0.len(), sets[s].1.as_deref()).unwrap());
+        let refs: [[f64; 4]; passes::SETS] = std::array::from_fn(|s| sets[s].0[0].wxyz());
+        let at: [[f64; 4]; passes::SETS] = std::array::from_fn(|_| random_quat(&mut rng).wxyz());
+        let lanes = passes::set_moments(&rotations, &weights, &refs);
+        let sums = passes::set_sin2_sums(&rotations, &weights, &at);
+        for s in 0..passes::SETS {
+            let one = passes::moments(rotations[s], &weights[s], &refs[s], passes::Frame::In);
+            assert_eq!(lanes[s].weight.to_bits(), one.weight.to_bits());
+            assert_eq!(
+                lanes[s].first.map(f64::to_bits),
+                one.first.map(f64::to_bits)
+            );
+            assert_eq!(
+                lanes[s].second.map(f64::to_bits),
+                one.second.map(f64::to_bits)
+            );
+            let sum = passes::sin2_sum(rotations[s], &weights[s], &at[s]);
+            assert_eq!(sums[s].to_bits(), sum.to_bits(), "{trial} {s}");
+        }
+    }
+}
