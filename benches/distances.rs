@@ -343,9 +343,10 @@ fn essential<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
     assert!(d.solutions.iter().any(|m| (m.rotation - r).amax() < 1e-9));
 }
 
-/// The chordal mean (scipy's `Rotation.mean`, bench/means_scipy.py) of 1e5 uniform rotations,
-/// and 1e4 sets of 10, one core: `rotation_mean` alone (the mean, its objective and the
-/// uniqueness test; scipy's gives the mean alone).
+/// The chordal mean (scipy's `Rotation.mean`, bench/means_scipy.py) of 1e5 uniform rotations
+/// (`rotation_mean`), and 1e4 sets of 10 in one call of `rotation_means` (what the service
+/// calls for a list), one core: the mean, its objective and the uniqueness test (scipy's gives
+/// the mean alone).
 fn means<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
     let mut rng = ChaCha8Rng::seed_from_u64(20130617);
     let large = random_quats(&mut rng, scaled(MEAN_ROTATIONS));
@@ -355,26 +356,19 @@ fn means<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
     let sets = mean_sets(&mut rng);
     c.bench_function(&format!("{prefix}mean_sets_1e4x10"), |bench| {
         bench.iter(|| {
-            let inputs: Vec<_> = sets
-                .iter()
-                .map(|set| MeanInput {
-                    rotations: set,
-                    weights: None,
-                    method: MeanMethod::Chordal,
-                })
-                .collect();
+            let inputs: Vec<_> = sets.iter().map(|set| chordal_input(set)).collect();
             black_box(rotation_means(&inputs))
         })
     });
-    c.bench_function(&format!("{prefix}mean_sets_1e4x10_one_by_one"), |bench| {
-        bench.iter(|| {
-            let means: Vec<_> = sets
-                .iter()
-                .map(|set| rotation_mean(set, None, MeanMethod::Chordal).expect("mean"))
-                .collect();
-            black_box(means)
-        })
-    });
+}
+
+/// The unweighted chordal mean of `set`, as an input of `rotation_means`.
+fn chordal_input(set: &[UnitQuat]) -> MeanInput<'_> {
+    MeanInput {
+        rotations: set,
+        weights: None,
+        method: MeanMethod::Chordal,
+    }
 }
 
 fn mean_sets(rng: &mut ChaCha8Rng) -> Vec<Vec<UnitQuat>> {
@@ -390,12 +384,21 @@ fn means_parallel(c: &mut Criterion) {
     let sets = mean_sets(&mut rng);
     c.bench_function("mean_sets_1e4x10_par", |bench| {
         bench.iter(|| {
-            let answers: Vec<_> = sets
-                .par_iter()
-                .map(|set| {
-                    let mean = rotation_mean(set, None, MeanMethod::Chordal).expect("mean");
-                    let spread = spread(set, None, &mean.mean, &[Metric::Geodesic], None);
-                    (mean, spread.expect("spread"))
+            // As the service solves a list: runs of 64 sets on the cores, their means
+            // together, then each set's spread.
+            let answers: Vec<Vec<_>> = sets
+                .par_chunks(64)
+                .map(|run| {
+                    let inputs: Vec<_> = run.iter().map(|set| chordal_input(set)).collect();
+                    let means = rotation_means(&inputs);
+                    run.iter()
+                        .zip(means)
+                        .map(|(set, mean)| {
+                            let mean = mean.expect("mean");
+                            let spread = spread(set, None, &mean.mean, &[Metric::Geodesic], None);
+                            (mean, spread.expect("spread"))
+                        })
+                        .collect()
                 })
                 .collect();
             black_box(answers)

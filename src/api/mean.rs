@@ -11,7 +11,10 @@ use super::pipeline::{Call, DATA, Input, ItemFootprint, Items, OneOrMany, OneOrM
 use super::wire::{AngleUnit, Rotation, Vec3, components, string_enum_schema};
 use crate::geometry::distance::Metric;
 use crate::geometry::euler::EulerSequence;
-use crate::geometry::mean::{MeanMethod, MeanResult, NonUniqueMean, rotation_mean, spread};
+use crate::geometry::mean::{
+    MeanInput, MeanMethod, MeanResult, NonUniqueMean, rotation_means, spread,
+};
+use crate::geometry::rotation::UnitQuat;
 use axum::response::Response;
 use serde::{Deserialize, Serialize};
 use utoipa::openapi::RefOr;
@@ -261,14 +264,22 @@ fn objective_in(result: &MeanResult, unit: AngleUnit) -> f64 {
     }
 }
 
-/// Solves one set; pointers are relative to the set.
+/// A set read and checked, before its mean.
+struct Prepared {
+    rotations: Vec<UnitQuat>,
+    method: MeanMethod,
+    metrics: Vec<Metric>,
+    sequence: Option<EulerSequence>,
+    unit: AngleUnit,
+}
+
+/// Reads and checks one set; pointers are relative to the set.
 ///
 /// # Errors
 /// 422 naming the offending element: a missing `rotations`, an unknown `method` (`/method`), a
 /// bad rotation (`/rotations/quaternions/3`), an unknown spread metric (`/spread/1`), a missing
-/// or bad Euler sequence for the `euler` spread (`/euler_sequence`), and the weight errors of
-/// the geometry (`/weights`, `/weights/3`).
-pub fn solve_problem(problem: &MeanProblem, max_items: usize) -> Result<MeanAnswer, ApiError> {
+/// or bad Euler sequence for the `euler` spread (`/euler_sequence`).
+fn prepare(problem: &MeanProblem, max_items: usize) -> Result<Prepared, ApiError> {
     let batch = problem.rotations.as_ref().ok_or_else(|| {
         ApiError::invalid(
             "/rotations",
@@ -289,16 +300,70 @@ pub fn solve_problem(problem: &MeanProblem, max_items: usize) -> Result<MeanAnsw
     };
     let unit = AngleUnit::degrees(problem.degrees);
     let rotations = to_rotations(batch, "/rotations", unit, max_items)?;
-    let weights = problem.weights.as_deref();
+    Ok(Prepared {
+        rotations,
+        method,
+        metrics,
+        sequence,
+        unit,
+    })
+}
+
+/// Solves sets: each is read and checked, the means of the valid ones are found together
+/// ([`rotation_means`]: several small sets share registers), and each answer gets its spread.
+/// One result per set, in order; pointers are relative to the set.
+///
+/// # Errors
+/// Per set: [`prepare`]'s, and the weight errors of the geometry (`/weights`, `/weights/3`).
+pub fn solve_problems(
+    problems: &[&MeanProblem],
+    max_items: usize,
+) -> Vec<Result<MeanAnswer, ApiError>> {
+    let prepared: Vec<Result<Prepared, ApiError>> =
+        problems.iter().map(|p| prepare(p, max_items)).collect();
+    let inputs: Vec<MeanInput<'_>> = problems
+        .iter()
+        .zip(&prepared)
+        .filter_map(|(problem, set)| {
+            let set = set.as_ref().ok()?;
+            Some(MeanInput {
+                rotations: &set.rotations,
+                weights: problem.weights.as_deref(),
+                method: set.method,
+            })
+        })
+        .collect();
     // [Markley07 eq 13] / [Hartley13 §6.1, §6.3]: see geometry::mean
-    let result = rotation_mean(&rotations, weights, method).map_err(ApiError::from)?;
+    let mut means = rotation_means(&inputs).into_iter();
+    problems
+        .iter()
+        .zip(prepared)
+        .map(|(problem, set)| {
+            let set = set?;
+            // One mean per valid set; a missing one would be the service's fault.
+            let result = means
+                .next()
+                .ok_or_else(ApiError::internal)?
+                .map_err(ApiError::from)?;
+            answer(problem, &set, &result)
+        })
+        .collect()
+}
+
+/// The answer for a set and its mean: the spread of the set about it under each metric.
+fn answer(
+    problem: &MeanProblem,
+    set: &Prepared,
+    result: &MeanResult,
+) -> Result<MeanAnswer, ApiError> {
+    let unit = set.unit;
     // [Huynh09 eqs 17–23] about the mean
     let spreads = spread(
-        &rotations,
-        weights,
+        &set.rotations,
+        problem.weights.as_deref(),
         &result.mean,
-        &metrics,
-        sequence.as_ref(),
+        &set.metrics,
+        set.sequence.as_ref(),
     )
     .map_err(ApiError::from)?;
     let spread = ByMetric(
@@ -329,10 +394,14 @@ pub fn solve_problem(problem: &MeanProblem, max_items: usize) -> Result<MeanAnsw
         unique: result.unique,
         reason: result.reason.as_ref().map(ToString::to_string),
         non_unique: result.reason.as_ref().map(|r| non_unique(r, unit)),
-        objective: objective_in(&result, unit),
+        objective: objective_in(result, unit),
         spread,
     })
 }
+
+/// Sets of a list solved together: a multiple of the four that share registers in
+/// [`rotation_means`], and few enough that a list of them still spreads over the cores.
+const SETS_TOGETHER: usize = 64;
 
 /// The number of rotations a set carries.
 fn rotation_count(problem: &MeanProblem) -> usize {
@@ -362,7 +431,9 @@ pub fn solve(
         rotation_count,
         ("rotations", "sets", "rotations"),
     )?;
-    request.solve(max_items, rotation_count, |p| solve_problem(p, max_items))
+    request.solve_grouped(max_items, rotation_count, SETS_TOGETHER, |problems| {
+        solve_problems(problems, max_items)
+    })
 }
 
 post_operations! {

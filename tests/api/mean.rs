@@ -674,3 +674,60 @@ async fn a_list_answers_every_good_set_and_gives_each_bad_one_its_error() {
         "/method",
     );
 }
+
+#[tokio::test]
+async fn a_long_list_is_answered_in_runs_each_set_as_if_alone() {
+    // 150 sets (the list is solved in runs of consecutive sets, four at a time in registers):
+    // sets of 4 to 30 rotations, weighted or not, every method, with bad sets scattered so
+    // that runs and groups of four are broken up. Each good set's entry equals its answer as
+    // a request of its own; each bad one names its element.
+    let app = spawn_app().await;
+    let mut rng = rng(20130622);
+    let methods = [
+        "chordal",
+        "chordal",
+        "geodesic",
+        "geodesic_median",
+        "chordal_median",
+    ];
+    let mut problems = Vec::new();
+    let mut bad = Vec::new();
+    for k in 0..150 {
+        let n = rng.random_range(4..30);
+        let center =
+            UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -0.2, 1.0) * (k as f64 / 50.0));
+        let set = cluster(&mut rng, &center, n, 0.3);
+        let mut problem =
+            json!({"rotations": {"quaternions": json_quats(&set)}, "method": methods[k % 5]});
+        if k % 3 == 0 {
+            let w: Vec<f64> = (0..n).map(|_| rng.random_range(0.1..2.0)).collect();
+            problem["weights"] = json!(w);
+        }
+        match k % 17 {
+            3 => {
+                problem["weights"] = json!(vec![-1.0; n]);
+                bad.push((k, format!("/problems/{k}/weights/0")));
+            }
+            9 => {
+                problem["method"] = json!("mean");
+                bad.push((k, format!("/problems/{k}/method")));
+            }
+            _ => {}
+        }
+        problems.push(problem);
+    }
+    let v = mean_of(&app, &json!({ "problems": problems })).await;
+    let results = v["results"].as_array().unwrap();
+    assert_eq!(results.len(), 150);
+    for (k, pointer) in &bad {
+        assert_eq!(
+            results[*k]["error"]["errors"][0]["pointer"], *pointer,
+            "{k}"
+        );
+    }
+    for (k, (problem, result)) in problems.iter().zip(results).enumerate() {
+        if bad.iter().all(|(b, _)| *b != k) {
+            assert_eq!(*result, mean_of(&app, problem).await, "set {k}");
+        }
+    }
+}

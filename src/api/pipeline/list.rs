@@ -185,25 +185,27 @@ impl<T> OneOrMany<T> {
     }
 }
 
-impl<T: Sync> OneOrMany<T> {
-    /// Solves the one item (its error is the request's), or every item of the list, in order, on
-    /// all cores when the total `work` (items plus what they carry, e.g. points) reaches the
-    /// parallel threshold; each failure becomes that item's entry.
-    ///
-    /// # Errors
-    /// The error of the one item; for a list, 422 when it is empty or longer than `max_items`.
-    pub fn solve<R: Send>(
-        self,
-        max_items: usize,
-        work: impl Fn(&T) -> usize,
-        solve: impl Fn(&T) -> Result<R, ApiError> + Sync,
-    ) -> Result<OneOrManyAnswer<R>, ApiError> {
+/// A request past the list checks of [`OneOrMany::solve`]: the one item, or the list with
+/// whether to solve it on all cores.
+enum Checked<T> {
+    One {
+        item: T,
+        at: &'static str,
+    },
+    Many {
+        items: Vec<Parsed<T>>,
+        key: &'static str,
+        parallel: bool,
+    },
+}
+
+impl<T> OneOrMany<T> {
+    /// The list checks: 422 when the list is empty or longer than `max_items`; a list is solved
+    /// on all cores when the total `work` (items plus what they carry) reaches the parallel
+    /// threshold.
+    fn checked(self, max_items: usize, work: impl Fn(&T) -> usize) -> Result<Checked<T>, ApiError> {
         let (items, key) = match self {
-            OneOrMany::One { item, at } => {
-                return solve(&item)
-                    .map(OneOrManyAnswer::One)
-                    .map_err(|e| rebase(e, at));
-            }
+            OneOrMany::One { item, at } => return Ok(Checked::One { item, at }),
             OneOrMany::Many { items, key } => (items.0, key),
         };
         let n = items.len();
@@ -223,16 +225,109 @@ impl<T: Sync> OneOrMany<T> {
             Parsed::Valid(t) => acc.saturating_add(work(t)),
             Parsed::Invalid(_) => acc,
         });
-        let results = map_indexed(&items, total >= PARALLEL_THRESHOLD, |i, item| {
-            let at = format!("/{key}/{i}");
-            match item {
-                Parsed::Valid(t) => match solve(t) {
-                    Ok(r) => Entry::Result(r),
-                    Err(e) => Entry::failed(rebase(e, &at)),
-                },
-                Parsed::Invalid(e) => Entry::failed(rebase(e.clone(), &at)),
+        Ok(Checked::Many {
+            items,
+            key,
+            parallel: total >= PARALLEL_THRESHOLD,
+        })
+    }
+}
+
+/// The entry of item `i` of list `key`: its result, or its error with pointers into the request.
+fn entry<R>(key: &str, i: usize, result: Result<R, ApiError>) -> Entry<R> {
+    match result {
+        Ok(r) => Entry::Result(r),
+        Err(e) => Entry::failed(rebase(e, &format!("/{key}/{i}"))),
+    }
+}
+
+impl<T: Sync> OneOrMany<T> {
+    /// Solves the one item (its error is the request's), or every item of the list, in order, on
+    /// all cores when the total `work` (items plus what they carry, e.g. points) reaches the
+    /// parallel threshold; each failure becomes that item's entry.
+    ///
+    /// # Errors
+    /// The error of the one item; for a list, 422 when it is empty or longer than `max_items`.
+    pub fn solve<R: Send>(
+        self,
+        max_items: usize,
+        work: impl Fn(&T) -> usize,
+        solve: impl Fn(&T) -> Result<R, ApiError> + Sync,
+    ) -> Result<OneOrManyAnswer<R>, ApiError> {
+        let (items, key, parallel) = match self.checked(max_items, work)? {
+            Checked::One { item, at } => {
+                return solve(&item)
+                    .map(OneOrManyAnswer::One)
+                    .map_err(|e| rebase(e, at));
             }
+            Checked::Many {
+                items,
+                key,
+                parallel,
+            } => (items, key, parallel),
+        };
+        let results = map_indexed(&items, parallel, |i, item| match item {
+            Parsed::Valid(t) => entry(key, i, solve(t)),
+            Parsed::Invalid(e) => entry(key, i, Err(e.clone())),
         });
+        Ok(OneOrManyAnswer::Many(Results { results }))
+    }
+
+    /// [`OneOrMany::solve`] for geometry that answers several items faster together than one
+    /// by one (the means: their small eigensolves share registers): `solve` gets the valid items
+    /// of each run of `group` consecutive items of the list (the one item alone), in order, and
+    /// returns one result per item given. The runs are solved on all cores as `solve` solves
+    /// items.
+    ///
+    /// # Errors
+    /// As [`OneOrMany::solve`].
+    pub fn solve_grouped<R: Send>(
+        self,
+        max_items: usize,
+        work: impl Fn(&T) -> usize,
+        group: usize,
+        solve: impl Fn(&[&T]) -> Vec<Result<R, ApiError>> + Sync,
+    ) -> Result<OneOrManyAnswer<R>, ApiError> {
+        let (items, key, parallel) = match self.checked(max_items, work)? {
+            Checked::One { item, at } => {
+                // `solve` returns one result per item; a missing one is the service's fault.
+                let one = solve(&[&item])
+                    .pop()
+                    .unwrap_or_else(|| Err(ApiError::internal()));
+                return one.map(OneOrManyAnswer::One).map_err(|e| rebase(e, at));
+            }
+            Checked::Many {
+                items,
+                key,
+                parallel,
+            } => (items, key, parallel),
+        };
+        let runs: Vec<&[Parsed<T>]> = items.chunks(group.max(1)).collect();
+        let answered = map_indexed(&runs, parallel, |r, run| {
+            let valid: Vec<&T> = run
+                .iter()
+                .filter_map(|item| match item {
+                    Parsed::Valid(t) => Some(t),
+                    Parsed::Invalid(_) => None,
+                })
+                .collect();
+            let mut results = solve(&valid).into_iter();
+            run.iter()
+                .enumerate()
+                .map(|(j, item)| {
+                    let i = r * group.max(1) + j;
+                    match item {
+                        Parsed::Valid(_) => entry(
+                            key,
+                            i,
+                            results.next().unwrap_or_else(|| Err(ApiError::internal())),
+                        ),
+                        Parsed::Invalid(e) => entry(key, i, Err(e.clone())),
+                    }
+                })
+                .collect::<Vec<_>>()
+        });
+        let results = answered.into_iter().flatten().collect();
         Ok(OneOrManyAnswer::Many(Results { results }))
     }
 }

@@ -225,14 +225,11 @@ mod avx2 {
         let mut e = exponent(tp);
         let mut c = _mm256_add_epi64(e, e);
         let mut passed = never;
-        // Every squaring's P, stored as it is formed (stores are off the chain and cheap; a
-        // blend per entry and lane into a saved P each squaring was not).
-        let mut history = [[[0.0_f64; LANES]; 10]; MAX_SQUARINGS];
-        let mut stopped_at = [0usize; LANES];
+        let mut out: [Option<Rows>; LANES] = [None; LANES];
         let mut finished = 0;
         let all = (1 << LANES) - 1;
         let inactive = (0..LANES).fold(0, |m, l| if active[l] { m } else { m | 1 << l });
-        for (k, saved) in history.iter_mut().enumerate() {
+        for k in 0..MAX_SQUARINGS {
             let s = power_of_two(_mm256_sub_epi64(zero, c));
             let q = [
                 entry::<0, 0>(&p, s),
@@ -266,15 +263,19 @@ mod avx2 {
             passed = _mm256_blendv_epi8(passed, kv, first);
             let stops =
                 _mm256_castsi256_pd(_mm256_cmpeq_epi64(_mm256_add_epi64(passed, extra), kv));
-            for (h, qe) in saved.iter_mut().zip(&q) {
-                // SAFETY: four contiguous f64; storeu has no alignment requirement.
-                unsafe { _mm256_storeu_pd(h.as_mut_ptr(), *qe) };
-            }
             let stopping = _mm256_movemask_pd(stops);
             if stopping != 0 {
-                for (l, at) in stopped_at.iter_mut().enumerate() {
-                    if stopping & (1 << l) != 0 {
-                        *at = k;
+                // A lane stops at most once: its P is taken out of the registers then.
+                let mut saved = [[0.0_f64; LANES]; 10];
+                for (h, qe) in saved.iter_mut().zip(&q) {
+                    // SAFETY: four contiguous f64; storeu has no alignment requirement.
+                    unsafe { _mm256_storeu_pd(h.as_mut_ptr(), *qe) };
+                }
+                for (l, o) in out.iter_mut().enumerate() {
+                    if stopping & (1 << l) != 0 && active[l] {
+                        *o = Some(std::array::from_fn(|i| {
+                            std::array::from_fn(|j| saved[sym(i, j)][l])
+                        }));
                     }
                 }
                 finished |= stopping;
@@ -285,11 +286,7 @@ mod avx2 {
                 break;
             }
         }
-        std::array::from_fn(|l| {
-            let last = &history[stopped_at[l]];
-            (active[l] && finished & (1 << l) != 0)
-                .then(|| std::array::from_fn(|i| std::array::from_fn(|j| last[sym(i, j)][l])))
-        })
+        out
     }
 
     /// [`super::squarings`] on rows in registers.
@@ -347,29 +344,63 @@ pub(crate) const LANES: usize = 4;
 /// is saved when it stops), so the loop has no per-lane branch, and the loop ends when every
 /// lane has stopped or after [`MAX_SQUARINGS`].
 pub(crate) fn dominant_rows_psd4(matrices: &[[[f64; 4]; 4]]) -> [Option<[f64; 4]>; LANES] {
+    let mut upper: Sym = [[0.0; LANES]; 10];
+    for (l, a) in matrices.iter().take(LANES).enumerate() {
+        for (e, &(i, j)) in UPPER.iter().enumerate() {
+            upper[e][l] = a[i][j];
+        }
+    }
+    let present = std::array::from_fn(|l| l < matrices.len());
+    dominant_rows_upper(&upper, present)
+}
+
+/// [`dominant_rows_psd4`] of the matrices given by their upper triangles in lanes
+/// (00 01 02 03 11 12 13 22 23 33, each entry across the lanes), those of the lanes not
+/// `present` ignored (`None`): the form in which several sets' moments come.
+pub(crate) fn dominant_rows_upper(
+    upper: &Sym,
+    present: [bool; LANES],
+) -> [Option<[f64; 4]>; LANES] {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
-        let mut p: Sym = [[0.0; LANES]; 10];
-        let mut active = [false; LANES];
-        for l in 0..LANES {
-            let scaled = matrices.get(l).and_then(scaled_to_unit_trace);
-            active[l] = scaled.is_some();
-            // A lane that is not squared holds e₀e₀ᵀ, whose squares are exact (no subnormals).
-            let scaled = scaled.unwrap_or([[1.0, 0.0, 0.0, 0.0], [0.0; 4], [0.0; 4], [0.0; 4]]);
-            for (e, &(i, j)) in UPPER.iter().enumerate() {
-                p[e][l] = scaled[i][j];
+        // As `scaled_to_unit_trace`, lane by lane: a lane that is not squared holds e₀e₀ᵀ,
+        // whose squares are exact (no subnormals).
+        let trace: [f64; LANES] =
+            std::array::from_fn(|l| (upper[0][l] + upper[4][l]) + (upper[7][l] + upper[9][l]));
+        let active: [bool; LANES] = std::array::from_fn(|l| {
+            present[l]
+                && trace[l].is_finite()
+                && trace[l] > 0.0
+                && upper.iter().all(|e| e[l].is_finite())
+        });
+        let scale: [f64; LANES] = std::array::from_fn(|l| {
+            if active[l] {
+                power_of_two(-floor_log2(trace[l]))
+            } else {
+                0.0
+            }
+        });
+        let mut p: Sym = upper.map(|e| std::array::from_fn(|l| e[l] * scale[l]));
+        for (l, &a) in active.iter().enumerate() {
+            if !a {
+                p[0][l] = 1.0;
             }
         }
         // SAFETY: the CPU has just been found to support AVX2, the only requirement.
         let last = unsafe { avx2::lanes_avx2(&p, active) };
         return std::array::from_fn(|l| last[l].as_ref().and_then(dominant_of));
     }
-    std::array::from_fn(|l| matrices.get(l).and_then(dominant_row_psd4))
+    std::array::from_fn(|l| {
+        present[l].then_some(())?;
+        dominant_row_psd4(&std::array::from_fn(|i| {
+            std::array::from_fn(|j| upper[sym(i, j)][l])
+        }))
+    })
 }
 
 /// A symmetric 4×4 matrix by its upper triangle, 00 01 02 03 11 12 13 22 23 33, each entry
 /// across the lanes.
-type Sym = [[f64; LANES]; 10];
+pub(crate) type Sym = [[f64; LANES]; 10];
 
 /// The (row, column) of each entry of [`Sym`].
 const UPPER: [(usize, usize); 10] = [

@@ -27,7 +27,10 @@ mod svd3;
 pub(crate) mod vectors;
 
 pub use dominant::dominant_eigen_psd4;
-pub(crate) use dominant::{LANES as DOMINANT_LANES, dominant_row_psd4, dominant_rows_psd4};
+pub(crate) use dominant::{
+    LANES as DOMINANT_LANES, Sym as UpperLanes, dominant_row_psd4, dominant_rows_psd4,
+    dominant_rows_upper,
+};
 pub use eigen::symmetric_eigen;
 pub use psd::{COVARIANCE_RTOL, CovarianceDefect, check_covariance};
 pub use svd3::{Svd3, svd3};

@@ -131,7 +131,10 @@ mod tests;
 
 pub use spread::{Spread, spread};
 
-use super::linalg::{DOMINANT_LANES, dominant_row_psd4, dominant_rows_psd4, symmetric_eigen};
+use super::linalg::{
+    DOMINANT_LANES, UpperLanes, dominant_row_psd4, dominant_rows_psd4, dominant_rows_upper,
+    symmetric_eigen,
+};
 use super::rotation::{UnitQuat, quat_mul};
 use nalgebra::{Matrix4, Vector3, Vector4};
 use std::fmt;
@@ -598,11 +601,21 @@ fn in_lanes(group: &[MeanInput<'_>]) -> Option<[MeanResult; DOMINANT_LANES]> {
     }
     let references: [UnitQuat; DOMINANT_LANES] =
         std::array::from_fn(|s| ChordalSetup::reference(rotations[s], &weights[s]));
-    let moments = passes::set_moments(&rotations, &weights, &references.map(|r| r.wxyz()));
-    let setups: [ChordalSetup; DOMINANT_LANES] =
-        std::array::from_fn(|s| ChordalSetup::from_moments(references[s], &moments[s]));
-    let rows = dominant_rows_psd4(&setups.map(|setup| setup.mp));
-    let chordal: [ChordalMean; DOMINANT_LANES] = std::array::from_fn(|s| setups[s].finish(rows[s]));
+    let m = passes::set_moments(&rotations, &weights, &references.map(|r| r.wxyz()));
+    // M′ = W e₀e₀ᵀ + e₀uᵀ + ue₀ᵀ + G by its upper triangle in lanes, entry for entry as
+    // ChordalSetup::from_moments forms it (G's entries come in the same order).
+    let lanes = |f: &dyn Fn(usize) -> f64| -> [f64; DOMINANT_LANES] { std::array::from_fn(f) };
+    let upper: UpperLanes = std::array::from_fn(|e| match e {
+        0 => lanes(&|s| m[0][s] + 2.0 * m[1][s] + m[5][s]),
+        1..4 => lanes(&|s| m[1 + e][s] + m[5 + e][s]),
+        _ => m[5 + e],
+    });
+    let rows = dominant_rows_upper(&upper, [true; DOMINANT_LANES]);
+    let chordal: [ChordalMean; DOMINANT_LANES] = std::array::from_fn(|s| {
+        ChordalMean::new(references[s], rows[s], || {
+            ChordalSetup::from_moments(references[s], &passes::Moments::of_lane(&m, s)).mp
+        })
+    });
     if group.iter().all(|set| set.method == MeanMethod::Chordal) {
         let means = chordal.each_ref().map(|c| c.mean.wxyz());
         let sums = passes::set_sin2_sums(&rotations, &weights, &means);
@@ -869,9 +882,21 @@ impl ChordalSetup {
     /// The chordal mean from M′'s dominant row, `dominant_row_psd4(&self.mp)` (computed alone
     /// or in lanes with other sets'); `None` sends M′ to Jacobi.
     fn finish(&self, dominant: Option<[f64; 4]>) -> ChordalMean {
+        ChordalMean::new(self.reference, dominant, || self.mp)
+    }
+}
+
+impl ChordalMean {
+    /// The chordal mean in r's frame from M′'s dominant row; `None` sends M′ (from `mp`, asked
+    /// for only then) to Jacobi.
+    fn new(
+        reference: UnitQuat,
+        dominant: Option<[f64; 4]>,
+        mp: impl FnOnce() -> [[f64; 4]; 4],
+    ) -> ChordalMean {
         let mut cm = ChordalMean {
             mean: UnitQuat::IDENTITY,
-            reference: self.reference,
+            reference,
             spectrum: None,
         };
         // [Markley07 eq 13]: the eigenvector of λ₁; by repeated squaring when λ₁ is clearly
@@ -879,7 +904,7 @@ impl ChordalSetup {
         cm.mean = match dominant {
             Some(e1) => cm.in_world(&Vector4::from(e1)),
             None => {
-                let mp = &self.mp;
+                let mp = mp();
                 let (values, vectors) = symmetric_eigen(&Matrix4::from_fn(|i, j| mp[i][j]));
                 let mean = cm.in_world(&vectors.column(0).into_owned());
                 cm.spectrum = Some(Box::new((values, vectors)));

@@ -311,24 +311,47 @@ pub(super) fn sets_in_lanes(sets: &[&[UnitQuat]; SETS]) -> bool {
     has_avx2() && sets.iter().all(|s| (GROUP..=CHUNK).contains(&s.len()))
 }
 
-/// `moments(set, w, r, Frame::In)` of four sets at once, one set per lane (sets that
-/// [`sets_in_lanes`] accepts): the same values bit for bit. Rotation i of a set is added to the
-/// partial sums that [`moments`] adds it to (lane i mod 4 of its block), which are kept apart
-/// here and added in its order, with the same operations; a set shorter than the longest is
-/// padded with its reference rotation, whose g is exactly zero and adds nothing.
+/// The moments of four sets in lanes: entry k of every set's W, u, G (in [`Moments`]' order:
+/// W, u₀…u₃, G₀₀ G₀₁ … G₃₃) across the lanes, `[k][set]`.
+pub(super) type LaneMoments = [[f64; SETS]; 15];
+
+impl Moments {
+    /// Set `s`'s moments from their lanes.
+    pub(super) fn of_lane(lanes: &LaneMoments, s: usize) -> Moments {
+        Moments {
+            weight: lanes[0][s],
+            first: std::array::from_fn(|k| lanes[1 + k][s]),
+            second: std::array::from_fn(|e| lanes[5 + e][s]),
+        }
+    }
+}
+
+/// `moments(set, w, r, Frame::In)` of four sets at once, one set per lane when
+/// [`sets_in_lanes`] accepts them (else one after the other): the same values bit for bit.
+/// Rotation i of a set is added to the partial sums that [`moments`] adds it to (lane i mod 4
+/// of its block), which are kept apart here and added in its order, with the same operations;
+/// a set shorter than the longest is padded with its reference rotation, whose g is exactly
+/// zero and adds nothing.
 pub(super) fn set_moments(
     sets: &[&[UnitQuat]; SETS],
     weights: &[Weights<'_>; SETS],
     refs: &[[f64; 4]; SETS],
-) -> [Moments; SETS] {
-    assert!(sets_in_lanes(sets), "sets the lanes do not take");
+) -> LaneMoments {
     #[cfg(target_arch = "x86_64")]
-    {
+    if sets_in_lanes(sets) {
         // SAFETY: `sets_in_lanes` found AVX2 and FMA, the only requirement.
-        unsafe { avx2::set_moments(sets, weights, refs) }
+        return unsafe { avx2::set_moments(sets, weights, refs) };
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    unreachable!("no lanes without AVX2")
+    // Sets the lanes do not take: one by one, the same values.
+    let each: [Moments; SETS] =
+        std::array::from_fn(|s| moments(sets[s], &weights[s], &refs[s], Frame::In));
+    std::array::from_fn(|k| {
+        std::array::from_fn(|s| match k {
+            0 => each[s].weight,
+            1..5 => each[s].first[k - 1],
+            _ => each[s].second[k - 5],
+        })
+    })
 }
 
 /// `sin2_sum(set, w, q)` of four sets at once, one per lane, bit for bit (as [`set_moments`]).
@@ -337,14 +360,12 @@ pub(super) fn set_sin2_sums(
     weights: &[Weights<'_>; SETS],
     qs: &[[f64; 4]; SETS],
 ) -> [f64; SETS] {
-    assert!(sets_in_lanes(sets), "sets the lanes do not take");
     #[cfg(target_arch = "x86_64")]
-    {
+    if sets_in_lanes(sets) {
         // SAFETY: as in `set_moments`.
-        unsafe { avx2::set_sin2_sums(sets, weights, qs) }
+        return unsafe { avx2::set_sin2_sums(sets, weights, qs) };
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    unreachable!("no lanes without AVX2")
+    std::array::from_fn(|s| sin2_sum(sets[s], &weights[s], &qs[s]))
 }
 
 /// The passes on AVX2 registers: the operations of the portable code, in its order, on four
@@ -594,7 +615,7 @@ mod avx2 {
         sets: &[&[UnitQuat]; SETS],
         weights: &[Weights<'_>; SETS],
         refs: &[[f64; 4]; SETS],
-    ) -> [Moments; SETS] {
+    ) -> super::LaneMoments {
         let rv = transpose_quats(refs);
         let any_weights = weights.iter().any(|w| matches!(w, Weights::Given { .. }));
         let n = sets.iter().map(|s| s.len()).max().unwrap_or(0);
@@ -609,16 +630,16 @@ mod avx2 {
                 _mm256_add_pd(acc[0][m], acc[1][m]),
                 _mm256_add_pd(acc[2][m], acc[3][m]),
             );
-            *out = lanes(sum);
+            // SAFETY: four contiguous f64; storeu has no alignment requirement.
+            unsafe { _mm256_storeu_pd(out.as_mut_ptr(), sum) };
         }
-        std::array::from_fn(|s| Moments {
-            weight: match weights[s] {
-                Weights::Unit => sets[s].len() as f64,
-                Weights::Given { .. } => t[0][s],
-            },
-            first: std::array::from_fn(|k| t[1 + k][s]),
-            second: std::array::from_fn(|e| t[5 + e][s]),
-        })
+        // Unit weights: W is the count, as block_moments has it.
+        for (s, set) in sets.iter().enumerate() {
+            if let Weights::Unit = weights[s] {
+                t[0][s] = set.len() as f64;
+            }
+        }
+        t
     }
 
     /// [`super::set_sin2_sums`]: block_sin2's operations on each lane, its four partial sums

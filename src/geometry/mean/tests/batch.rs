@@ -151,15 +151,10 @@ fn the_passes_in_lanes_equal_the_set_by_set_passes_bit_for_bit() {
         let sums = passes::set_sin2_sums(&rotations, &weights, &at);
         for s in 0..passes::SETS {
             let one = passes::moments(rotations[s], &weights[s], &refs[s], passes::Frame::In);
-            assert_eq!(lanes[s].weight.to_bits(), one.weight.to_bits());
-            assert_eq!(
-                lanes[s].first.map(f64::to_bits),
-                one.first.map(f64::to_bits)
-            );
-            assert_eq!(
-                lanes[s].second.map(f64::to_bits),
-                one.second.map(f64::to_bits)
-            );
+            let lane = passes::Moments::of_lane(&lanes, s);
+            assert_eq!(lane.weight.to_bits(), one.weight.to_bits());
+            assert_eq!(lane.first.map(f64::to_bits), one.first.map(f64::to_bits));
+            assert_eq!(lane.second.map(f64::to_bits), one.second.map(f64::to_bits));
             let sum = passes::sin2_sum(rotations[s], &weights[s], &at[s]);
             assert_eq!(sums[s].to_bits(), sum.to_bits(), "{trial} {s}");
         }
