@@ -450,20 +450,12 @@ mod avx2 {
     /// and a 4×4 transpose in registers).
     #[target_feature(enable = "avx2,fma")]
     fn transpose(group: &[UnitQuat]) -> [__m256d; 4] {
-        let load = |l: usize| {
-            let q = group[l].wxyz();
-            // SAFETY: `q` is four contiguous f64; loadu has no alignment requirement.
-            unsafe { _mm256_loadu_pd(q.as_ptr()) }
-        };
-        let (a, b, c, d) = (load(0), load(1), load(2), load(3));
-        let (ab02, ab13) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
-        let (cd02, cd13) = (_mm256_unpacklo_pd(c, d), _mm256_unpackhi_pd(c, d));
-        [
-            _mm256_permute2f128_pd::<0x20>(ab02, cd02),
-            _mm256_permute2f128_pd::<0x20>(ab13, cd13),
-            _mm256_permute2f128_pd::<0x31>(ab02, cd02),
-            _mm256_permute2f128_pd::<0x31>(ab13, cd13),
-        ]
+        transpose_quats(&[
+            group[0].wxyz(),
+            group[1].wxyz(),
+            group[2].wxyz(),
+            group[3].wxyz(),
+        ])
     }
 
     /// The scaled weights of rotations `first`…`first + 3` (all present), as `Weights::at`
@@ -567,8 +559,6 @@ mod avx2 {
         }
     }
 
-    /// The lane totals (l₀ + l₁) + (l₂ + l₃) of four registers, as `lane_total` adds them, in
-    /// one register: two horizontal adds, two lane swaps and one add.
     /// Four quaternions as the columns of four registers (register k: their components k).
     #[target_feature(enable = "avx2,fma")]
     fn transpose_quats(q: &[[f64; 4]; 4]) -> [__m256d; 4] {
@@ -665,6 +655,8 @@ mod avx2 {
         ))
     }
 
+    /// The lane totals (l₀ + l₁) + (l₂ + l₃) of four registers, as `lane_total` adds them, in
+    /// one register: two horizontal adds, two lane swaps and one add.
     #[target_feature(enable = "avx2,fma")]
     fn totals(a: __m256d, b: __m256d, c: __m256d, d: __m256d) -> __m256d {
         // [a₀+a₁, b₀+b₁, a₂+a₃, b₂+b₃] and the same for c, d.

@@ -5,7 +5,7 @@ use super::*;
 
 /// Sets of 1 to 300 rotations (clusters from 1e-9 rad to uniform, pairs π apart, a symmetric
 /// set that ties), weighted or not, each method, and bad sets among them.
-fn mixed_sets(rng: &mut ChaCha8Rng) -> Vec<(Vec<UnitQuat>, Option<Vec<f64>>, MeanMethod)> {
+fn mixed_sets(rng: &mut ChaCha8Rng) -> Vec<Problem> {
     let mut sets = Vec::new();
     for k in 0..400 {
         let method = if k % 5 == 4 {
@@ -34,18 +34,25 @@ fn mixed_sets(rng: &mut ChaCha8Rng) -> Vec<(Vec<UnitQuat>, Option<Vec<f64>>, Mea
     sets
 }
 
-#[test]
-fn every_set_of_a_batch_gets_its_own_result_bit_for_bit() {
-    let mut rng = rng(20130619);
-    let sets = mixed_sets(&mut rng);
-    let inputs: Vec<MeanInput<'_>> = sets
-        .iter()
+/// A set, its weights and its method.
+type Problem = (Vec<UnitQuat>, Option<Vec<f64>>, MeanMethod);
+
+/// The sets as inputs of `rotation_means`.
+fn inputs_of(sets: &[Problem]) -> Vec<MeanInput<'_>> {
+    sets.iter()
         .map(|(set, weights, method)| MeanInput {
             rotations: set,
             weights: weights.as_deref(),
             method: *method,
         })
-        .collect();
+        .collect()
+}
+
+#[test]
+fn every_set_of_a_batch_gets_its_own_result_bit_for_bit() {
+    let mut rng = rng(20130619);
+    let sets = mixed_sets(&mut rng);
+    let inputs = inputs_of(&sets);
     let mut seen = [0usize; 3];
     // Every offset, so that each set sits in every lane of a group.
     for skip in 0..4 {
@@ -103,14 +110,7 @@ fn sets_in_lanes_get_their_own_result_bit_for_bit() {
         };
         sets.push((set, weights, method));
     }
-    let inputs: Vec<MeanInput<'_>> = sets
-        .iter()
-        .map(|(set, weights, method)| MeanInput {
-            rotations: set,
-            weights: weights.as_deref(),
-            method: *method,
-        })
-        .collect();
+    let inputs = inputs_of(&sets);
     let batch = rotation_means(&inputs);
     let mut ties = 0;
     for (input, got) in inputs.iter().zip(batch) {
