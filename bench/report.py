@@ -238,10 +238,10 @@ def main():
     big, sets = mm.get("e2e_mean_1e5", {}), mm.get("e2e_mean_loop_1e4x10", {})
     t.ratio_row(f"Rotation means: chordal mean of 1e5 rotations in process, rotation_mean ({start.get('nproc', '?')} cores from 65,536 rotations)",
                 "rust", c.seconds("mean_chordal_1e5"), "scipy Rotation.mean", big.get("scipy_s"), 5)
-    t.ratio_row("Rotation means: 1e4 sets of 10 in process, rotation_mean, 1 core", "rust",
+    t.ratio_row("Rotation means: 1e4 sets of 10 in process, rotation_means (what a list request calls), 1 core", "rust",
                 c.seconds("mean_sets_1e4x10"), "scipy Rotation.mean loop", sets.get("scipy_s"), 100,
                 mine_cpu=c.seconds("cpu_mean_sets_1e4x10"), base_cpu=sets.get("scipy_cpu_s"))
-    t.ratio_row(f"Rotation means: 1e4 sets of 10 in process with the default spread, rayon ({start.get('nproc', '?')} cores)",
+    t.ratio_row(f"Rotation means: 1e4 sets of 10 in process with the default spread, runs of 64 sets on rayon ({start.get('nproc', '?')} cores)",
                 "rust", c.seconds("mean_sets_1e4x10_par"), "scipy Rotation.mean loop 1 core", sets.get("scipy_s"))
     for name, what in (
         ("e2e_mean_1e5", "Rotation means: e2e chordal mean of 1e5 rotations vs scipy Rotation.mean"),

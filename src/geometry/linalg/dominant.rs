@@ -27,6 +27,12 @@
 //! A = W e₀e₀ᵀ + O(s·W) + O(s²·W) (a cluster of spread s in the frame of one of its rotations)
 //! the small components of e₁ (≈ s) come out relatively accurate, as every product keeps the
 //! grading.
+//!
+//! **Several matrices at once.** One matrix's squarings are a chain of dependent products whose
+//! latency sets the cost (≈ 7 squarings for a 10-rotation set); [`dominant_rows_psd4`] runs four
+//! chains in the lanes of one AVX2 register, each with its own scaling and stopping rule, so that
+//! every lane's result is bit for bit the one-matrix result (tested). The chordal means of many
+//! small sets ([`crate::geometry::mean::rotation_means`]) are solved this way.
 
 // Indexing here is over fixed-size 4-vectors and 4×4 matrices with loop counters bounded by
 // their size, never with request data: the crate-wide `indexing_slicing` lint is relaxed for

@@ -7,7 +7,7 @@
 //! |---|---|---|
 //! | [`svd3()`], [`Svd3`] | K = V Λ Uᵀ by one-sided Jacobi, in Kanatani's letters | Hestenes 1958; Kanatani 1994 eq 12 |
 //! | [`symmetric_eigen`] | symmetric eigen-decomposition, any N, eigenvalues descending | Rutishauser 1966; Golub & Van Loan §8.5 |
-//! | [`dominant_eigen_psd4`] | the top eigenpair of a PSD 4×4 by repeated squaring, certified simple (`dominant_row_psd4`: its eigenvector unnormalised, on rows) | — (power method by squaring) |
+//! | [`dominant_eigen_psd4`] | the top eigenpair of a PSD 4×4 by repeated squaring, certified simple (`dominant_row_psd4`: its eigenvector unnormalised, on rows; `dominant_rows_psd4` / `dominant_rows_upper`: four matrices at once in the lanes of one register, bit for bit the same) | — (power method by squaring) |
 //! | [`check_covariance`], [`COVARIANCE_RTOL`] | the covariance check, one tolerance policy | Smith 1961 (closed-form 3×3 extremes, for reporting) |
 //! | [`any_perpendicular`], [`canonical_sign`] | perpendicular unit vectors, canonical signs | — |
 //! | `scaling` (crate-internal) | exact scaling by powers of two | IEEE 754 binary64 layout |

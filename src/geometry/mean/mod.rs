@@ -10,6 +10,11 @@
 //! Weiszfeld step at a data point; K. Kanatani 1994 Theorem 1 / Theorem 3 for the projection onto
 //! SO(3) (`[Kanatani94]`); Huynh 2009 for the metrics (`[Huynh09]`).
 //!
+//! [`rotation_mean`] answers one set; [`rotation_means`] many, with the same results bit for bit:
+//! four sets of up to 256 rotations at a time take their passes and their 4×4 squarings in the
+//! lanes of one register (`passes::set_moments`, `passes::set_sin2_sums`,
+//! `linalg::dominant_rows_psd4`), which is what a list request calls.
+//!
 //! # The four problems
 //!
 //! Every objective is a weighted sum over the set of a function of one number, the half-angle
@@ -549,7 +554,7 @@ pub struct MeanInput<'a> {
 
 /// [`rotation_mean`] of every set, in order, with the same results bit for bit; faster for
 /// many small sets, whose chordal eigensolves (every method starts from the chordal mean) run
-/// four at a time in the lanes of one register ([`super::linalg::dominant_rows_psd4`]) instead
+/// four at a time in the lanes of one register (`linalg::dominant_rows_psd4`) instead
 /// of one after another.
 ///
 /// # Errors
