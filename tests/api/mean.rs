@@ -697,8 +697,9 @@ async fn a_long_list_is_answered_in_runs_each_set_as_if_alone() {
         let center =
             UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -0.2, 1.0) * (k as f64 / 50.0));
         let set = cluster(&mut rng, &center, n, 0.3);
-        let mut problem =
-            json!({"rotations": {"quaternions": json_quats(&set)}, "method": methods[k % 5]});
+        // The first 80 all chordal (whole groups of four take the chordal objective in lanes).
+        let method = if k < 80 { "chordal" } else { methods[k % 5] };
+        let mut problem = json!({"rotations": {"quaternions": json_quats(&set)}, "method": method});
         if k % 3 == 0 {
             let w: Vec<f64> = (0..n).map(|_| rng.random_range(0.1..2.0)).collect();
             problem["weights"] = json!(w);

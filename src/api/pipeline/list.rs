@@ -275,9 +275,9 @@ impl<T: Sync> OneOrMany<T> {
 
     /// [`OneOrMany::solve`] for geometry that answers several items faster together than one
     /// by one (the means: their small eigensolves share registers): `solve` gets the valid items
-    /// of each run of `group` consecutive items of the list (the one item alone), in order, and
-    /// returns one result per item given. The runs are solved on all cores as `solve` solves
-    /// items.
+    /// of each run of up to `group` consecutive items of the list (the one item alone), in
+    /// order, and returns one result per item given. The runs are solved on all cores as
+    /// `solve` solves items, and are shortened so that there are at least four a core.
     ///
     /// # Errors
     /// As [`OneOrMany::solve`].
@@ -302,7 +302,12 @@ impl<T: Sync> OneOrMany<T> {
                 parallel,
             } => (items, key, parallel),
         };
-        let runs: Vec<&[Parsed<T>]> = items.chunks(group.max(1)).collect();
+        // Runs of `group`, but short enough that a list of a few large items still spreads
+        // over the cores (at least four runs a core when the list has that many items).
+        let run_len = group
+            .min(items.len().div_ceil(4 * rayon::current_num_threads()))
+            .max(1);
+        let runs: Vec<&[Parsed<T>]> = items.chunks(run_len).collect();
         let answered = map_indexed(&runs, parallel, |r, run| {
             let valid: Vec<&T> = run
                 .iter()
@@ -315,7 +320,7 @@ impl<T: Sync> OneOrMany<T> {
             run.iter()
                 .enumerate()
                 .map(|(j, item)| {
-                    let i = r * group.max(1) + j;
+                    let i = r * run_len + j;
                     match item {
                         Parsed::Valid(_) => entry(
                             key,

@@ -389,7 +389,9 @@ pub(crate) fn dominant_rows_upper(
         let mut p: Sym = upper.map(|e| std::array::from_fn(|l| e[l] * scale[l]));
         for (l, &a) in active.iter().enumerate() {
             if !a {
-                p[0][l] = 1.0;
+                for (e, entry) in p.iter_mut().enumerate() {
+                    entry[l] = if e == 0 { 1.0 } else { 0.0 };
+                }
             }
         }
         // SAFETY: the CPU has just been found to support AVX2, the only requirement.

@@ -616,9 +616,14 @@ mod avx2 {
         }
         let mut t = [[0.0_f64; 4]; 15];
         for (m, out) in t.iter_mut().enumerate() {
+            // Added to +0, as `over_blocks` adds a block's total to its zero: a total of −0
+            // (an underflowed negative product) comes out +0 on both paths.
             let sum = _mm256_add_pd(
-                _mm256_add_pd(acc[0][m], acc[1][m]),
-                _mm256_add_pd(acc[2][m], acc[3][m]),
+                _mm256_setzero_pd(),
+                _mm256_add_pd(
+                    _mm256_add_pd(acc[0][m], acc[1][m]),
+                    _mm256_add_pd(acc[2][m], acc[3][m]),
+                ),
             );
             // SAFETY: four contiguous f64; storeu has no alignment requirement.
             unsafe { _mm256_storeu_pd(out.as_mut_ptr(), sum) };
@@ -649,9 +654,11 @@ mod avx2 {
             let s2 = sin2_lanes(&qv, &differences(&qv, &c));
             acc[i % 4] = _mm256_add_pd(acc[i % 4], weighted(w, s2));
         }
+        // Added to +0 as `over_blocks` adds it (a sum of non-negative terms is never −0; the
+        // same operations all the same).
         lanes(_mm256_add_pd(
-            _mm256_add_pd(acc[0], acc[1]),
-            _mm256_add_pd(acc[2], acc[3]),
+            _mm256_setzero_pd(),
+            _mm256_add_pd(_mm256_add_pd(acc[0], acc[1]), _mm256_add_pd(acc[2], acc[3])),
         ))
     }
 

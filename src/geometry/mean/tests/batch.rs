@@ -101,6 +101,13 @@ fn sets_in_lanes_get_their_own_result_bit_for_bit() {
                 let x = half_turn(Vector3::x());
                 (vec![UnitQuat::IDENTITY, x, UnitQuat::IDENTITY, x], None)
             }
+            // Zero weights first: the reference is not the set's first rotation.
+            3 => {
+                let (set, _) = random_problem(&mut rng, n, sigma, false);
+                let mut w = random_weights(&mut rng, n);
+                w[..2].fill(0.0);
+                (set, Some(w))
+            }
             _ => random_problem(&mut rng, n, sigma, k % 3 == 1),
         };
         let method = if k < 200 {
@@ -111,6 +118,11 @@ fn sets_in_lanes_get_their_own_result_bit_for_bit() {
         sets.push((set, weights, method));
     }
     let inputs = inputs_of(&sets);
+    // Every group takes the lanes where the CPU has them (so this test is not vacuous).
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        assert!(inputs.chunks(DOMINANT_LANES).all(|g| in_lanes(g).is_some()));
+    }
     let batch = rotation_means(&inputs);
     let mut ties = 0;
     for (input, got) in inputs.iter().zip(batch) {
@@ -130,19 +142,29 @@ fn sets_in_lanes_get_their_own_result_bit_for_bit() {
 #[test]
 fn the_passes_in_lanes_equal_the_set_by_set_passes_bit_for_bit() {
     let mut rng = rng(20130621);
-    for trial in 0..300 {
+    for trial in 0..301 {
         let sets: Vec<(Vec<UnitQuat>, Option<Vec<f64>>)> = (0..passes::SETS)
             .map(|s| {
+                if trial == 300 {
+                    // An underflowing product makes a partial sum of G −0: both paths give +0.
+                    let q = quat([1.0, 1e-170, 0.0, -1e-170]);
+                    let mut set = vec![q; 8];
+                    set[0] = UnitQuat::IDENTITY;
+                    return (set, None);
+                }
                 let n = rng.random_range(4..=passes::CHUNK);
                 let sigma = 10f64.powf(rng.random_range(-9.0..1.0));
                 random_problem(&mut rng, n, sigma, (trial + s) % 2 == 0)
             })
             .collect();
         let rotations: [&[UnitQuat]; passes::SETS] = std::array::from_fn(|s| &sets[s].0[..]);
-        if !passes::sets_in_lanes(&rotations) {
-            eprintln!("no AVX2 + FMA here: only the set-by-set passes run");
-            return;
-        }
+        // The lanes run where the CPU has AVX2 and FMA (else the fallback is compared).
+        #[cfg(target_arch = "x86_64")]
+        assert_eq!(
+            passes::sets_in_lanes(&rotations),
+            std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+        );
         let weights: [Weights<'_>; passes::SETS] =
             std::array::from_fn(|s| Weights::new(sets[s].0.len(), sets[s].1.as_deref()).unwrap());
         let refs: [[f64; 4]; passes::SETS] = std::array::from_fn(|s| sets[s].0[0].wxyz());
