@@ -373,20 +373,16 @@ pub(crate) fn dominant_rows_upper(
         // whose squares are exact (no subnormals).
         let trace: [f64; LANES] =
             std::array::from_fn(|l| (upper[0][l] + upper[4][l]) + (upper[7][l] + upper[9][l]));
-        let active: [bool; LANES] = std::array::from_fn(|l| {
-            present[l]
-                && trace[l].is_finite()
-                && trace[l] > 0.0
-                && upper.iter().all(|e| e[l].is_finite())
-        });
-        let scale: [f64; LANES] = std::array::from_fn(|l| {
-            if active[l] {
-                power_of_two(-floor_log2(trace[l]))
+        let scale: [Option<f64>; LANES] = std::array::from_fn(|l| {
+            let finite = upper.iter().all(|e| e[l].is_finite());
+            if present[l] {
+                unit_trace_scale(trace[l], finite)
             } else {
-                0.0
+                None
             }
         });
-        let mut p: Sym = upper.map(|e| std::array::from_fn(|l| e[l] * scale[l]));
+        let active = scale.map(|s| s.is_some());
+        let mut p: Sym = upper.map(|e| std::array::from_fn(|l| e[l] * scale[l].unwrap_or(0.0)));
         for (l, &a) in active.iter().enumerate() {
             if !a {
                 for (e, entry) in p.iter_mut().enumerate() {
@@ -434,12 +430,15 @@ const fn sym(i: usize, j: usize) -> usize {
 /// positive trace.
 #[inline(always)]
 fn scaled_to_unit_trace(a: &Rows) -> Option<Rows> {
-    let t = trace(a);
-    if !(t.is_finite() && t > 0.0 && a.iter().flatten().all(|x| x.is_finite())) {
-        return None;
-    }
-    let scale = power_of_two(-floor_log2(t));
+    let scale = unit_trace_scale(trace(a), a.iter().flatten().all(|x| x.is_finite()))?;
     Some(a.map(|row| row.map(|x| x * scale)))
+}
+
+/// The power of two that scales a matrix of trace `t` to a trace in [1, 2) (exact), when the
+/// matrix is `finite` and `t` positive; `None` leaves the matrix to Jacobi.
+#[inline(always)]
+fn unit_trace_scale(t: f64, finite: bool) -> Option<f64> {
+    (finite && t.is_finite() && t > 0.0).then(|| power_of_two(-floor_log2(t)))
 }
 
 /// The row (= column) of the converged P with the largest diagonal entry: e₁ⱼ² ≥ ¼ there, so

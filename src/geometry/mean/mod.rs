@@ -607,14 +607,10 @@ fn in_lanes(group: &[MeanInput<'_>]) -> Option<[MeanResult; DOMINANT_LANES]> {
     let references: [UnitQuat; DOMINANT_LANES] =
         std::array::from_fn(|s| ChordalSetup::reference(rotations[s], &weights[s]));
     let m = passes::set_moments(&rotations, &weights, &references.map(|r| r.wxyz()));
-    // M′ = W e₀e₀ᵀ + e₀uᵀ + ue₀ᵀ + G by its upper triangle in lanes, entry for entry as
-    // ChordalSetup::from_moments forms it (G's entries come in the same order).
-    let lanes = |f: &dyn Fn(usize) -> f64| -> [f64; DOMINANT_LANES] { std::array::from_fn(f) };
-    let upper: UpperLanes = std::array::from_fn(|e| match e {
-        0 => lanes(&|s| m[0][s] + 2.0 * m[1][s] + m[5][s]),
-        1..4 => lanes(&|s| m[1 + e][s] + m[5 + e][s]),
-        _ => m[5 + e],
-    });
+    // Each set's M′ by its upper triangle, entry e of every set in lanes.
+    let each: [[f64; 10]; DOMINANT_LANES] =
+        std::array::from_fn(|s| m_prime_upper(&passes::Moments::of_lane(&m, s)));
+    let upper: UpperLanes = std::array::from_fn(|e| std::array::from_fn(|s| each[s][e]));
     let rows = dominant_rows_upper(&upper, [true; DOMINANT_LANES]);
     let chordal: [ChordalMean; DOMINANT_LANES] = std::array::from_fn(|s| {
         ChordalMean::new(references[s], rows[s], || {
@@ -868,18 +864,13 @@ impl ChordalSetup {
 
     /// M′ from the moments in r's frame.
     fn from_moments(reference: UnitQuat, m: &passes::Moments) -> Self {
-        let (u, g) = (m.first, m.second);
-        // M′ = W e₀e₀ᵀ + e₀uᵀ + ue₀ᵀ + G, exactly symmetric: each entry is written once.
+        // Exactly symmetric: each entry is formed once.
+        let [p00, p01, p02, p03, p11, p12, p13, p22, p23, p33] = m_prime_upper(m);
         let mp = [
-            [
-                m.weight + 2.0 * u[0] + g[0],
-                u[1] + g[1],
-                u[2] + g[2],
-                u[3] + g[3],
-            ],
-            [u[1] + g[1], g[4], g[5], g[6]],
-            [u[2] + g[2], g[5], g[7], g[8]],
-            [u[3] + g[3], g[6], g[8], g[9]],
+            [p00, p01, p02, p03],
+            [p01, p11, p12, p13],
+            [p02, p12, p22, p23],
+            [p03, p13, p23, p33],
         ];
         ChordalSetup { reference, mp }
     }
@@ -918,6 +909,24 @@ impl ChordalMean {
         };
         cm
     }
+}
+
+/// M′ = W e₀e₀ᵀ + e₀uᵀ + ue₀ᵀ + G from the moments in r's frame, by its upper triangle in G's
+/// order (00 01 02 03 11 12 13 22 23 33): the one place it is formed, alone or in lanes.
+fn m_prime_upper(m: &passes::Moments) -> [f64; 10] {
+    let (u, g) = (m.first, m.second);
+    [
+        m.weight + 2.0 * u[0] + g[0],
+        u[1] + g[1],
+        u[2] + g[2],
+        u[3] + g[3],
+        g[4],
+        g[5],
+        g[6],
+        g[7],
+        g[8],
+        g[9],
+    ]
 }
 
 /// The moments about r (s, D) turned into r's frame (L s, L D Lᵀ), the form that
