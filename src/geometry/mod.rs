@@ -44,6 +44,7 @@ pub mod linalg;
 pub mod location;
 pub mod mean;
 pub mod rotation;
+pub(crate) mod simd;
 #[cfg(test)]
 pub(crate) mod testing;
 pub mod trajectory;

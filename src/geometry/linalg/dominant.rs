@@ -31,7 +31,9 @@
 //! **Several matrices at once.** One matrix's squarings are a chain of dependent products whose
 //! latency sets the cost (≈ 7 squarings for a 10-rotation set); [`dominant_rows_psd4`] runs four
 //! chains in the lanes of one AVX2 register, each with its own scaling and stopping rule, so that
-//! every lane's result is bit for bit the one-matrix result (tested). The chordal means of many
+//! every lane's result is bit for bit the one-matrix result (tested; also for the variant
+//! compiled with AVX-512VL's 32 registers, `geometry::simd`, which keeps the ten
+//! entries of four matrices and their squares in registers). The chordal means of many
 //! small sets ([`crate::geometry::mean::rotation_means`]) are solved this way.
 
 // Indexing here is over fixed-size 4-vectors and 4×4 matrices with loop counters bounded by
@@ -40,6 +42,7 @@
 #![allow(clippy::indexing_slicing)]
 
 use super::scaling::{floor_log2, power_of_two};
+use crate::geometry::simd::Simd;
 use nalgebra::{Matrix4, Vector4};
 
 /// Stop [`EXTRA_SQUARINGS`] squarings after 1 − tr(P²) ≤ this (μ₂/μ₁ ≲ 5e-5): measurable
@@ -130,6 +133,7 @@ fn squarings<R: Copy>(
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::{EXTRA_SQUARINGS, LANES, MAX_SQUARINGS, RANK_ONE_TOL, Rows, Sym, squarings, sym};
+    use crate::geometry::simd::lane_kernel;
     use std::arch::x86_64::{
         __m256d, __m256i, _CMP_LE_OQ, _mm_add_sd, _mm_cvtsd_f64, _mm_hadd_pd, _mm_unpackhi_pd,
         _mm256_add_epi64, _mm256_add_pd, _mm256_and_si256, _mm256_blend_pd, _mm256_blendv_epi8,
@@ -211,13 +215,13 @@ mod avx2 {
         )))
     }
 
+    lane_kernel! {
     /// [`super::squarings`] on four matrices, one per lane: the same products, traces,
     /// scalings and rank-one test, so each lane's P is bit for bit the one [`super::squarings`]
     /// returns for that matrix, taken from the squaring at which it would return it. A lane
     /// that has stopped goes on squaring (its P is saved when it stops), so nothing in the
     /// loop depends on one lane; `None` for the lanes not `active` or not converged.
-    #[target_feature(enable = "avx2")]
-    pub(super) fn lanes_avx2(p: &Sym, active: [bool; LANES]) -> [Option<Rows>; LANES] {
+    pub(super) fn lanes_avx2 / lanes_avx512vl(p: &Sym, active: [bool; LANES]) -> [Option<Rows>; LANES] {
         // SAFETY: each entry is four contiguous f64; loadu has no alignment requirement.
         let mut p: [__m256d; 10] = p.map(|e| unsafe { _mm256_loadu_pd(e.as_ptr()) });
         let trace =
@@ -294,6 +298,7 @@ mod avx2 {
         }
         out
     }
+    }
 
     /// [`super::squarings`] on rows in registers.
     #[target_feature(enable = "avx2")]
@@ -367,8 +372,18 @@ pub(crate) fn dominant_rows_upper(
     upper: &Sym,
     present: [bool; LANES],
 ) -> [Option<[f64; 4]>; LANES] {
+    dominant_rows_upper_at(Simd::detect(), upper, present)
+}
+
+/// [`dominant_rows_upper`] with the lane kernel of `simd` (at most [`Simd::detect`]'s answer).
+#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
+fn dominant_rows_upper_at(
+    simd: Simd,
+    upper: &Sym,
+    present: [bool; LANES],
+) -> [Option<[f64; 4]>; LANES] {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if simd >= Simd::Avx2 {
         // As `scaled_to_unit_trace`, lane by lane: a lane that is not squared holds e₀e₀ᵀ,
         // whose squares are exact (no subnormals).
         let trace: [f64; LANES] =
@@ -390,8 +405,15 @@ pub(crate) fn dominant_rows_upper(
                 }
             }
         }
-        // SAFETY: the CPU has just been found to support AVX2, the only requirement.
-        let last = unsafe { avx2::lanes_avx2(&p, active) };
+        // SAFETY: `simd` is at most `Simd::detect()` and at least AVX2: the CPU has the
+        // features of the variant called, the only requirement.
+        let last = unsafe {
+            if simd == Simd::Avx512Vl {
+                avx2::lanes_avx512vl(&p, active)
+            } else {
+                avx2::lanes_avx2(&p, active)
+            }
+        };
         return std::array::from_fn(|l| last[l].as_ref().and_then(dominant_of));
     }
     std::array::from_fn(|l| {
@@ -583,6 +605,7 @@ mod tests {
         // left to Jacobi (zero, non-finite), in groups of one to four.
         let mut rng = rng(20070410);
         let mut both = [0usize; 2];
+        let levels = Simd::available();
         for trial in 0..3000 {
             let count = 1 + trial % LANES;
             let matrices: Vec<Rows> = (0..count)
@@ -610,17 +633,33 @@ mod tests {
                 })
                 .collect();
             let lanes = dominant_rows_psd4(&matrices);
+            let mut upper: Sym = [[0.0; LANES]; 10];
+            for (l, a) in matrices.iter().enumerate() {
+                for (e, &(i, j)) in UPPER.iter().enumerate() {
+                    upper[e][l] = a[i][j];
+                }
+            }
+            let present = std::array::from_fn(|l| l < count);
+            // Every lane kernel variant this CPU has (and the matrix-by-matrix fallback).
+            let variants: Vec<_> = levels
+                .iter()
+                .map(|&simd| (simd, dominant_rows_upper_at(simd, &upper, present)))
+                .collect();
+            let bits = |r: &Option<[f64; 4]>| r.map(|r| r.map(f64::to_bits));
             for (l, got) in lanes.iter().enumerate() {
                 match matrices.get(l) {
                     Some(a) => {
                         let want = dominant_row_psd4(a);
-                        assert_eq!(
-                            got.map(|r| r.map(f64::to_bits)),
-                            want.map(|r| r.map(f64::to_bits))
-                        );
+                        assert_eq!(bits(got), bits(&want));
+                        for (simd, rows) in &variants {
+                            assert_eq!(bits(&rows[l]), bits(&want), "{simd:?}");
+                        }
                         both[usize::from(want.is_some())] += 1;
                     }
-                    None => assert_eq!(*got, None),
+                    None => {
+                        assert_eq!(*got, None);
+                        assert!(variants.iter().all(|(_, rows)| rows[l].is_none()));
+                    }
                 }
             }
         }

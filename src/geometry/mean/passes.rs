@@ -1,9 +1,10 @@
 //! The two passes over a set that the chordal mean makes: the moments of the set about one of
 //! its rotations, or in its frame ([`moments`]), and Σ wᵢ sin² hᵢ about the mean ([`sin2_sum`], the chordal
 //! objective / 8). They are the whole cost of a large set, so each has an AVX2 + FMA form (four
-//! rotations per register, chosen at run time) beside the portable one; the two compute the
-//! same operations in the same order (fused multiply-adds where the portable code calls
-//! `mul_add`), so their results are identical bit for bit (tested).
+//! rotations per register, chosen at run time, and compiled again with AVX-512VL's 32
+//! registers: [`Simd`]) beside the portable one; all compute the same operations in the same
+//! order (fused multiply-adds where the portable code calls `mul_add`), so their results are
+//! identical bit for bit (tested for each).
 //!
 //! Summation: blocks of [`CHUNK`] rotations sum into fresh accumulators (the rounding grows with
 //! the block size plus the number of blocks, not with n); within a block rotation 4j + l goes
@@ -20,6 +21,7 @@
 
 use super::Weights;
 use crate::geometry::rotation::UnitQuat;
+use crate::geometry::simd::Simd;
 use rayon::prelude::*;
 
 /// Summation block of the chordal passes.
@@ -194,19 +196,7 @@ fn block_sin2_portable(
     lane_total(&lanes)
 }
 
-/// Whether the AVX2 + FMA forms can run here (asked once per pass).
-fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-/// The moments of one block, on AVX2 when `avx2` (which must be [`has_avx2`]'s answer).
+/// The moments of one block, with the kernels of `simd` (at most [`Simd::detect`]'s answer).
 #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
 fn block_moments(
     block: &[UnitQuat],
@@ -214,38 +204,44 @@ fn block_moments(
     weights: Weights<'_>,
     r: &[f64; 4],
     frame: Frame,
-    avx2: bool,
+    simd: Simd,
 ) -> Moments {
     if block.len() < GROUP {
         return block_moments_portable::<1, false>(block, first, weights, r, frame);
     }
     #[cfg(target_arch = "x86_64")]
-    if avx2 {
-        // SAFETY: `avx2` is `has_avx2()`: the CPU has AVX2 and FMA, the only requirement of
-        // the `target_feature` functions.
-        return unsafe {
-            match frame {
-                Frame::About => avx2::block_moments::<false>(block, first, weights, r),
-                Frame::In => avx2::block_moments::<true>(block, first, weights, r),
-            }
-        };
+    // SAFETY: `simd` is at most `Simd::detect()`: the CPU has the features of the variant
+    // called, the only requirement of a `target_feature` function.
+    unsafe {
+        use avx2::{block_moments as narrow, block_moments_wide as wide};
+        match (simd, frame) {
+            (Simd::Avx512Vl, Frame::About) => return wide::<false>(block, first, weights, r),
+            (Simd::Avx512Vl, Frame::In) => return wide::<true>(block, first, weights, r),
+            (Simd::Avx2, Frame::About) => return narrow::<false>(block, first, weights, r),
+            (Simd::Avx2, Frame::In) => return narrow::<true>(block, first, weights, r),
+            (Simd::Portable, _) => {}
+        }
     }
     block_moments_portable::<4, true>(block, first, weights, r, frame)
 }
 
-/// Σ wᵢ sin² hᵢ over one block, on AVX2 when `avx2` (as in [`block_moments`]).
+/// Σ wᵢ sin² hᵢ over one block, with the kernels of `simd` (as in [`block_moments`]).
 #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
 fn block_sin2(
     block: &[UnitQuat],
     first: usize,
     weights: Weights<'_>,
     q: &[f64; 4],
-    avx2: bool,
+    simd: Simd,
 ) -> f64 {
     #[cfg(target_arch = "x86_64")]
-    if avx2 {
-        // SAFETY: as in `block_moments`.
-        return unsafe { avx2::block_sin2(block, first, weights, q) };
+    // SAFETY: as in `block_moments`.
+    unsafe {
+        match simd {
+            Simd::Avx512Vl => return avx2::block_sin2_wide(block, first, weights, q),
+            Simd::Avx2 => return avx2::block_sin2(block, first, weights, q),
+            Simd::Portable => {}
+        }
     }
     block_sin2_portable(block, first, weights, q)
 }
@@ -283,20 +279,20 @@ pub(super) fn moments(
     r: &[f64; 4],
     frame: Frame,
 ) -> Moments {
-    let (weights, avx2) = (*w, has_avx2());
+    let (weights, simd) = (*w, Simd::detect());
     over_blocks(
         rotations,
-        |block, first| block_moments(block, first, weights, r, frame, avx2),
+        |block, first| block_moments(block, first, weights, r, frame, simd),
         Moments::add,
     )
 }
 
 /// Σ wᵢ sin² hᵢ about q, the weights divided by the largest.
 pub(super) fn sin2_sum(rotations: &[UnitQuat], w: &Weights<'_>, q: &[f64; 4]) -> f64 {
-    let (weights, avx2) = (*w, has_avx2());
+    let (weights, simd) = (*w, Simd::detect());
     over_blocks(
         rotations,
-        |block, first| block_sin2(block, first, weights, q, avx2),
+        |block, first| block_sin2(block, first, weights, q, simd),
         |total: &mut f64, x| *total += x,
     )
 }
@@ -308,7 +304,12 @@ pub(super) const SETS: usize = 4;
 /// each set fills one summation block of at least a group ([`moments`] sums shorter ones one
 /// rotation after the other, longer ones about r in several blocks).
 pub(super) fn sets_in_lanes(sets: &[&[UnitQuat]; SETS]) -> bool {
-    has_avx2() && sets.iter().all(|s| (GROUP..=CHUNK).contains(&s.len()))
+    in_lanes_at(Simd::detect(), sets)
+}
+
+/// [`sets_in_lanes`] with the kernels of `simd`.
+fn in_lanes_at(simd: Simd, sets: &[&[UnitQuat]; SETS]) -> bool {
+    simd >= Simd::Avx2 && sets.iter().all(|s| (GROUP..=CHUNK).contains(&s.len()))
 }
 
 /// The moments of four sets in lanes: entry k of every set's W, u, G (in [`Moments`]' order:
@@ -337,10 +338,27 @@ pub(super) fn set_moments(
     weights: &[Weights<'_>; SETS],
     refs: &[[f64; 4]; SETS],
 ) -> LaneMoments {
+    set_moments_at(Simd::detect(), sets, weights, refs)
+}
+
+/// [`set_moments`] with the kernels of `simd` (at most [`Simd::detect`]'s answer).
+pub(super) fn set_moments_at(
+    simd: Simd,
+    sets: &[&[UnitQuat]; SETS],
+    weights: &[Weights<'_>; SETS],
+    refs: &[[f64; 4]; SETS],
+) -> LaneMoments {
     #[cfg(target_arch = "x86_64")]
-    if sets_in_lanes(sets) {
-        // SAFETY: `sets_in_lanes` found AVX2 and FMA, the only requirement.
-        return unsafe { avx2::set_moments(sets, weights, refs) };
+    if in_lanes_at(simd, sets) {
+        // SAFETY: `simd` is at most `Simd::detect()` and at least AVX2: the CPU has the
+        // features of the variant called, the only requirement.
+        return unsafe {
+            if simd == Simd::Avx512Vl {
+                avx2::set_moments_wide(sets, weights, refs)
+            } else {
+                avx2::set_moments(sets, weights, refs)
+            }
+        };
     }
     // Sets the lanes do not take: one by one, the same values.
     let each: [Moments; SETS] =
@@ -360,10 +378,26 @@ pub(super) fn set_sin2_sums(
     weights: &[Weights<'_>; SETS],
     qs: &[[f64; 4]; SETS],
 ) -> [f64; SETS] {
+    set_sin2_sums_at(Simd::detect(), sets, weights, qs)
+}
+
+/// [`set_sin2_sums`] with the kernels of `simd` (at most [`Simd::detect`]'s answer).
+pub(super) fn set_sin2_sums_at(
+    simd: Simd,
+    sets: &[&[UnitQuat]; SETS],
+    weights: &[Weights<'_>; SETS],
+    qs: &[[f64; 4]; SETS],
+) -> [f64; SETS] {
     #[cfg(target_arch = "x86_64")]
-    if sets_in_lanes(sets) {
-        // SAFETY: as in `set_moments`.
-        return unsafe { avx2::set_sin2_sums(sets, weights, qs) };
+    if in_lanes_at(simd, sets) {
+        // SAFETY: as in `set_moments_at`.
+        return unsafe {
+            if simd == Simd::Avx512Vl {
+                avx2::set_sin2_sums_wide(sets, weights, qs)
+            } else {
+                avx2::set_sin2_sums(sets, weights, qs)
+            }
+        };
     }
     std::array::from_fn(|s| sin2_sum(sets[s], &weights[s], &qs[s]))
 }
@@ -374,6 +408,7 @@ pub(super) fn set_sin2_sums(
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::{Moments, SETS, UnitQuat, Weights, lane_total};
+    use crate::geometry::simd::lane_kernel;
     use std::arch::x86_64::{
         __m256d, _CMP_LT_OQ, _mm_cvtsd_f64, _mm_unpackhi_pd, _mm256_add_pd, _mm256_blendv_pd,
         _mm256_castpd256_pd128, _mm256_cmp_pd, _mm256_div_pd, _mm256_extractf128_pd,
@@ -517,9 +552,9 @@ mod avx2 {
         ]
     }
 
+    lane_kernel! {
     /// `super::block_moments_portable` on AVX2.
-    #[target_feature(enable = "avx2,fma")]
-    pub(super) fn block_moments<const FRAME: bool>(
+    pub(super) fn block_moments / block_moments_wide<const FRAME: bool>(
         block: &[UnitQuat],
         first: usize,
         weights: Weights<'_>,
@@ -557,6 +592,7 @@ mod avx2 {
             first: [t[1], t[2], t[3], t[4]],
             second: std::array::from_fn(|e| t[5 + e]),
         }
+    }
     }
 
     /// Four quaternions as the columns of four registers (register k: their components k).
@@ -598,10 +634,10 @@ mod avx2 {
         }};
     }
 
+    lane_kernel! {
     /// [`super::set_moments`]: block_moments::<true>'s operations on each lane, its four
     /// partial sums per lane kept in `acc[i % 4]`.
-    #[target_feature(enable = "avx2,fma")]
-    pub(super) fn set_moments(
+    pub(super) fn set_moments / set_moments_wide(
         sets: &[&[UnitQuat]; SETS],
         weights: &[Weights<'_>; SETS],
         refs: &[[f64; 4]; SETS],
@@ -636,11 +672,12 @@ mod avx2 {
         }
         t
     }
+    }
 
+    lane_kernel! {
     /// [`super::set_sin2_sums`]: block_sin2's operations on each lane, its four partial sums
     /// per lane kept in `acc[i % 4]`.
-    #[target_feature(enable = "avx2,fma")]
-    pub(super) fn set_sin2_sums(
+    pub(super) fn set_sin2_sums / set_sin2_sums_wide(
         sets: &[&[UnitQuat]; SETS],
         weights: &[Weights<'_>; SETS],
         qs: &[[f64; 4]; SETS],
@@ -660,6 +697,7 @@ mod avx2 {
             _mm256_setzero_pd(),
             _mm256_add_pd(_mm256_add_pd(acc[0], acc[1]), _mm256_add_pd(acc[2], acc[3])),
         ))
+    }
     }
 
     /// The lane totals (l₀ + l₁) + (l₂ + l₃) of four registers, as `lane_total` adds them, in
@@ -690,9 +728,9 @@ mod avx2 {
         _mm256_max_pd(_mm256_fnmadd_pd(qd, qd, dd), _mm256_setzero_pd())
     }
 
+    lane_kernel! {
     /// `super::block_sin2_portable` on AVX2.
-    #[target_feature(enable = "avx2,fma")]
-    pub(super) fn block_sin2(
+    pub(super) fn block_sin2 / block_sin2_wide(
         block: &[UnitQuat],
         first: usize,
         weights: Weights<'_>,
@@ -715,6 +753,7 @@ mod avx2 {
         }
         lane_total(&lanes(sum))
     }
+    }
 }
 
 #[cfg(test)]
@@ -724,50 +763,88 @@ mod tests {
     use crate::geometry::testing::{random_quat, random_unit, rng};
     use rand::Rng;
 
+    /// The moments and the Σ sin² of one block with the kernels of `simd` (called directly,
+    /// also on blocks shorter than a group), `None` for the portable level.
+    #[cfg(target_arch = "x86_64")]
+    fn kernel_passes(
+        simd: Simd,
+        set: &[UnitQuat],
+        weights: Weights<'_>,
+        r: &[f64; 4],
+        frame: Frame,
+    ) -> Option<(Moments, f64)> {
+        use avx2::{block_moments, block_moments_wide, block_sin2, block_sin2_wide};
+        let about = frame == Frame::About;
+        // SAFETY: `simd` comes from `Simd::available()`: the CPU has its features.
+        unsafe {
+            match simd {
+                Simd::Portable => None,
+                Simd::Avx2 => Some((
+                    if about {
+                        block_moments::<false>(set, 0, weights, r)
+                    } else {
+                        block_moments::<true>(set, 0, weights, r)
+                    },
+                    block_sin2(set, 0, weights, r),
+                )),
+                Simd::Avx512Vl => Some((
+                    if about {
+                        block_moments_wide::<false>(set, 0, weights, r)
+                    } else {
+                        block_moments_wide::<true>(set, 0, weights, r)
+                    },
+                    block_sin2_wide(set, 0, weights, r),
+                )),
+            }
+        }
+    }
+
     #[test]
-    fn the_avx2_passes_equal_the_portable_ones_bit_for_bit() {
-        #[cfg(target_arch = "x86_64")]
-        if has_avx2() {
-            let mut rng = rng(20070406);
-            for n in (1..40).chain([100, 255, 256]) {
-                let set: Vec<UnitQuat> = (0..n).map(|_| random_quat(&mut rng)).collect();
-                let values: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..3.0)).collect();
-                let max = values.iter().fold(0.0_f64, |m, &w| m.max(w));
-                let r = set[rng.random_range(0..n)].wxyz();
-                let given = Weights::Given {
-                    values: &values,
-                    max,
-                };
-                for (weights, frame) in [Weights::Unit, given]
-                    .into_iter()
-                    .flat_map(|w| [(w, Frame::About), (w, Frame::In)])
-                {
-                    // SAFETY: AVX2 and FMA were detected above.
-                    let (fast, fast_s2) = unsafe {
-                        (
-                            match frame {
-                                Frame::About => avx2::block_moments::<false>(&set, 0, weights, &r),
-                                Frame::In => avx2::block_moments::<true>(&set, 0, weights, &r),
-                            },
-                            avx2::block_sin2(&set, 0, weights, &r),
-                        )
+    #[cfg(target_arch = "x86_64")]
+    fn every_kernel_variant_of_the_passes_equals_the_portable_code_bit_for_bit() {
+        let levels = Simd::available();
+        eprintln!("kernels compared with the portable passes: {levels:?}");
+        let mut rng = rng(20070406);
+        let mut compared = 0;
+        for n in (1..40).chain([100, 255, 256]) {
+            let set: Vec<UnitQuat> = (0..n).map(|_| random_quat(&mut rng)).collect();
+            let values: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..3.0)).collect();
+            let max = values.iter().fold(0.0_f64, |m, &w| m.max(w));
+            let r = set[rng.random_range(0..n)].wxyz();
+            let given = Weights::Given {
+                values: &values,
+                max,
+            };
+            for (weights, frame) in [Weights::Unit, given]
+                .into_iter()
+                .flat_map(|w| [(w, Frame::About), (w, Frame::In)])
+            {
+                let portable = block_moments_portable::<4, true>(&set, 0, weights, &r, frame);
+                let s2 = block_sin2_portable(&set, 0, weights, &r);
+                assert!(s2 > 0.0 || n == 1, "{n}");
+                for &simd in &levels {
+                    let Some((fast, fast_s2)) = kernel_passes(simd, &set, weights, &r, frame)
+                    else {
+                        continue;
                     };
-                    let portable = block_moments_portable::<4, true>(&set, 0, weights, &r, frame);
-                    assert_eq!(fast.weight.to_bits(), portable.weight.to_bits(), "{n}");
+                    assert_eq!(
+                        fast.weight.to_bits(),
+                        portable.weight.to_bits(),
+                        "{n} {simd:?}"
+                    );
                     for (a, b) in fast.first.iter().zip(&portable.first) {
-                        assert_eq!(a.to_bits(), b.to_bits(), "{n}");
+                        assert_eq!(a.to_bits(), b.to_bits(), "{n} {simd:?}");
                     }
                     for (a, b) in fast.second.iter().zip(&portable.second) {
-                        assert_eq!(a.to_bits(), b.to_bits(), "{n}");
+                        assert_eq!(a.to_bits(), b.to_bits(), "{n} {simd:?}");
                     }
-                    let s2 = block_sin2_portable(&set, 0, weights, &r);
-                    assert_eq!(fast_s2.to_bits(), s2.to_bits(), "{n}");
-                    assert!(s2 > 0.0 || n == 1, "{n}");
+                    assert_eq!(fast_s2.to_bits(), s2.to_bits(), "{n} {simd:?}");
+                    compared += 1;
                 }
             }
-            return;
         }
-        eprintln!("no AVX2 on this CPU: only the portable passes run here");
+        // Every variant this CPU has was compared on every block.
+        assert_eq!(compared, (levels.len() - 1) * 42 * 4);
     }
 
     #[test]
@@ -825,11 +902,11 @@ mod tests {
             .map(|_| random_quat(&mut rng))
             .collect();
         let r = set[17].wxyz();
-        let avx2 = has_avx2();
+        let simd = Simd::detect();
         let parallel = moments(&set, &Weights::Unit, &r, Frame::About);
         let mut sequential = Moments::default();
         for (b, block) in set.chunks(CHUNK).enumerate() {
-            let m = block_moments(block, b * CHUNK, Weights::Unit, &r, Frame::About, avx2);
+            let m = block_moments(block, b * CHUNK, Weights::Unit, &r, Frame::About, simd);
             sequential.add(&m);
         }
         assert_eq!(parallel.weight, sequential.weight);
@@ -839,7 +916,7 @@ mod tests {
         let want: f64 = set
             .chunks(CHUNK)
             .enumerate()
-            .map(|(b, block)| block_sin2(block, b * CHUNK, Weights::Unit, &r, avx2))
+            .map(|(b, block)| block_sin2(block, b * CHUNK, Weights::Unit, &r, simd))
             .fold(0.0, |t, x| t + x);
         assert_eq!(s2.to_bits(), want.to_bits());
     }

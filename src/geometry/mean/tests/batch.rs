@@ -2,6 +2,7 @@
 //! set exactly what `rotation_mean` gives it alone.
 
 use super::*;
+use crate::geometry::simd::Simd;
 
 /// Sets of 1 to 300 rotations (clusters from 1e-9 rad to uniform, pairs π apart, a symmetric
 /// set that ties), weighted or not, each method, and bad sets among them.
@@ -169,16 +170,21 @@ fn the_passes_in_lanes_equal_the_set_by_set_passes_bit_for_bit() {
             std::array::from_fn(|s| Weights::new(sets[s].0.len(), sets[s].1.as_deref()).unwrap());
         let refs: [[f64; 4]; passes::SETS] = std::array::from_fn(|s| sets[s].0[0].wxyz());
         let at: [[f64; 4]; passes::SETS] = std::array::from_fn(|_| random_quat(&mut rng).wxyz());
-        let lanes = passes::set_moments(&rotations, &weights, &refs);
-        let sums = passes::set_sin2_sums(&rotations, &weights, &at);
-        for s in 0..passes::SETS {
-            let one = passes::moments(rotations[s], &weights[s], &refs[s], passes::Frame::In);
-            let lane = passes::Moments::of_lane(&lanes, s);
-            assert_eq!(lane.weight.to_bits(), one.weight.to_bits());
-            assert_eq!(lane.first.map(f64::to_bits), one.first.map(f64::to_bits));
-            assert_eq!(lane.second.map(f64::to_bits), one.second.map(f64::to_bits));
-            let sum = passes::sin2_sum(rotations[s], &weights[s], &at[s]);
-            assert_eq!(sums[s].to_bits(), sum.to_bits(), "{trial} {s}");
+        // Each kernel variant of the lanes (and the portable fallback) against the set-by-set
+        // passes.
+        for simd in Simd::available() {
+            let lanes = passes::set_moments_at(simd, &rotations, &weights, &refs);
+            let sums = passes::set_sin2_sums_at(simd, &rotations, &weights, &at);
+            for s in 0..passes::SETS {
+                let one = passes::moments(rotations[s], &weights[s], &refs[s], passes::Frame::In);
+                let lane = passes::Moments::of_lane(&lanes, s);
+                assert_eq!(lane.weight.to_bits(), one.weight.to_bits(), "{simd:?}");
+                let bits =
+                    |m: &passes::Moments| (m.first.map(f64::to_bits), m.second.map(f64::to_bits));
+                assert_eq!(bits(&lane), bits(&one), "{trial} {s} {simd:?}");
+                let sum = passes::sin2_sum(rotations[s], &weights[s], &at[s]);
+                assert_eq!(sums[s].to_bits(), sum.to_bits(), "{trial} {s} {simd:?}");
+            }
         }
     }
 }
