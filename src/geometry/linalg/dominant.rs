@@ -31,9 +31,11 @@
 //! **Several matrices at once.** One matrix's squarings are a chain of dependent products whose
 //! latency sets the cost (≈ 7 squarings for a 10-rotation set); [`dominant_rows_psd4`] runs four
 //! chains in the lanes of one AVX2 register, each with its own scaling and stopping rule, so that
-//! every lane's result is bit for bit the one-matrix result (tested; also for the variant
-//! compiled with AVX-512VL's 32 registers, `geometry::simd`, which keeps the ten
-//! entries of four matrices and their squares in registers). The chordal means of many
+//! every lane's result is bit for bit the one-matrix result (tested, for every variant this CPU
+//! has). The lanes run where the CPU has AVX2 and FMA (`geometry::simd`; the kernel uses no
+//! fused multiply-add, the level is the passes' one), in a second variant with AVX-512VL's 32
+//! registers, which keeps the ten entries of four matrices and their squares in registers;
+//! elsewhere the matrices are squared one after the other, with the same bits. The chordal means of many
 //! small sets ([`crate::geometry::mean::rotation_means`]) are solved this way.
 
 // Indexing here is over fixed-size 4-vectors and 4×4 matrices with loop counters bounded by
@@ -42,7 +44,9 @@
 #![allow(clippy::indexing_slicing)]
 
 use super::scaling::{floor_log2, power_of_two};
-use crate::geometry::simd::Simd;
+#[cfg(target_arch = "x86_64")]
+use crate::geometry::simd::call_kernel;
+use crate::geometry::simd::{Level, Simd};
 use nalgebra::{Matrix4, Vector4};
 
 /// Stop [`EXTRA_SQUARINGS`] squarings after 1 − tr(P²) ≤ this (μ₂/μ₁ ≲ 5e-5): measurable
@@ -221,7 +225,10 @@ mod avx2 {
     /// returns for that matrix, taken from the squaring at which it would return it. A lane
     /// that has stopped goes on squaring (its P is saved when it stops), so nothing in the
     /// loop depends on one lane; `None` for the lanes not `active` or not converged.
-    pub(super) fn lanes_avx2 / lanes_avx512vl(p: &Sym, active: [bool; LANES]) -> [Option<Rows>; LANES] {
+    pub(super) fn lanes_avx2 / lanes_avx2_wide(
+        p: &Sym,
+        active: [bool; LANES],
+    ) -> [Option<Rows>; LANES] {
         // SAFETY: each entry is four contiguous f64; loadu has no alignment requirement.
         let mut p: [__m256d; 10] = p.map(|e| unsafe { _mm256_loadu_pd(e.as_ptr()) });
         let trace =
@@ -338,7 +345,12 @@ pub fn dominant_eigen_psd4(a: &Matrix4<f64>) -> Option<(f64, Vector4<f64>)> {
 /// normalises a product of it anyway (the chordal mean: no square root and division on its
 /// path twice). The sign is that of the row.
 pub(crate) fn dominant_row_psd4(a: &[[f64; 4]; 4]) -> Option<[f64; 4]> {
-    dominant_of(&squarings_dispatch(scaled_to_unit_trace(a)?)?)
+    dominant_row_at(Simd::detect(), a)
+}
+
+/// [`dominant_row_psd4`] with the squarings of `simd`.
+fn dominant_row_at(simd: Simd, a: &[[f64; 4]; 4]) -> Option<[f64; 4]> {
+    dominant_of(&squarings_at(simd, scaled_to_unit_trace(a)?)?)
 }
 
 /// Matrices that [`dominant_rows_psd4`] squares at once, one per f64 lane of a 256-bit
@@ -375,15 +387,15 @@ pub(crate) fn dominant_rows_upper(
     dominant_rows_upper_at(Simd::detect(), upper, present)
 }
 
-/// [`dominant_rows_upper`] with the lane kernel of `simd` (at most [`Simd::detect`]'s answer).
-#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
+/// [`dominant_rows_upper`] with the lane kernel of `simd` (or, at the portable level, the
+/// portable squarings matrix by matrix).
 fn dominant_rows_upper_at(
     simd: Simd,
     upper: &Sym,
     present: [bool; LANES],
 ) -> [Option<[f64; 4]>; LANES] {
     #[cfg(target_arch = "x86_64")]
-    if simd >= Simd::Avx2 {
+    if simd.level() >= Level::Avx2 {
         // As `scaled_to_unit_trace`, lane by lane: a lane that is not squared holds e₀e₀ᵀ,
         // whose squares are exact (no subnormals).
         let trace: [f64; LANES] =
@@ -405,22 +417,18 @@ fn dominant_rows_upper_at(
                 }
             }
         }
-        // SAFETY: `simd` is at most `Simd::detect()` and at least AVX2: the CPU has the
-        // features of the variant called, the only requirement.
-        let last = unsafe {
-            if simd == Simd::Avx512Vl {
-                avx2::lanes_avx512vl(&p, active)
-            } else {
-                avx2::lanes_avx2(&p, active)
-            }
-        };
-        return std::array::from_fn(|l| last[l].as_ref().and_then(dominant_of));
+        let p = &p;
+        if let Some(last) = call_kernel!(simd, avx2::lanes_avx2, avx2::lanes_avx2_wide, (p, active))
+        {
+            return std::array::from_fn(|l| last[l].as_ref().and_then(dominant_of));
+        }
     }
     std::array::from_fn(|l| {
         present[l].then_some(())?;
-        dominant_row_psd4(&std::array::from_fn(|i| {
-            std::array::from_fn(|j| upper[sym(i, j)][l])
-        }))
+        dominant_row_at(
+            simd,
+            &std::array::from_fn(|i| std::array::from_fn(|j| upper[sym(i, j)][l])),
+        )
     })
 }
 
@@ -471,11 +479,13 @@ fn dominant_of(p: &Rows) -> Option<[f64; 4]> {
     Some(p[j]).filter(|row| row.iter().all(|x| x.is_finite()) && row[j] > 0.0)
 }
 
-/// [`squarings`] on AVX2 where the CPU has it (the same result bit for bit).
-fn squarings_dispatch(p: Rows) -> Option<Rows> {
+/// [`squarings`] on AVX2 at the levels that have it (the same result bit for bit).
+#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
+fn squarings_at(simd: Simd, p: Rows) -> Option<Rows> {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has just been found to support AVX2, the only requirement.
+    if simd.level() >= Level::Avx2 {
+        // SAFETY: a `Simd` is made only by `Simd::detect`, and AVX2 is part of every level
+        // from `Level::Avx2`: the CPU has AVX2, the only requirement.
         return unsafe { avx2::squarings_avx2(p) };
     }
     squarings(p, square, trace)

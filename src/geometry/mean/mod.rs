@@ -141,6 +141,7 @@ use super::linalg::{
     symmetric_eigen,
 };
 use super::rotation::{UnitQuat, quat_mul};
+use super::simd::Simd;
 use nalgebra::{Matrix4, Vector3, Vector4};
 use std::fmt;
 
@@ -597,7 +598,8 @@ pub fn rotation_means(sets: &[MeanInput<'_>]) -> Vec<Result<MeanResult, MeanErro
 fn in_lanes(group: &[MeanInput<'_>]) -> Option<[MeanResult; DOMINANT_LANES]> {
     let group: &[MeanInput<'_>; DOMINANT_LANES] = group.try_into().ok()?;
     let rotations = group.each_ref().map(|set| set.rotations);
-    if !passes::sets_in_lanes(&rotations) {
+    let simd = Simd::detect();
+    if !passes::sets_in_lanes(simd, &rotations) {
         return None;
     }
     let mut weights = [Weights::Unit; DOMINANT_LANES];
@@ -606,7 +608,7 @@ fn in_lanes(group: &[MeanInput<'_>]) -> Option<[MeanResult; DOMINANT_LANES]> {
     }
     let references: [UnitQuat; DOMINANT_LANES] =
         std::array::from_fn(|s| ChordalSetup::reference(rotations[s], &weights[s]));
-    let m = passes::set_moments(&rotations, &weights, &references.map(|r| r.wxyz()));
+    let m = passes::set_moments(simd, &rotations, &weights, &references.map(|r| r.wxyz()));
     // Each set's M′ by its upper triangle, entry e of every set in lanes.
     let each: [[f64; 10]; DOMINANT_LANES] =
         std::array::from_fn(|s| m_prime_upper(&passes::Moments::of_lane(&m, s)));
@@ -619,7 +621,7 @@ fn in_lanes(group: &[MeanInput<'_>]) -> Option<[MeanResult; DOMINANT_LANES]> {
     });
     if group.iter().all(|set| set.method == MeanMethod::Chordal) {
         let means = chordal.each_ref().map(|c| c.mean.wxyz());
-        let sums = passes::set_sin2_sums(&rotations, &weights, &means);
+        let sums = passes::set_sin2_sums(simd, &rotations, &weights, &means);
         // [Huynh09 eq 33]: Φ5² = 8 sin² h, as objective_scaled forms it.
         return Some(std::array::from_fn(|s| {
             chordal[s].result(8.0 * sums[s] * weights[s].scale())

@@ -21,7 +21,9 @@
 
 use super::Weights;
 use crate::geometry::rotation::UnitQuat;
-use crate::geometry::simd::Simd;
+#[cfg(target_arch = "x86_64")]
+use crate::geometry::simd::call_kernel;
+use crate::geometry::simd::{Level, Simd};
 use rayon::prelude::*;
 
 /// Summation block of the chordal passes.
@@ -196,7 +198,7 @@ fn block_sin2_portable(
     lane_total(&lanes)
 }
 
-/// The moments of one block, with the kernels of `simd` (at most [`Simd::detect`]'s answer).
+/// The moments of one block, with the kernels of `simd`.
 #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
 fn block_moments(
     block: &[UnitQuat],
@@ -210,16 +212,24 @@ fn block_moments(
         return block_moments_portable::<1, false>(block, first, weights, r, frame);
     }
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: `simd` is at most `Simd::detect()`: the CPU has the features of the variant
-    // called, the only requirement of a `target_feature` function.
-    unsafe {
+    {
         use avx2::{block_moments as narrow, block_moments_wide as wide};
-        match (simd, frame) {
-            (Simd::Avx512Vl, Frame::About) => return wide::<false>(block, first, weights, r),
-            (Simd::Avx512Vl, Frame::In) => return wide::<true>(block, first, weights, r),
-            (Simd::Avx2, Frame::About) => return narrow::<false>(block, first, weights, r),
-            (Simd::Avx2, Frame::In) => return narrow::<true>(block, first, weights, r),
-            (Simd::Portable, _) => {}
+        let fast = match frame {
+            Frame::About => call_kernel!(
+                simd,
+                narrow::<false>,
+                wide::<false>,
+                (block, first, weights, r)
+            ),
+            Frame::In => call_kernel!(
+                simd,
+                narrow::<true>,
+                wide::<true>,
+                (block, first, weights, r)
+            ),
+        };
+        if let Some(moments) = fast {
+            return moments;
         }
     }
     block_moments_portable::<4, true>(block, first, weights, r, frame)
@@ -235,13 +245,13 @@ fn block_sin2(
     simd: Simd,
 ) -> f64 {
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: as in `block_moments`.
-    unsafe {
-        match simd {
-            Simd::Avx512Vl => return avx2::block_sin2_wide(block, first, weights, q),
-            Simd::Avx2 => return avx2::block_sin2(block, first, weights, q),
-            Simd::Portable => {}
-        }
+    if let Some(sum) = call_kernel!(
+        simd,
+        avx2::block_sin2,
+        avx2::block_sin2_wide,
+        (block, first, weights, q)
+    ) {
+        return sum;
     }
     block_sin2_portable(block, first, weights, q)
 }
@@ -279,7 +289,18 @@ pub(super) fn moments(
     r: &[f64; 4],
     frame: Frame,
 ) -> Moments {
-    let (weights, simd) = (*w, Simd::detect());
+    moments_at(Simd::detect(), rotations, w, r, frame)
+}
+
+/// [`moments`] with the kernels of `simd`.
+fn moments_at(
+    simd: Simd,
+    rotations: &[UnitQuat],
+    w: &Weights<'_>,
+    r: &[f64; 4],
+    frame: Frame,
+) -> Moments {
+    let weights = *w;
     over_blocks(
         rotations,
         |block, first| block_moments(block, first, weights, r, frame, simd),
@@ -289,7 +310,12 @@ pub(super) fn moments(
 
 /// Σ wᵢ sin² hᵢ about q, the weights divided by the largest.
 pub(super) fn sin2_sum(rotations: &[UnitQuat], w: &Weights<'_>, q: &[f64; 4]) -> f64 {
-    let (weights, simd) = (*w, Simd::detect());
+    sin2_sum_at(Simd::detect(), rotations, w, q)
+}
+
+/// [`sin2_sum`] with the kernels of `simd`.
+fn sin2_sum_at(simd: Simd, rotations: &[UnitQuat], w: &Weights<'_>, q: &[f64; 4]) -> f64 {
+    let weights = *w;
     over_blocks(
         rotations,
         |block, first| block_sin2(block, first, weights, q, simd),
@@ -300,16 +326,11 @@ pub(super) fn sin2_sum(rotations: &[UnitQuat], w: &Weights<'_>, q: &[f64; 4]) ->
 /// Sets that [`set_moments`] and [`set_sin2_sums`] take at once, one per lane.
 pub(super) const SETS: usize = 4;
 
-/// Whether [`set_moments`] and [`set_sin2_sums`] take these sets: the CPU has AVX2 and FMA, and
-/// each set fills one summation block of at least a group ([`moments`] sums shorter ones one
-/// rotation after the other, longer ones about r in several blocks).
-pub(super) fn sets_in_lanes(sets: &[&[UnitQuat]; SETS]) -> bool {
-    in_lanes_at(Simd::detect(), sets)
-}
-
-/// [`sets_in_lanes`] with the kernels of `simd`.
-fn in_lanes_at(simd: Simd, sets: &[&[UnitQuat]; SETS]) -> bool {
-    simd >= Simd::Avx2 && sets.iter().all(|s| (GROUP..=CHUNK).contains(&s.len()))
+/// Whether [`set_moments`] and [`set_sin2_sums`] take these sets in lanes: `simd` has AVX2 and
+/// FMA, and each set fills one summation block of at least a group ([`moments`] sums shorter
+/// ones one rotation after the other, longer ones about r in several blocks).
+pub(super) fn sets_in_lanes(simd: Simd, sets: &[&[UnitQuat]; SETS]) -> bool {
+    simd.level() >= Level::Avx2 && sets.iter().all(|s| (GROUP..=CHUNK).contains(&s.len()))
 }
 
 /// The moments of four sets in lanes: entry k of every set's W, u, G (in [`Moments`]' order:
@@ -327,42 +348,34 @@ impl Moments {
     }
 }
 
-/// `moments(set, w, r, Frame::In)` of four sets at once, one set per lane when
-/// [`sets_in_lanes`] accepts them (else one after the other): the same values bit for bit.
+/// `moments(set, w, r, Frame::In)` of four sets at once, with the kernels of `simd`: one set
+/// per lane when [`sets_in_lanes`] accepts them, else one after the other (the set-by-set
+/// passes of `simd`); the same values bit for bit.
 /// Rotation i of a set is added to the partial sums that [`moments`] adds it to (lane i mod 4
 /// of its block), which are kept apart here and added in its order, with the same operations;
 /// a set shorter than the longest is padded with its reference rotation, whose g is exactly
 /// zero and adds nothing.
+#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
 pub(super) fn set_moments(
-    sets: &[&[UnitQuat]; SETS],
-    weights: &[Weights<'_>; SETS],
-    refs: &[[f64; 4]; SETS],
-) -> LaneMoments {
-    set_moments_at(Simd::detect(), sets, weights, refs)
-}
-
-/// [`set_moments`] with the kernels of `simd` (at most [`Simd::detect`]'s answer).
-pub(super) fn set_moments_at(
     simd: Simd,
     sets: &[&[UnitQuat]; SETS],
     weights: &[Weights<'_>; SETS],
     refs: &[[f64; 4]; SETS],
 ) -> LaneMoments {
     #[cfg(target_arch = "x86_64")]
-    if in_lanes_at(simd, sets) {
-        // SAFETY: `simd` is at most `Simd::detect()` and at least AVX2: the CPU has the
-        // features of the variant called, the only requirement.
-        return unsafe {
-            if simd == Simd::Avx512Vl {
-                avx2::set_moments_wide(sets, weights, refs)
-            } else {
-                avx2::set_moments(sets, weights, refs)
-            }
-        };
+    if sets_in_lanes(simd, sets)
+        && let Some(lanes) = call_kernel!(
+            simd,
+            avx2::set_moments,
+            avx2::set_moments_wide,
+            (sets, weights, refs)
+        )
+    {
+        return lanes;
     }
     // Sets the lanes do not take: one by one, the same values.
     let each: [Moments; SETS] =
-        std::array::from_fn(|s| moments(sets[s], &weights[s], &refs[s], Frame::In));
+        std::array::from_fn(|s| moments_at(simd, sets[s], &weights[s], &refs[s], Frame::In));
     std::array::from_fn(|k| {
         std::array::from_fn(|s| match k {
             0 => each[s].weight,
@@ -372,34 +385,27 @@ pub(super) fn set_moments_at(
     })
 }
 
-/// `sin2_sum(set, w, q)` of four sets at once, one per lane, bit for bit (as [`set_moments`]).
+/// `sin2_sum(set, w, q)` of four sets at once, with the kernels of `simd`, bit for bit (as
+/// [`set_moments`]).
+#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
 pub(super) fn set_sin2_sums(
-    sets: &[&[UnitQuat]; SETS],
-    weights: &[Weights<'_>; SETS],
-    qs: &[[f64; 4]; SETS],
-) -> [f64; SETS] {
-    set_sin2_sums_at(Simd::detect(), sets, weights, qs)
-}
-
-/// [`set_sin2_sums`] with the kernels of `simd` (at most [`Simd::detect`]'s answer).
-pub(super) fn set_sin2_sums_at(
     simd: Simd,
     sets: &[&[UnitQuat]; SETS],
     weights: &[Weights<'_>; SETS],
     qs: &[[f64; 4]; SETS],
 ) -> [f64; SETS] {
     #[cfg(target_arch = "x86_64")]
-    if in_lanes_at(simd, sets) {
-        // SAFETY: as in `set_moments_at`.
-        return unsafe {
-            if simd == Simd::Avx512Vl {
-                avx2::set_sin2_sums_wide(sets, weights, qs)
-            } else {
-                avx2::set_sin2_sums(sets, weights, qs)
-            }
-        };
+    if sets_in_lanes(simd, sets)
+        && let Some(sums) = call_kernel!(
+            simd,
+            avx2::set_sin2_sums,
+            avx2::set_sin2_sums_wide,
+            (sets, weights, qs)
+        )
+    {
+        return sums;
     }
-    std::array::from_fn(|s| sin2_sum(sets[s], &weights[s], &qs[s]))
+    std::array::from_fn(|s| sin2_sum_at(simd, sets[s], &weights[s], &qs[s]))
 }
 
 /// The passes on AVX2 registers: the operations of the portable code, in its order, on four
@@ -553,7 +559,7 @@ mod avx2 {
     }
 
     lane_kernel! {
-    /// `super::block_moments_portable` on AVX2.
+    /// `super::block_moments_portable` on AVX2 (both variants).
     pub(super) fn block_moments / block_moments_wide<const FRAME: bool>(
         block: &[UnitQuat],
         first: usize,
@@ -729,7 +735,7 @@ mod avx2 {
     }
 
     lane_kernel! {
-    /// `super::block_sin2_portable` on AVX2.
+    /// `super::block_sin2_portable` on AVX2 (both variants).
     pub(super) fn block_sin2 / block_sin2_wide(
         block: &[UnitQuat],
         first: usize,
@@ -774,29 +780,28 @@ mod tests {
         frame: Frame,
     ) -> Option<(Moments, f64)> {
         use avx2::{block_moments, block_moments_wide, block_sin2, block_sin2_wide};
-        let about = frame == Frame::About;
-        // SAFETY: `simd` comes from `Simd::available()`: the CPU has its features.
-        unsafe {
-            match simd {
-                Simd::Portable => None,
-                Simd::Avx2 => Some((
-                    if about {
-                        block_moments::<false>(set, 0, weights, r)
-                    } else {
-                        block_moments::<true>(set, 0, weights, r)
-                    },
-                    block_sin2(set, 0, weights, r),
-                )),
-                Simd::Avx512Vl => Some((
-                    if about {
-                        block_moments_wide::<false>(set, 0, weights, r)
-                    } else {
-                        block_moments_wide::<true>(set, 0, weights, r)
-                    },
-                    block_sin2_wide(set, 0, weights, r),
-                )),
-            }
-        }
+        let (first, block) = (0, set);
+        let moments = match frame {
+            Frame::About => call_kernel!(
+                simd,
+                block_moments::<false>,
+                block_moments_wide::<false>,
+                (block, first, weights, r)
+            ),
+            Frame::In => call_kernel!(
+                simd,
+                block_moments::<true>,
+                block_moments_wide::<true>,
+                (block, first, weights, r)
+            ),
+        }?;
+        let s2 = call_kernel!(
+            simd,
+            block_sin2,
+            block_sin2_wide,
+            (block, first, weights, r)
+        )?;
+        Some((moments, s2))
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! set exactly what `rotation_mean` gives it alone.
 
 use super::*;
-use crate::geometry::simd::Simd;
+use crate::geometry::simd::{Level, Simd};
 
 /// Sets of 1 to 300 rotations (clusters from 1e-9 rad to uniform, pairs π apart, a symmetric
 /// set that ties), weighted or not, each method, and bad sets among them.
@@ -120,8 +120,7 @@ fn sets_in_lanes_get_their_own_result_bit_for_bit() {
     }
     let inputs = inputs_of(&sets);
     // Every group takes the lanes where the CPU has them (so this test is not vacuous).
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+    if Simd::detect().level() >= Level::Avx2 {
         assert!(inputs.chunks(DOMINANT_LANES).all(|g| in_lanes(g).is_some()));
     }
     let batch = rotation_means(&inputs);
@@ -160,21 +159,19 @@ fn the_passes_in_lanes_equal_the_set_by_set_passes_bit_for_bit() {
             .collect();
         let rotations: [&[UnitQuat]; passes::SETS] = std::array::from_fn(|s| &sets[s].0[..]);
         // The lanes run where the CPU has AVX2 and FMA (else the fallback is compared).
-        #[cfg(target_arch = "x86_64")]
         assert_eq!(
-            passes::sets_in_lanes(&rotations),
-            std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
+            passes::sets_in_lanes(Simd::detect(), &rotations),
+            Simd::detect().level() >= Level::Avx2
         );
         let weights: [Weights<'_>; passes::SETS] =
             std::array::from_fn(|s| Weights::new(sets[s].0.len(), sets[s].1.as_deref()).unwrap());
         let refs: [[f64; 4]; passes::SETS] = std::array::from_fn(|s| sets[s].0[0].wxyz());
         let at: [[f64; 4]; passes::SETS] = std::array::from_fn(|_| random_quat(&mut rng).wxyz());
-        // Each kernel variant of the lanes (and the portable fallback) against the set-by-set
-        // passes.
+        // Each kernel variant of the lanes, and the portable set-by-set passes, against the
+        // set-by-set passes of this CPU.
         for simd in Simd::available() {
-            let lanes = passes::set_moments_at(simd, &rotations, &weights, &refs);
-            let sums = passes::set_sin2_sums_at(simd, &rotations, &weights, &at);
+            let lanes = passes::set_moments(simd, &rotations, &weights, &refs);
+            let sums = passes::set_sin2_sums(simd, &rotations, &weights, &at);
             for s in 0..passes::SETS {
                 let one = passes::moments(rotations[s], &weights[s], &refs[s], passes::Frame::In);
                 let lane = passes::Moments::of_lane(&lanes, s);
