@@ -324,6 +324,127 @@ mod avx2 {
     }
 }
 
+/// The lane squarings on 512-bit registers: eight matrices, one per lane, with the operations
+/// of `avx2::lanes_avx2` lane by lane (mask registers where it has compare vectors).
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::{EXTRA_SQUARINGS, MAX_SQUARINGS, RANK_ONE_TOL, Rows, WIDE_LANES, sym};
+    use std::arch::x86_64::{
+        __m512d, __m512i, _CMP_LE_OQ, _mm512_add_epi64, _mm512_add_pd, _mm512_castpd_si512,
+        _mm512_castsi512_pd, _mm512_cmp_pd_mask, _mm512_cmpeq_epi64_mask, _mm512_loadu_pd,
+        _mm512_mask_blend_epi64, _mm512_mul_pd, _mm512_set1_epi64, _mm512_set1_pd,
+        _mm512_setzero_si512, _mm512_slli_epi64, _mm512_srli_epi64, _mm512_storeu_pd,
+        _mm512_sub_epi64, _mm512_sub_pd,
+    };
+
+    /// Eight matrices by their upper triangles, each entry across the lanes.
+    type Sym8 = [[f64; WIDE_LANES]; 10];
+
+    /// Entry (I, J) of P²·s in every lane, as `avx2::entry` forms it.
+    #[target_feature(enable = "avx512f")]
+    fn entry<const I: usize, const J: usize>(p: &[__m512d; 10], s: __m512d) -> __m512d {
+        let t = |k: usize, l: usize| _mm512_mul_pd(p[sym(I, k)], p[sym(l, J)]);
+        let sum = _mm512_add_pd(
+            _mm512_add_pd(t(0, 0), t(1, 1)),
+            _mm512_add_pd(t(2, 2), t(3, 3)),
+        );
+        _mm512_mul_pd(sum, s)
+    }
+
+    /// The exponent ⌊log₂ x⌋ of each lane's positive normal x, as an integer.
+    #[target_feature(enable = "avx512f")]
+    fn exponent(x: __m512d) -> __m512i {
+        _mm512_sub_epi64(
+            _mm512_srli_epi64::<52>(_mm512_castpd_si512(x)),
+            _mm512_set1_epi64(1023),
+        )
+    }
+
+    /// 2^e in each lane, for e in the normal range.
+    #[target_feature(enable = "avx512f")]
+    fn power_of_two(e: __m512i) -> __m512d {
+        _mm512_castsi512_pd(_mm512_slli_epi64::<52>(_mm512_add_epi64(
+            e,
+            _mm512_set1_epi64(1023),
+        )))
+    }
+
+    /// `avx2::lanes_avx2` on eight matrices: each lane's P bit for bit the one
+    /// [`super::squarings`] returns for that matrix; `None` for the lanes not `active` or not
+    /// converged.
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn lanes(p: &Sym8, active: [bool; WIDE_LANES]) -> [Option<Rows>; WIDE_LANES] {
+        // SAFETY: each entry is eight contiguous f64; loadu has no alignment requirement.
+        let mut p: [__m512d; 10] = p.map(|e| unsafe { _mm512_loadu_pd(e.as_ptr()) });
+        let trace =
+            |p: &[__m512d; 10]| _mm512_add_pd(_mm512_add_pd(p[0], p[4]), _mm512_add_pd(p[7], p[9]));
+        let zero = _mm512_setzero_si512();
+        let tol = _mm512_set1_pd(RANK_ONE_TOL);
+        let never = _mm512_set1_epi64(-1024);
+        let extra = _mm512_set1_epi64(EXTRA_SQUARINGS as i64);
+        let mut tp = trace(&p);
+        let mut e = exponent(tp);
+        let mut c = _mm512_add_epi64(e, e);
+        let mut passed = never;
+        let mut out: [Option<Rows>; WIDE_LANES] = [None; WIDE_LANES];
+        let mut finished: u32 = 0;
+        let all: u32 = (1 << WIDE_LANES) - 1;
+        let inactive = (0..WIDE_LANES).fold(0, |m, l| if active[l] { m } else { m | 1 << l });
+        for k in 0..MAX_SQUARINGS {
+            let s = power_of_two(_mm512_sub_epi64(zero, c));
+            let q = [
+                entry::<0, 0>(&p, s),
+                entry::<0, 1>(&p, s),
+                entry::<0, 2>(&p, s),
+                entry::<0, 3>(&p, s),
+                entry::<1, 1>(&p, s),
+                entry::<1, 2>(&p, s),
+                entry::<1, 3>(&p, s),
+                entry::<2, 2>(&p, s),
+                entry::<2, 3>(&p, s),
+                entry::<3, 3>(&p, s),
+            ];
+            let tq = trace(&q);
+            let m = _mm512_mul_pd(tp, power_of_two(_mm512_sub_epi64(zero, e)));
+            let m2 = _mm512_mul_pd(m, m);
+            let t2 = _mm512_mul_pd(
+                tq,
+                power_of_two(_mm512_sub_epi64(c, _mm512_add_epi64(e, e))),
+            );
+            let a = _mm512_sub_epi64(_mm512_add_epi64(e, e), c);
+            c = _mm512_add_epi64(a, a);
+            e = exponent(tq);
+            let test =
+                _mm512_cmp_pd_mask::<_CMP_LE_OQ>(_mm512_sub_pd(m2, t2), _mm512_mul_pd(tol, m2));
+            let first = _mm512_cmpeq_epi64_mask(passed, never) & test;
+            let kv = _mm512_set1_epi64(k as i64);
+            passed = _mm512_mask_blend_epi64(first, passed, kv);
+            let stopping = u32::from(_mm512_cmpeq_epi64_mask(_mm512_add_epi64(passed, extra), kv));
+            if stopping != 0 {
+                let mut saved = [[0.0_f64; WIDE_LANES]; 10];
+                for (h, qe) in saved.iter_mut().zip(&q) {
+                    // SAFETY: eight contiguous f64; storeu has no alignment requirement.
+                    unsafe { _mm512_storeu_pd(h.as_mut_ptr(), *qe) };
+                }
+                for (l, o) in out.iter_mut().enumerate() {
+                    if stopping & (1 << l) != 0 && active[l] {
+                        *o = Some(std::array::from_fn(|i| {
+                            std::array::from_fn(|j| saved[sym(i, j)][l])
+                        }));
+                    }
+                }
+                finished |= stopping;
+            }
+            p = q;
+            tp = tq;
+            if (finished | inactive) == all {
+                break;
+            }
+        }
+        out
+    }
+}
+
 /// The largest eigenvalue λ₁ of the symmetric positive semi-definite `a` and a unit
 /// eigenvector, when λ₁ is certified simple (relative gap ≳ 5.5e-7, see the module
 /// documentation); `None` otherwise (and for a matrix with a non-finite entry or a trace that
@@ -396,27 +517,7 @@ fn dominant_rows_upper_at(
 ) -> [Option<[f64; 4]>; LANES] {
     #[cfg(target_arch = "x86_64")]
     if simd.level() >= Level::Avx2 {
-        // As `scaled_to_unit_trace`, lane by lane: a lane that is not squared holds e₀e₀ᵀ,
-        // whose squares are exact (no subnormals).
-        let trace: [f64; LANES] =
-            std::array::from_fn(|l| (upper[0][l] + upper[4][l]) + (upper[7][l] + upper[9][l]));
-        let scale: [Option<f64>; LANES] = std::array::from_fn(|l| {
-            let finite = upper.iter().all(|e| e[l].is_finite());
-            if present[l] {
-                unit_trace_scale(trace[l], finite)
-            } else {
-                None
-            }
-        });
-        let active = scale.map(|s| s.is_some());
-        let mut p: Sym = upper.map(|e| std::array::from_fn(|l| e[l] * scale[l].unwrap_or(0.0)));
-        for (l, &a) in active.iter().enumerate() {
-            if !a {
-                for (e, entry) in p.iter_mut().enumerate() {
-                    entry[l] = if e == 0 { 1.0 } else { 0.0 };
-                }
-            }
-        }
+        let (p, active) = unit_trace_lanes(upper, present);
         let p = &p;
         if let Some(last) = call_kernel!(simd, avx2::lanes_avx2, avx2::lanes_avx2_wide, (p, active))
         {
@@ -430,6 +531,72 @@ fn dominant_rows_upper_at(
             &std::array::from_fn(|i| std::array::from_fn(|j| upper[sym(i, j)][l])),
         )
     })
+}
+
+/// [`scaled_to_unit_trace`] lane by lane, for the lane kernels: each `present` matrix that the
+/// squarings take scaled to a trace in [1, 2), and whether it is; a lane that is not squared
+/// holds e₀e₀ᵀ, whose squares are exact (no subnormals).
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+fn unit_trace_lanes<const N: usize>(
+    upper: &[[f64; N]; 10],
+    present: [bool; N],
+) -> ([[f64; N]; 10], [bool; N]) {
+    let trace: [f64; N] =
+        std::array::from_fn(|l| (upper[0][l] + upper[4][l]) + (upper[7][l] + upper[9][l]));
+    let scale: [Option<f64>; N] = std::array::from_fn(|l| {
+        let finite = upper.iter().all(|e| e[l].is_finite());
+        if present[l] {
+            unit_trace_scale(trace[l], finite)
+        } else {
+            None
+        }
+    });
+    let active = scale.map(|s| s.is_some());
+    let mut p = upper.map(|e| std::array::from_fn(|l| e[l] * scale[l].unwrap_or(0.0)));
+    for (l, &a) in active.iter().enumerate() {
+        if !a {
+            for (e, entry) in p.iter_mut().enumerate() {
+                entry[l] = if e == 0 { 1.0 } else { 0.0 };
+            }
+        }
+    }
+    (p, active)
+}
+
+/// Matrices that [`dominant_rows_upper_wide`] squares at once, one per f64 lane of a 512-bit
+/// register.
+pub(crate) const WIDE_LANES: usize = 2 * LANES;
+
+/// [`dominant_rows_upper`] of two groups of [`LANES`] matrices (every lane present), each
+/// exactly what [`dominant_row_psd4`] gives for it: on AVX-512 (where [`Simd::detect`] has it)
+/// the eight matrices' squarings run in the lanes of 512-bit registers, whose arithmetic
+/// rate is that of 256-bit ones on the CPUs that have them (the same operations per lane as
+/// the AVX2 lanes: each lane's result is the same bits); elsewhere group by group.
+pub(crate) fn dominant_rows_upper_wide(groups: [&Sym; 2]) -> [Option<[f64; 4]>; WIDE_LANES] {
+    dominant_rows_upper_wide_at(Simd::detect(), groups)
+}
+
+/// Whether [`dominant_rows_upper_wide`] runs its eight matrices at once with the kernels of
+/// `simd` (else it squares the two groups one after the other, at no gain over two calls of
+/// [`dominant_rows_upper`]).
+pub(crate) fn wide_squarings(simd: Simd) -> bool {
+    cfg!(target_arch = "x86_64") && simd.level() >= Level::Avx512Vl
+}
+
+/// [`dominant_rows_upper_wide`] with the kernels of `simd`.
+fn dominant_rows_upper_wide_at(simd: Simd, groups: [&Sym; 2]) -> [Option<[f64; 4]>; WIDE_LANES] {
+    #[cfg(target_arch = "x86_64")]
+    if wide_squarings(simd) {
+        let upper: [[f64; WIDE_LANES]; 10] =
+            std::array::from_fn(|e| std::array::from_fn(|l| groups[l / LANES][e][l % LANES]));
+        let (p, active) = unit_trace_lanes(&upper, [true; WIDE_LANES]);
+        // SAFETY: a `Simd` is made only by `Simd::detect`, and AVX-512F is part of its level
+        // `Avx512Vl`: the CPU has it, the only requirement.
+        let last = unsafe { avx512::lanes(&p, active) };
+        return std::array::from_fn(|l| last[l].as_ref().and_then(dominant_of));
+    }
+    let [a, b] = groups.map(|g| dominant_rows_upper_at(simd, g, [true; LANES]));
+    std::array::from_fn(|l| if l < LANES { a[l] } else { b[l - LANES] })
 }
 
 /// A symmetric 4×4 matrix by its upper triangle, 00 01 02 03 11 12 13 22 23 33, each entry
@@ -675,6 +842,52 @@ mod tests {
         }
         // Both outcomes occur often.
         assert!(both[0] > 500 && both[1] > 3000, "{both:?}");
+    }
+
+    #[test]
+    fn the_wide_lanes_give_each_matrix_its_own_row_bit_for_bit() {
+        // Two groups of four: random spectra, near-ties, graded, zero and non-finite matrices.
+        let mut rng = rng(20070411);
+        let levels = Simd::available();
+        let mut both = [0usize; 2];
+        for _ in 0..1500 {
+            let matrices: [Rows; WIDE_LANES] = std::array::from_fn(|_| {
+                let q = random_orthogonal(&mut rng);
+                let mut l: [f64; 4] = std::array::from_fn(|_| rng.random_range(0.0..1.0));
+                l.sort_by(|a, b| b.total_cmp(a));
+                match rng.random_range(0..10) {
+                    0 => l[1] = l[0],
+                    1 => l[1] = l[0] * (1.0 - 10f64.powi(-rng.random_range(3..10))),
+                    2 => l = [1.0, 1e-8, 1e-9, 0.0],
+                    3 => return [[0.0; 4]; 4],
+                    4 => l[0] = f64::NAN,
+                    _ => {}
+                }
+                let a = q * Matrix4::from_diagonal(&Vector4::from(l)) * q.transpose();
+                std::array::from_fn(|i| std::array::from_fn(|j| 0.5 * (a[(i, j)] + a[(j, i)])))
+            });
+            let groups: [Sym; 2] = std::array::from_fn(|g| {
+                std::array::from_fn(|e| {
+                    let (i, j) = UPPER[e];
+                    std::array::from_fn(|l| matrices[g * LANES + l][i][j])
+                })
+            });
+            let bits = |r: &Option<[f64; 4]>| r.map(|r| r.map(f64::to_bits));
+            for &simd in &levels {
+                let rows = dominant_rows_upper_wide_at(simd, [&groups[0], &groups[1]]);
+                for (l, a) in matrices.iter().enumerate() {
+                    let want = dominant_row_psd4(a);
+                    assert_eq!(bits(&rows[l]), bits(&want), "{simd:?} lane {l}");
+                    both[usize::from(want.is_some())] += 1;
+                }
+            }
+        }
+        // Both outcomes occur often, and the eight-lane kernel ran where the CPU has it.
+        assert!(both[0] > 1000 && both[1] > 5000, "{both:?}");
+        assert_eq!(
+            levels.iter().any(|&s| wide_squarings(s)),
+            cfg!(target_arch = "x86_64") && Simd::detect().level() >= Level::Avx512Vl
+        );
     }
 
     #[test]

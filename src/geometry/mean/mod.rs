@@ -138,7 +138,7 @@ pub use spread::{Spread, spread};
 
 use super::linalg::{
     DOMINANT_LANES, UpperLanes, dominant_row_psd4, dominant_rows_psd4, dominant_rows_upper,
-    symmetric_eigen,
+    dominant_rows_upper_wide, symmetric_eigen, wide_squarings,
 };
 use super::rotation::{UnitQuat, quat_mul};
 use super::simd::Simd;
@@ -561,75 +561,158 @@ pub struct MeanInput<'a> {
 /// # Errors
 /// Each set's entry is [`rotation_mean`]'s error for it.
 pub fn rotation_means(sets: &[MeanInput<'_>]) -> Vec<Result<MeanResult, MeanError>> {
+    let simd = Simd::detect();
+    // Pairs of lane groups share one run of the squarings where it takes eight lanes.
+    let wide = wide_squarings(simd);
     let mut out = Vec::with_capacity(sets.len());
-    for group in sets.chunks(DOMINANT_LANES) {
-        if let Some(results) = in_lanes(group) {
-            out.extend(results.map(Ok));
+    let mut rest = sets;
+    while !rest.is_empty() {
+        let (group, tail) = rest.split_at(rest.len().min(DOMINANT_LANES));
+        rest = tail;
+        let Some(a) = LaneGroup::new(simd, group) else {
+            set_by_set(group, &mut out);
+            continue;
+        };
+        if wide
+            && let Some(next) = tail.get(..DOMINANT_LANES)
+            && let Some(b) = LaneGroup::new(simd, next)
+        {
+            let rows = dominant_rows_upper_wide([&a.upper, &b.upper]);
+            let half = |h: usize| std::array::from_fn(|l| rows[h * DOMINANT_LANES + l]);
+            a.finish(simd, half(0), &mut out);
+            b.finish(simd, half(1), &mut out);
+            rest = &tail[DOMINANT_LANES..];
             continue;
         }
-        // Each set's pass and M′ (the valid ones' in the lanes, in order), or its error.
-        let mut setups: [Result<(Weights<'_>, ChordalSetup), MeanError>; DOMINANT_LANES] =
-            std::array::from_fn(|_| Err(MeanError::Empty));
-        let mut matrices = [[[0.0_f64; 4]; 4]; DOMINANT_LANES];
-        let mut count = 0;
-        for (slot, set) in setups.iter_mut().zip(group) {
-            *slot = Weights::new(set.rotations.len(), set.weights).map(|w| {
-                let setup = ChordalSetup::new(set.rotations, &w);
-                matrices[count] = setup.mp;
-                count += 1;
-                (w, setup)
-            });
-        }
-        let mut rows = dominant_rows_psd4(&matrices[..count]).into_iter();
-        for (set, slot) in group.iter().zip(setups) {
-            out.push(slot.map(|(w, setup)| {
-                let chordal = setup.finish(rows.next().flatten());
-                from_chordal(set.rotations, &w, set.method, &chordal)
-            }));
-        }
+        let rows = dominant_rows_upper(&a.upper, [true; DOMINANT_LANES]);
+        a.finish(simd, rows, &mut out);
     }
     out
 }
 
-/// Four valid sets of one summation block each (`passes::sets_in_lanes`) with their passes in
-/// lanes too (`passes::set_moments`, and `passes::set_sin2_sums` for the chordal objective when
-/// every method is chordal); `None` for any other group, which is answered set by set. The
-/// same operations as [`rotation_mean`]'s on each set.
-fn in_lanes(group: &[MeanInput<'_>]) -> Option<[MeanResult; DOMINANT_LANES]> {
-    let group: &[MeanInput<'_>; DOMINANT_LANES] = group.try_into().ok()?;
-    let rotations = group.each_ref().map(|set| set.rotations);
-    let simd = Simd::detect();
-    if !passes::sets_in_lanes(simd, &rotations) {
-        return None;
+/// The sets of a group that the lanes do not take, one by one (their squarings still four at
+/// a time): each set's result or error, appended to `out`.
+fn set_by_set<'a>(group: &[MeanInput<'a>], out: &mut Vec<Result<MeanResult, MeanError>>) {
+    // Each set's pass and M′ (the valid ones' in the lanes, in order), or its error.
+    let mut setups: [Result<(Weights<'a>, ChordalSetup), MeanError>; DOMINANT_LANES] =
+        std::array::from_fn(|_| Err(MeanError::Empty));
+    let mut matrices = [[[0.0_f64; 4]; 4]; DOMINANT_LANES];
+    let mut count = 0;
+    for (slot, set) in setups.iter_mut().zip(group) {
+        *slot = Weights::new(set.rotations.len(), set.weights).map(|w| {
+            let setup = ChordalSetup::new(set.rotations, &w);
+            matrices[count] = setup.mp;
+            count += 1;
+            (w, setup)
+        });
     }
-    let mut weights = [Weights::Unit; DOMINANT_LANES];
-    for (w, set) in weights.iter_mut().zip(group) {
-        *w = Weights::new(set.rotations.len(), set.weights).ok()?;
-    }
-    let references: [UnitQuat; DOMINANT_LANES] =
-        std::array::from_fn(|s| ChordalSetup::reference(rotations[s], &weights[s]));
-    let m = passes::set_moments(simd, &rotations, &weights, &references.map(|r| r.wxyz()));
-    // Each set's M′ by its upper triangle, entry e of every set in lanes.
-    let each: [[f64; 10]; DOMINANT_LANES] =
-        std::array::from_fn(|s| m_prime_upper(&passes::Moments::of_lane(&m, s)));
-    let upper: UpperLanes = std::array::from_fn(|e| std::array::from_fn(|s| each[s][e]));
-    let rows = dominant_rows_upper(&upper, [true; DOMINANT_LANES]);
-    let chordal: [ChordalMean; DOMINANT_LANES] = std::array::from_fn(|s| {
-        ChordalMean::new(references[s], rows[s], || {
-            ChordalSetup::from_moments(references[s], &passes::Moments::of_lane(&m, s)).mp
-        })
-    });
-    if group.iter().all(|set| set.method == MeanMethod::Chordal) {
-        let means = chordal.each_ref().map(|c| c.mean.wxyz());
-        let sums = passes::set_sin2_sums(simd, &rotations, &weights, &means);
-        // [Huynh09 eq 33]: Φ5² = 8 sin² h, as objective_scaled forms it.
-        return Some(std::array::from_fn(|s| {
-            chordal[s].result(8.0 * sums[s] * weights[s].scale())
+    let mut rows = dominant_rows_psd4(&matrices[..count]).into_iter();
+    for (set, slot) in group.iter().zip(setups) {
+        out.push(slot.map(|(w, setup)| {
+            let chordal = setup.finish(rows.next().flatten());
+            from_chordal(set.rotations, &w, set.method, &chordal)
         }));
     }
-    Some(std::array::from_fn(|s| {
-        from_chordal(rotations[s], &weights[s], group[s].method, &chordal[s])
-    }))
+}
+
+/// Four valid sets of one summation block each (`passes::sets_in_lanes`), up to their
+/// squarings: their passes in lanes (`passes::set_moments`) and their M′ by upper triangles in
+/// lanes. [`LaneGroup::finish`] takes the squarings' rows and gives the results (with
+/// `passes::set_sin2_sums` for the chordal objective when every method is chordal): the same
+/// operations as [`rotation_mean`]'s on each set.
+struct LaneGroup<'g, 'a> {
+    group: &'g [MeanInput<'a>; DOMINANT_LANES],
+    rotations: [&'a [UnitQuat]; DOMINANT_LANES],
+    weights: [Weights<'a>; DOMINANT_LANES],
+    references: [UnitQuat; DOMINANT_LANES],
+    moments: passes::LaneMoments,
+    /// Each set's M′ by its upper triangle, entry e of every set in lanes.
+    upper: UpperLanes,
+}
+
+impl<'g, 'a> LaneGroup<'g, 'a> {
+    /// `None` for a group that the lanes do not take (answered set by set).
+    fn new(simd: Simd, group: &'g [MeanInput<'a>]) -> Option<Self> {
+        let group: &'g [MeanInput<'a>; DOMINANT_LANES] = group.try_into().ok()?;
+        let rotations = group.each_ref().map(|set| set.rotations);
+        if !passes::sets_in_lanes(simd, &rotations) {
+            return None;
+        }
+        let mut weights = [Weights::Unit; DOMINANT_LANES];
+        for (w, set) in weights.iter_mut().zip(group) {
+            *w = Weights::new(set.rotations.len(), set.weights).ok()?;
+        }
+        let references: [UnitQuat; DOMINANT_LANES] =
+            std::array::from_fn(|s| ChordalSetup::reference(rotations[s], &weights[s]));
+        let moments =
+            passes::set_moments(simd, &rotations, &weights, &references.map(|r| r.wxyz()));
+        let each: [[f64; 10]; DOMINANT_LANES] =
+            std::array::from_fn(|s| m_prime_upper(&passes::Moments::of_lane(&moments, s)));
+        let upper: UpperLanes = std::array::from_fn(|e| std::array::from_fn(|s| each[s][e]));
+        Some(LaneGroup {
+            group,
+            rotations,
+            weights,
+            references,
+            moments,
+            upper,
+        })
+    }
+
+    /// The results, from the dominant rows of the sets' M′ (`dominant_rows_upper`'s), appended
+    /// to `out` (pushed one by one: no array of results to copy).
+    fn finish(
+        &self,
+        simd: Simd,
+        rows: [Option<[f64; 4]>; DOMINANT_LANES],
+        out: &mut Vec<Result<MeanResult, MeanError>>,
+    ) {
+        let (m, references) = (&self.moments, &self.references);
+        let chordal: [ChordalMean; DOMINANT_LANES] = std::array::from_fn(|s| {
+            ChordalMean::new(references[s], rows[s], || {
+                ChordalSetup::from_moments(references[s], &passes::Moments::of_lane(m, s)).mp
+            })
+        });
+        let (rotations, weights) = (&self.rotations, &self.weights);
+        if self
+            .group
+            .iter()
+            .all(|set| set.method == MeanMethod::Chordal)
+        {
+            let means = chordal.each_ref().map(|c| c.mean.wxyz());
+            let sums = passes::set_sin2_sums(simd, rotations, weights, &means);
+            // [Huynh09 eq 33]: Φ5² = 8 sin² h, as objective_scaled forms it.
+            for s in 0..DOMINANT_LANES {
+                out.push(Ok(chordal[s].result(8.0 * sums[s] * weights[s].scale())));
+            }
+            return;
+        }
+        for s in 0..DOMINANT_LANES {
+            let method = self.group[s].method;
+            out.push(Ok(from_chordal(
+                rotations[s],
+                &weights[s],
+                method,
+                &chordal[s],
+            )));
+        }
+    }
+}
+
+/// A group of four sets through the lanes with their own squarings (`None` as
+/// [`LaneGroup::new`]): what [`rotation_means`] gives them.
+#[cfg(test)]
+fn in_lanes(group: &[MeanInput<'_>]) -> Option<[MeanResult; DOMINANT_LANES]> {
+    let simd = Simd::detect();
+    let lanes = LaneGroup::new(simd, group)?;
+    let rows = dominant_rows_upper(&lanes.upper, [true; DOMINANT_LANES]);
+    let mut out = Vec::with_capacity(DOMINANT_LANES);
+    lanes.finish(simd, rows, &mut out);
+    let results: Vec<MeanResult> = out
+        .into_iter()
+        .map(|r| r.expect("a set in lanes"))
+        .collect();
+    results.try_into().ok()
 }
 
 /// The result of `method` from the set's chordal mean (the answer itself for the chordal
