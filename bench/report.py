@@ -243,6 +243,26 @@ def main():
                 mine_cpu=c.seconds("cpu_mean_sets_1e4x10"), base_cpu=sets.get("scipy_cpu_s"))
     t.ratio_row(f"Rotation means: 1e4 sets of 10 in process with the default spread, runs of 64 sets on rayon ({start.get('nproc', '?')} cores)",
                 "rust", c.seconds("mean_sets_1e4x10_par"), "scipy Rotation.mean loop 1 core", sets.get("scipy_s"))
+    # The same two targets timed side by side: scipy and Rust within seconds of each other, in
+    # interleaved rounds (bench/means_side_by_side.py), best of N on each side per round.
+    sbs = load_jsonl(os.path.join(args.out, "means_side.jsonl")).get("side_by_side")
+    if sbs is None:
+        t.skip("Rotation means side by side", "no result (see bench/out/means_side.jsonl)")
+    else:
+        med = sbs["median_s"]
+        for what, key, mine, base, target in (
+            (f"Rotation means side by side ({sbs['rounds']} interleaved rounds): chordal mean of 1e5 rotations, "
+             f"rotation_mean ({start.get('nproc', '?')} cores) vs Rotation.mean, best wall time each",
+             "ratio_large", f"rust {fmt_time(med['rust_large_s'])}", f"scipy {fmt_time(med['scipy_large_s'])}", 5),
+            (f"Rotation means side by side ({sbs['rounds']} interleaved rounds): 1e4 sets of 10, one rotation_means "
+             "call vs a Rotation.mean loop, 1 core, best thread CPU time each",
+             "ratio_sets_cpu", f"rust cpu {fmt_time(med['rust_sets_cpu_s'])}",
+             f"scipy cpu {fmt_time(med['scipy_loop_cpu_s'])}", 100),
+        ):
+            r = sbs[key]
+            t.add(what, f"{mine} (median of rounds)", base,
+                  f"median {r['median']:.2f}× (rounds {r['min']:.2f}–{r['max']:.2f}×)",
+                  f"≥ {target}×", r["median"] >= target)
     for name, what in (
         ("e2e_mean_1e5", "Rotation means: e2e chordal mean of 1e5 rotations vs scipy Rotation.mean"),
         ("e2e_mean_loop_1e4x10", "Rotation means: e2e list of 1e4 sets of 10 vs a scipy Rotation.mean loop"),
