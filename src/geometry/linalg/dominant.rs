@@ -35,7 +35,9 @@
 //! has). The lanes run where the CPU has AVX2 and FMA (`geometry::simd`; the kernel uses no
 //! fused multiply-add, the level is the passes' one), in a second variant with AVX-512VL's 32
 //! registers, which keeps the ten entries of four matrices and their squares in registers;
-//! elsewhere the matrices are squared one after the other, with the same bits. The chordal means of many
+//! elsewhere the matrices are squared one after the other, with the same bits. Where the CPU
+//! has AVX-512, [`dominant_rows_upper_wide`] squares eight matrices in the lanes of 512-bit
+//! registers (the same operations lane by lane, so again the same bits). The chordal means of many
 //! small sets ([`crate::geometry::mean::rotation_means`]) are solved this way.
 
 // Indexing here is over fixed-size 4-vectors and 4×4 matrices with loop counters bounded by
