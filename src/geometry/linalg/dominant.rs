@@ -143,11 +143,11 @@ mod avx2 {
     use std::arch::x86_64::{
         __m256d, __m256i, _CMP_LE_OQ, _mm_add_sd, _mm_cvtsd_f64, _mm_hadd_pd, _mm_unpackhi_pd,
         _mm256_add_epi64, _mm256_add_pd, _mm256_and_si256, _mm256_blend_pd, _mm256_blendv_epi8,
-        _mm256_castpd_si256, _mm256_castpd256_pd128, _mm256_castsi256_pd, _mm256_cmp_pd,
-        _mm256_cmpeq_epi64, _mm256_extractf128_pd, _mm256_loadu_pd, _mm256_movemask_pd,
-        _mm256_mul_pd, _mm256_permute4x64_pd, _mm256_set1_epi64x, _mm256_set1_pd,
-        _mm256_setzero_si256, _mm256_slli_epi64, _mm256_srli_epi64, _mm256_storeu_pd,
-        _mm256_sub_epi64, _mm256_sub_pd,
+        _mm256_blendv_pd, _mm256_castpd_si256, _mm256_castpd256_pd128, _mm256_castsi256_pd,
+        _mm256_cmp_pd, _mm256_cmpeq_epi64, _mm256_extractf128_pd, _mm256_loadu_pd,
+        _mm256_movemask_pd, _mm256_mul_pd, _mm256_permute4x64_pd, _mm256_set1_epi64x,
+        _mm256_set1_pd, _mm256_setzero_pd, _mm256_setzero_si256, _mm256_slli_epi64,
+        _mm256_srli_epi64, _mm256_storeu_pd, _mm256_sub_epi64, _mm256_sub_pd,
     };
 
     type Regs = [__m256d; 4];
@@ -246,6 +246,7 @@ mod avx2 {
         let mut passed = never;
         let mut out: [Option<Rows>; LANES] = [None; LANES];
         let mut finished = 0;
+        let mut kept = [_mm256_setzero_pd(); 10];
         let all = (1 << LANES) - 1;
         let inactive = (0..LANES).fold(0, |m, l| if active[l] { m } else { m | 1 << l });
         for k in 0..MAX_SQUARINGS {
@@ -282,27 +283,27 @@ mod avx2 {
             passed = _mm256_blendv_epi8(passed, kv, first);
             let stops =
                 _mm256_castsi256_pd(_mm256_cmpeq_epi64(_mm256_add_epi64(passed, extra), kv));
-            let stopping = _mm256_movemask_pd(stops);
-            if stopping != 0 {
-                // A lane stops at most once: its P is taken out of the registers then.
-                let mut saved = [[0.0_f64; LANES]; 10];
-                for (h, qe) in saved.iter_mut().zip(&q) {
-                    // SAFETY: four contiguous f64; storeu has no alignment requirement.
-                    unsafe { _mm256_storeu_pd(h.as_mut_ptr(), *qe) };
-                }
-                for (l, o) in out.iter_mut().enumerate() {
-                    if stopping & (1 << l) != 0 && active[l] {
-                        *o = Some(std::array::from_fn(|i| {
-                            std::array::from_fn(|j| saved[sym(i, j)][l])
-                        }));
-                    }
-                }
-                finished |= stopping;
+            // A lane stops at most once: its P is kept from then on (no branch on it).
+            for (kept, qe) in kept.iter_mut().zip(&q) {
+                *kept = _mm256_blendv_pd(*kept, *qe, stops);
             }
+            finished |= _mm256_movemask_pd(stops);
             p = q;
             tp = tq;
             if (finished | inactive) == all {
                 break;
+            }
+        }
+        let mut saved = [[0.0_f64; LANES]; 10];
+        for (h, kept) in saved.iter_mut().zip(&kept) {
+            // SAFETY: four contiguous f64; storeu has no alignment requirement.
+            unsafe { _mm256_storeu_pd(h.as_mut_ptr(), *kept) };
+        }
+        for (l, o) in out.iter_mut().enumerate() {
+            if finished & (1 << l) != 0 && active[l] {
+                *o = Some(std::array::from_fn(|i| {
+                    std::array::from_fn(|j| saved[sym(i, j)][l])
+                }));
             }
         }
         out
@@ -334,9 +335,9 @@ mod avx512 {
     use std::arch::x86_64::{
         __m512d, __m512i, _CMP_LE_OQ, _mm512_add_epi64, _mm512_add_pd, _mm512_castpd_si512,
         _mm512_castsi512_pd, _mm512_cmp_pd_mask, _mm512_cmpeq_epi64_mask, _mm512_loadu_pd,
-        _mm512_mask_blend_epi64, _mm512_mul_pd, _mm512_set1_epi64, _mm512_set1_pd,
-        _mm512_setzero_si512, _mm512_slli_epi64, _mm512_srli_epi64, _mm512_storeu_pd,
-        _mm512_sub_epi64, _mm512_sub_pd,
+        _mm512_mask_blend_epi64, _mm512_mask_blend_pd, _mm512_mul_pd, _mm512_set1_epi64,
+        _mm512_set1_pd, _mm512_setzero_pd, _mm512_setzero_si512, _mm512_slli_epi64,
+        _mm512_srli_epi64, _mm512_storeu_pd, _mm512_sub_epi64, _mm512_sub_pd,
     };
 
     /// Eight matrices by their upper triangles, each entry across the lanes.
@@ -390,6 +391,7 @@ mod avx512 {
         let mut passed = never;
         let mut out: [Option<Rows>; WIDE_LANES] = [None; WIDE_LANES];
         let mut finished: u32 = 0;
+        let mut kept = [_mm512_setzero_pd(); 10];
         let all: u32 = (1 << WIDE_LANES) - 1;
         let inactive = (0..WIDE_LANES).fold(0, |m, l| if active[l] { m } else { m | 1 << l });
         for k in 0..MAX_SQUARINGS {
@@ -421,26 +423,28 @@ mod avx512 {
             let first = _mm512_cmpeq_epi64_mask(passed, never) & test;
             let kv = _mm512_set1_epi64(k as i64);
             passed = _mm512_mask_blend_epi64(first, passed, kv);
-            let stopping = u32::from(_mm512_cmpeq_epi64_mask(_mm512_add_epi64(passed, extra), kv));
-            if stopping != 0 {
-                let mut saved = [[0.0_f64; WIDE_LANES]; 10];
-                for (h, qe) in saved.iter_mut().zip(&q) {
-                    // SAFETY: eight contiguous f64; storeu has no alignment requirement.
-                    unsafe { _mm512_storeu_pd(h.as_mut_ptr(), *qe) };
-                }
-                for (l, o) in out.iter_mut().enumerate() {
-                    if stopping & (1 << l) != 0 && active[l] {
-                        *o = Some(std::array::from_fn(|i| {
-                            std::array::from_fn(|j| saved[sym(i, j)][l])
-                        }));
-                    }
-                }
-                finished |= stopping;
+            let stops = _mm512_cmpeq_epi64_mask(_mm512_add_epi64(passed, extra), kv);
+            // A lane stops at most once: its P is kept from then on (no branch on it).
+            for (kept, qe) in kept.iter_mut().zip(&q) {
+                *kept = _mm512_mask_blend_pd(stops, *kept, *qe);
             }
+            finished |= u32::from(stops);
             p = q;
             tp = tq;
             if (finished | inactive) == all {
                 break;
+            }
+        }
+        let mut saved = [[0.0_f64; WIDE_LANES]; 10];
+        for (h, kept) in saved.iter_mut().zip(&kept) {
+            // SAFETY: eight contiguous f64; storeu has no alignment requirement.
+            unsafe { _mm512_storeu_pd(h.as_mut_ptr(), *kept) };
+        }
+        for (l, o) in out.iter_mut().enumerate() {
+            if finished & (1 << l) != 0 && active[l] {
+                *o = Some(std::array::from_fn(|i| {
+                    std::array::from_fn(|j| saved[sym(i, j)][l])
+                }));
             }
         }
         out
