@@ -586,7 +586,8 @@ pub(crate) fn dominant_rows_upper_wide(groups: [&Sym; 2]) -> [Option<[f64; 4]>; 
 /// `simd` (else it squares the two groups one after the other, at no gain over two calls of
 /// [`dominant_rows_upper`]).
 pub(crate) fn wide_squarings(simd: Simd) -> bool {
-    cfg!(target_arch = "x86_64") && simd.level() >= Level::Avx512Vl
+    // (`Level::Avx512Vl` is only detected on x86-64.)
+    simd.level() >= Level::Avx512Vl
 }
 
 /// [`dominant_rows_upper_wide`] with the kernels of `simd`.
@@ -892,7 +893,7 @@ mod tests {
         assert!(both[0] > 1000 && both[1] > 5000, "{both:?}");
         assert_eq!(
             levels.iter().any(|&s| wide_squarings(s)),
-            cfg!(target_arch = "x86_64") && Simd::detect().level() >= Level::Avx512Vl
+            Simd::detect().level() >= Level::Avx512Vl
         );
     }
 

@@ -562,7 +562,10 @@ pub struct MeanInput<'a> {
 /// Each set's entry is [`rotation_mean`]'s error for it.
 pub fn rotation_means(sets: &[MeanInput<'_>]) -> Vec<Result<MeanResult, MeanError>> {
     let simd = Simd::detect();
-    // Pairs of lane groups share one run of the squarings where it takes eight lanes.
+    // Pairs of lane groups share one run of the squarings where it takes eight lanes. A next
+    // group that the lanes do not take is asked again as the next `group`: `LaneGroup::new`
+    // declines before any pass (length, weight checks), so that repeats only those checks
+    // (holding a prepared group over to the next turn instead costs more, in its copies).
     let wide = wide_squarings(simd);
     let mut out = Vec::with_capacity(sets.len());
     let mut rest = sets;
@@ -584,8 +587,7 @@ pub fn rotation_means(sets: &[MeanInput<'_>]) -> Vec<Result<MeanResult, MeanErro
             rest = &tail[DOMINANT_LANES..];
             continue;
         }
-        let rows = dominant_rows_upper(&a.upper, [true; DOMINANT_LANES]);
-        a.finish(simd, rows, &mut out);
+        a.finish_alone(simd, &mut out);
     }
     out
 }
@@ -622,7 +624,6 @@ fn set_by_set<'a>(group: &[MeanInput<'a>], out: &mut Vec<Result<MeanResult, Mean
 /// operations as [`rotation_mean`]'s on each set.
 struct LaneGroup<'g, 'a> {
     group: &'g [MeanInput<'a>; DOMINANT_LANES],
-    rotations: [&'a [UnitQuat]; DOMINANT_LANES],
     weights: [Weights<'a>; DOMINANT_LANES],
     references: [UnitQuat; DOMINANT_LANES],
     moments: passes::LaneMoments,
@@ -651,12 +652,20 @@ impl<'g, 'a> LaneGroup<'g, 'a> {
         let upper: UpperLanes = std::array::from_fn(|e| std::array::from_fn(|s| each[s][e]));
         Some(LaneGroup {
             group,
-            rotations,
             weights,
             references,
             moments,
             upper,
         })
+    }
+
+    /// [`LaneGroup::finish`] with the group's own four-lane squarings.
+    fn finish_alone(&self, simd: Simd, out: &mut Vec<Result<MeanResult, MeanError>>) {
+        self.finish(
+            simd,
+            dominant_rows_upper(&self.upper, [true; DOMINANT_LANES]),
+            out,
+        );
     }
 
     /// The results, from the dominant rows of the sets' M′ (`dominant_rows_upper`'s), appended
@@ -673,7 +682,10 @@ impl<'g, 'a> LaneGroup<'g, 'a> {
                 ChordalSetup::from_moments(references[s], &passes::Moments::of_lane(m, s)).mp
             })
         });
-        let (rotations, weights) = (&self.rotations, &self.weights);
+        let (rotations, weights) = (
+            &self.group.each_ref().map(|set| set.rotations),
+            &self.weights,
+        );
         if self
             .group
             .iter()
@@ -704,10 +716,8 @@ impl<'g, 'a> LaneGroup<'g, 'a> {
 #[cfg(test)]
 fn in_lanes(group: &[MeanInput<'_>]) -> Option<[MeanResult; DOMINANT_LANES]> {
     let simd = Simd::detect();
-    let lanes = LaneGroup::new(simd, group)?;
-    let rows = dominant_rows_upper(&lanes.upper, [true; DOMINANT_LANES]);
     let mut out = Vec::with_capacity(DOMINANT_LANES);
-    lanes.finish(simd, rows, &mut out);
+    LaneGroup::new(simd, group)?.finish_alone(simd, &mut out);
     let results: Vec<MeanResult> = out
         .into_iter()
         .map(|r| r.expect("a set in lanes"))

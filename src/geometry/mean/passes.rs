@@ -212,27 +212,38 @@ fn block_moments(
         return block_moments_portable::<1, false>(block, first, weights, r, frame);
     }
     #[cfg(target_arch = "x86_64")]
-    {
-        use avx2::{block_moments as narrow, block_moments_wide as wide};
-        let fast = match frame {
-            Frame::About => call_kernel!(
-                simd,
-                narrow::<false>,
-                wide::<false>,
-                (block, first, weights, r)
-            ),
-            Frame::In => call_kernel!(
-                simd,
-                narrow::<true>,
-                wide::<true>,
-                (block, first, weights, r)
-            ),
-        };
-        if let Some(moments) = fast {
-            return moments;
-        }
+    if let Some(moments) = kernel_moments(simd, block, first, weights, r, frame) {
+        return moments;
     }
     block_moments_portable::<4, true>(block, first, weights, r, frame)
+}
+
+/// The moments of one block (of any length, shorter than a group too) with the lane kernel of
+/// `simd`; `None` at the portable level.
+#[cfg(target_arch = "x86_64")]
+fn kernel_moments(
+    simd: Simd,
+    block: &[UnitQuat],
+    first: usize,
+    weights: Weights<'_>,
+    r: &[f64; 4],
+    frame: Frame,
+) -> Option<Moments> {
+    use avx2::{block_moments as narrow, block_moments_wide as wide};
+    match frame {
+        Frame::About => call_kernel!(
+            simd,
+            narrow::<false>,
+            wide::<false>,
+            (block, first, weights, r)
+        ),
+        Frame::In => call_kernel!(
+            simd,
+            narrow::<true>,
+            wide::<true>,
+            (block, first, weights, r)
+        ),
+    }
 }
 
 /// Σ wᵢ sin² hᵢ over one block, with the kernels of `simd` (as in [`block_moments`]).
@@ -769,41 +780,6 @@ mod tests {
     use crate::geometry::testing::{random_quat, random_unit, rng};
     use rand::Rng;
 
-    /// The moments and the Σ sin² of one block with the kernels of `simd` (called directly,
-    /// also on blocks shorter than a group), `None` for the portable level.
-    #[cfg(target_arch = "x86_64")]
-    fn kernel_passes(
-        simd: Simd,
-        set: &[UnitQuat],
-        weights: Weights<'_>,
-        r: &[f64; 4],
-        frame: Frame,
-    ) -> Option<(Moments, f64)> {
-        use avx2::{block_moments, block_moments_wide, block_sin2, block_sin2_wide};
-        let (first, block) = (0, set);
-        let moments = match frame {
-            Frame::About => call_kernel!(
-                simd,
-                block_moments::<false>,
-                block_moments_wide::<false>,
-                (block, first, weights, r)
-            ),
-            Frame::In => call_kernel!(
-                simd,
-                block_moments::<true>,
-                block_moments_wide::<true>,
-                (block, first, weights, r)
-            ),
-        }?;
-        let s2 = call_kernel!(
-            simd,
-            block_sin2,
-            block_sin2_wide,
-            (block, first, weights, r)
-        )?;
-        Some((moments, s2))
-    }
-
     #[test]
     #[cfg(target_arch = "x86_64")]
     fn every_kernel_variant_of_the_passes_equals_the_portable_code_bit_for_bit() {
@@ -828,10 +804,12 @@ mod tests {
                 let s2 = block_sin2_portable(&set, 0, weights, &r);
                 assert!(s2 > 0.0 || n == 1, "{n}");
                 for &simd in &levels {
-                    let Some((fast, fast_s2)) = kernel_passes(simd, &set, weights, &r, frame)
-                    else {
+                    // The kernels called directly, also on blocks shorter than a group
+                    // (`block_sin2` dispatches at any length).
+                    let Some(fast) = kernel_moments(simd, &set, 0, weights, &r, frame) else {
                         continue;
                     };
+                    let fast_s2 = block_sin2(&set, 0, weights, &r, simd);
                     assert_eq!(
                         fast.weight.to_bits(),
                         portable.weight.to_bits(),
