@@ -331,7 +331,7 @@ mod avx2 {
 /// of `avx2::lanes_avx2` lane by lane (mask registers where it has compare vectors).
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
-    use super::{EXTRA_SQUARINGS, MAX_SQUARINGS, RANK_ONE_TOL, Rows, WIDE_LANES, sym};
+    use super::{EXTRA_SQUARINGS, MAX_SQUARINGS, RANK_ONE_TOL, Rows, SymWide, WIDE_LANES, sym};
     use std::arch::x86_64::{
         __m512d, __m512i, _CMP_LE_OQ, _mm512_add_epi64, _mm512_add_pd, _mm512_castpd_si512,
         _mm512_castsi512_pd, _mm512_cmp_pd_mask, _mm512_cmpeq_epi64_mask, _mm512_loadu_pd,
@@ -339,9 +339,6 @@ mod avx512 {
         _mm512_set1_pd, _mm512_setzero_pd, _mm512_setzero_si512, _mm512_slli_epi64,
         _mm512_srli_epi64, _mm512_storeu_pd, _mm512_sub_epi64, _mm512_sub_pd,
     };
-
-    /// Eight matrices by their upper triangles, each entry across the lanes.
-    type Sym8 = [[f64; WIDE_LANES]; 10];
 
     /// Entry (I, J) of P²·s in every lane, as `avx2::entry` forms it.
     #[target_feature(enable = "avx512f")]
@@ -376,7 +373,7 @@ mod avx512 {
     /// [`super::squarings`] returns for that matrix; `None` for the lanes not `active` or not
     /// converged.
     #[target_feature(enable = "avx512f")]
-    pub(super) fn lanes(p: &Sym8, active: [bool; WIDE_LANES]) -> [Option<Rows>; WIDE_LANES] {
+    pub(super) fn lanes(p: &SymWide, active: [bool; WIDE_LANES]) -> [Option<Rows>; WIDE_LANES] {
         // SAFETY: each entry is eight contiguous f64; loadu has no alignment requirement.
         let mut p: [__m512d; 10] = p.map(|e| unsafe { _mm512_loadu_pd(e.as_ptr()) });
         let trace =
@@ -573,17 +570,21 @@ fn unit_trace_lanes<const N: usize>(
 /// register.
 pub(crate) const WIDE_LANES: usize = 2 * LANES;
 
-/// [`dominant_rows_upper`] of two groups of [`LANES`] matrices (every lane present), each
-/// exactly what [`dominant_row_psd4`] gives for it: on AVX-512 (where [`Simd::detect`] has it)
-/// the eight matrices' squarings run in the lanes of 512-bit registers, whose arithmetic
-/// rate is that of 256-bit ones on the CPUs that have them (the same operations per lane as
-/// the AVX2 lanes: each lane's result is the same bits); elsewhere group by group.
-pub(crate) fn dominant_rows_upper_wide(groups: [&Sym; 2]) -> [Option<[f64; 4]>; WIDE_LANES] {
-    dominant_rows_upper_wide_at(Simd::detect(), groups)
+/// Eight symmetric 4×4 matrices by their upper triangles, as [`Sym`], each entry across
+/// [`WIDE_LANES`] lanes.
+pub(crate) type SymWide = [[f64; WIDE_LANES]; 10];
+
+/// [`dominant_rows_upper`] of eight matrices (every lane present), each exactly what
+/// [`dominant_row_psd4`] gives for it: on AVX-512 (where [`Simd::detect`] has it) the eight
+/// matrices' squarings run in the lanes of 512-bit registers, whose arithmetic rate is that of
+/// 256-bit ones on the CPUs that have them (the same operations per lane as the AVX2 lanes:
+/// each lane's result is the same bits); elsewhere four by four.
+pub(crate) fn dominant_rows_upper_wide(upper: &SymWide) -> [Option<[f64; 4]>; WIDE_LANES] {
+    dominant_rows_upper_wide_at(Simd::detect(), upper)
 }
 
 /// Whether [`dominant_rows_upper_wide`] runs its eight matrices at once with the kernels of
-/// `simd` (else it squares the two groups one after the other, at no gain over two calls of
+/// `simd` (else it squares them four by four, at no gain over two calls of
 /// [`dominant_rows_upper`]).
 pub(crate) fn wide_squarings(simd: Simd) -> bool {
     // (`Level::Avx512Vl` is only detected on x86-64.)
@@ -591,18 +592,19 @@ pub(crate) fn wide_squarings(simd: Simd) -> bool {
 }
 
 /// [`dominant_rows_upper_wide`] with the kernels of `simd`.
-fn dominant_rows_upper_wide_at(simd: Simd, groups: [&Sym; 2]) -> [Option<[f64; 4]>; WIDE_LANES] {
+fn dominant_rows_upper_wide_at(simd: Simd, upper: &SymWide) -> [Option<[f64; 4]>; WIDE_LANES] {
     #[cfg(target_arch = "x86_64")]
     if wide_squarings(simd) {
-        let upper: [[f64; WIDE_LANES]; 10] =
-            std::array::from_fn(|e| std::array::from_fn(|l| groups[l / LANES][e][l % LANES]));
-        let (p, active) = unit_trace_lanes(&upper, [true; WIDE_LANES]);
+        let (p, active) = unit_trace_lanes(upper, [true; WIDE_LANES]);
         // SAFETY: a `Simd` is made only by `Simd::detect`, and AVX-512F is part of its level
         // `Avx512Vl`: the CPU has it, the only requirement.
         let last = unsafe { avx512::lanes(&p, active) };
         return std::array::from_fn(|l| last[l].as_ref().and_then(dominant_of));
     }
-    let [a, b] = groups.map(|g| dominant_rows_upper_at(simd, g, [true; LANES]));
+    let [a, b] = [0, 1].map(|g| {
+        let four: Sym = upper.map(|e| std::array::from_fn(|l| e[g * LANES + l]));
+        dominant_rows_upper_at(simd, &four, [true; LANES])
+    });
     std::array::from_fn(|l| if l < LANES { a[l] } else { b[l - LANES] })
 }
 
@@ -873,15 +875,13 @@ mod tests {
                 let a = q * Matrix4::from_diagonal(&Vector4::from(l)) * q.transpose();
                 std::array::from_fn(|i| std::array::from_fn(|j| 0.5 * (a[(i, j)] + a[(j, i)])))
             });
-            let groups: [Sym; 2] = std::array::from_fn(|g| {
-                std::array::from_fn(|e| {
-                    let (i, j) = UPPER[e];
-                    std::array::from_fn(|l| matrices[g * LANES + l][i][j])
-                })
+            let upper: SymWide = std::array::from_fn(|e| {
+                let (i, j) = UPPER[e];
+                std::array::from_fn(|l| matrices[l][i][j])
             });
             let bits = |r: &Option<[f64; 4]>| r.map(|r| r.map(f64::to_bits));
             for &simd in &levels {
-                let rows = dominant_rows_upper_wide_at(simd, [&groups[0], &groups[1]]);
+                let rows = dominant_rows_upper_wide_at(simd, &upper);
                 for (l, a) in matrices.iter().enumerate() {
                     let want = dominant_row_psd4(a);
                     assert_eq!(bits(&rows[l]), bits(&want), "{simd:?} lane {l}");

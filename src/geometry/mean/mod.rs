@@ -137,7 +137,7 @@ mod tests;
 pub use spread::{Spread, spread};
 
 use super::linalg::{
-    DOMINANT_LANES, UpperLanes, dominant_row_psd4, dominant_rows_psd4, dominant_rows_upper,
+    DOMINANT_LANES, dominant_row_psd4, dominant_rows_psd4, dominant_rows_upper,
     dominant_rows_upper_wide, symmetric_eigen, wide_squarings,
 };
 use super::rotation::{UnitQuat, quat_mul};
@@ -562,34 +562,65 @@ pub struct MeanInput<'a> {
 /// Each set's entry is [`rotation_mean`]'s error for it.
 pub fn rotation_means(sets: &[MeanInput<'_>]) -> Vec<Result<MeanResult, MeanError>> {
     let simd = Simd::detect();
-    // Pairs of lane groups share one run of the squarings where it takes eight lanes. A next
-    // group that the lanes do not take is asked again as the next `group`: `LaneGroup::new`
-    // declines before any pass (length, weight checks), so that repeats only those checks
-    // (holding a prepared group over to the next turn instead costs more, in its copies).
+    // Where the CPU has AVX-512, two groups of four that the lanes take are solved as eight
+    // sets in the lanes of 512-bit registers, from the passes to the results. A next group
+    // that the lanes do not take is asked again as the next `group`: `Prepared::new` declines
+    // before any pass (length, weight checks), so that repeats only those checks (holding a
+    // prepared group over to the next turn instead costs more, in its copies).
     let wide = wide_squarings(simd);
     let mut out = Vec::with_capacity(sets.len());
     let mut rest = sets;
     while !rest.is_empty() {
+        // The pair after this one, towards the caches while this one is solved: the first
+        // touch of a set's rotations is otherwise a wait on memory in the middle of a pass.
+        prefetch(
+            rest.get(2 * DOMINANT_LANES..4 * DOMINANT_LANES)
+                .unwrap_or_default(),
+        );
         let (group, tail) = rest.split_at(rest.len().min(DOMINANT_LANES));
         rest = tail;
-        let Some(a) = LaneGroup::new(simd, group) else {
+        let Some(a) = Prepared::new(simd, group) else {
             set_by_set(group, &mut out);
             continue;
         };
         if wide
             && let Some(next) = tail.get(..DOMINANT_LANES)
-            && let Some(b) = LaneGroup::new(simd, next)
+            && let Some(b) = Prepared::new(simd, next)
         {
-            let rows = dominant_rows_upper_wide([&a.upper, &b.upper]);
-            let half = |h: usize| std::array::from_fn(|l| rows[h * DOMINANT_LANES + l]);
-            a.finish(simd, half(0), &mut out);
-            b.finish(simd, half(1), &mut out);
+            LaneGroup::eight(simd, a.join(b)).solve_eight(simd, &mut out);
             rest = &tail[DOMINANT_LANES..];
             continue;
         }
-        a.finish_alone(simd, &mut out);
+        LaneGroup::four(simd, a).solve_four(simd, &mut out);
     }
     out
+}
+
+/// Asks the caches for the first rotations and weights of `sets` (up to 1 KiB of each), without
+/// waiting for them: a hint, which changes no result.
+fn prefetch(sets: &[MeanInput<'_>]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        const LINE: usize = 64;
+        const BYTES: usize = 1024;
+        let lines = |ptr: *const u8, len: usize| {
+            for offset in (0..len.min(BYTES)).step_by(LINE) {
+                // SAFETY: SSE is part of every x86-64 CPU (the feature the intrinsic asks
+                // for); a prefetch reads nothing and cannot fault, and the address is in the
+                // slice.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(ptr.wrapping_add(offset).cast()) };
+            }
+        };
+        for set in sets {
+            lines(set.rotations.as_ptr().cast(), size_of_val(set.rotations));
+            if let Some(w) = set.weights {
+                lines(w.as_ptr().cast(), size_of_val(w));
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = sets;
 }
 
 /// The sets of a group that the lanes do not take, one by one (their squarings still four at
@@ -617,21 +648,17 @@ fn set_by_set<'a>(group: &[MeanInput<'a>], out: &mut Vec<Result<MeanResult, Mean
     }
 }
 
-/// Four valid sets of one summation block each (`passes::sets_in_lanes`), up to their
-/// squarings: their passes in lanes (`passes::set_moments`) and their M′ by upper triangles in
-/// lanes. [`LaneGroup::finish`] takes the squarings' rows and gives the results (with
-/// `passes::set_sin2_sums` for the chordal objective when every method is chordal): the same
-/// operations as [`rotation_mean`]'s on each set.
-struct LaneGroup<'g, 'a> {
-    group: &'g [MeanInput<'a>; DOMINANT_LANES],
-    weights: [Weights<'a>; DOMINANT_LANES],
-    references: [UnitQuat; DOMINANT_LANES],
-    moments: passes::LaneMoments,
-    /// Each set's M′ by its upper triangle, entry e of every set in lanes.
-    upper: UpperLanes,
+/// `N` valid sets of one summation block each (`passes::sets_in_lanes`; four for the AVX2
+/// kernels, eight for AVX-512's): their rotations, weights and references, before their
+/// passes.
+struct Prepared<'g, 'a, const N: usize> {
+    group: [&'g MeanInput<'a>; N],
+    rotations: [&'a [UnitQuat]; N],
+    weights: [Weights<'a>; N],
+    references: [UnitQuat; N],
 }
 
-impl<'g, 'a> LaneGroup<'g, 'a> {
+impl<'g, 'a> Prepared<'g, 'a, DOMINANT_LANES> {
     /// `None` for a group that the lanes do not take (answered set by set).
     fn new(simd: Simd, group: &'g [MeanInput<'a>]) -> Option<Self> {
         let group: &'g [MeanInput<'a>; DOMINANT_LANES] = group.try_into().ok()?;
@@ -643,64 +670,130 @@ impl<'g, 'a> LaneGroup<'g, 'a> {
         for (w, set) in weights.iter_mut().zip(group) {
             *w = Weights::new(set.rotations.len(), set.weights).ok()?;
         }
-        let references: [UnitQuat; DOMINANT_LANES] =
+        let references =
             std::array::from_fn(|s| ChordalSetup::reference(rotations[s], &weights[s]));
-        let moments =
-            passes::set_moments(simd, &rotations, &weights, &references.map(|r| r.wxyz()));
-        let each: [[f64; 10]; DOMINANT_LANES] =
-            std::array::from_fn(|s| m_prime_upper(&passes::Moments::of_lane(&moments, s)));
-        let upper: UpperLanes = std::array::from_fn(|e| std::array::from_fn(|s| each[s][e]));
-        Some(LaneGroup {
-            group,
+        Some(Prepared {
+            group: group.each_ref(),
+            rotations,
             weights,
             references,
-            moments,
-            upper,
         })
     }
 
-    /// [`LaneGroup::finish`] with the group's own four-lane squarings.
-    fn finish_alone(&self, simd: Simd, out: &mut Vec<Result<MeanResult, MeanError>>) {
-        self.finish(
-            simd,
-            dominant_rows_upper(&self.upper, [true; DOMINANT_LANES]),
-            out,
-        );
+    /// This group's sets, then `next`'s.
+    fn join(self, next: Self) -> Prepared<'g, 'a, { passes::EIGHT }> {
+        let (a, b) = (&self, &next);
+        let pick = |l: usize| {
+            if l < DOMINANT_LANES {
+                (a, l)
+            } else {
+                (b, l - DOMINANT_LANES)
+            }
+        };
+        Prepared {
+            group: std::array::from_fn(|l| pick(l).0.group[pick(l).1]),
+            rotations: std::array::from_fn(|l| pick(l).0.rotations[pick(l).1]),
+            weights: std::array::from_fn(|l| pick(l).0.weights[pick(l).1]),
+            references: std::array::from_fn(|l| pick(l).0.references[pick(l).1]),
+        }
+    }
+}
+
+/// `N` sets in lanes up to their squarings: their passes in lanes (`passes::set_moments`, or
+/// `passes::set_moments_eight`) and their M′ by upper triangles in lanes. [`LaneGroup::finish`]
+/// takes the squarings' rows and gives the results (with the Σ sin² h pass in lanes for the
+/// chordal objective when every method is chordal): the same operations as
+/// [`rotation_mean`]'s on each set.
+struct LaneGroup<'g, 'a, const N: usize> {
+    sets: Prepared<'g, 'a, N>,
+    /// Each set's moments, entry k of every set in lanes.
+    moments: [[f64; N]; 15],
+    /// Each set's M′ by its upper triangle, entry e of every set in lanes.
+    upper: [[f64; N]; 10],
+}
+
+impl<'g, 'a> LaneGroup<'g, 'a, DOMINANT_LANES> {
+    /// Four sets' passes.
+    fn four(simd: Simd, sets: Prepared<'g, 'a, DOMINANT_LANES>) -> Self {
+        let refs = sets.references.map(|r| r.wxyz());
+        let moments = passes::set_moments(simd, &sets.rotations, &sets.weights, &refs);
+        Self::with(sets, moments)
     }
 
-    /// The results, from the dominant rows of the sets' M′ (`dominant_rows_upper`'s), appended
-    /// to `out` (pushed one by one: no array of results to copy).
+    /// The results, by the four-lane squarings, appended to `out`.
+    fn solve_four(&self, simd: Simd, out: &mut Vec<Result<MeanResult, MeanError>>) {
+        let rows = dominant_rows_upper(&self.upper, [true; DOMINANT_LANES]);
+        self.finish(rows, out, |p, means| {
+            passes::set_sin2_sums(simd, &p.rotations, &p.weights, means)
+        });
+    }
+}
+
+impl<'g, 'a> LaneGroup<'g, 'a, { passes::EIGHT }> {
+    /// Eight sets' passes.
+    fn eight(simd: Simd, sets: Prepared<'g, 'a, { passes::EIGHT }>) -> Self {
+        let refs = sets.references.map(|r| r.wxyz());
+        let moments = passes::set_moments_eight(simd, &sets.rotations, &sets.weights, &refs);
+        Self::with(sets, moments)
+    }
+
+    /// The results, by the eight-lane squarings, appended to `out`.
+    fn solve_eight(&self, simd: Simd, out: &mut Vec<Result<MeanResult, MeanError>>) {
+        let rows = dominant_rows_upper_wide(&self.upper);
+        self.finish(rows, out, |p, means| {
+            passes::set_sin2_sums_eight(simd, &p.rotations, &p.weights, means)
+        });
+    }
+}
+
+impl<'g, 'a, const N: usize> LaneGroup<'g, 'a, N> {
+    /// The sets with their moments and M′.
+    fn with(sets: Prepared<'g, 'a, N>, moments: [[f64; N]; 15]) -> Self {
+        let upper = m_prime_lanes(&moments);
+        LaneGroup {
+            sets,
+            moments,
+            upper,
+        }
+    }
+
+    /// The results from the dominant rows of the sets' M′ (the squarings'), appended to `out`
+    /// (pushed one by one: no array of results to copy); `sin2` sums Σ sin² h of every set
+    /// about its mean in lanes, for the chordal objective when every method is chordal.
     fn finish(
         &self,
-        simd: Simd,
-        rows: [Option<[f64; 4]>; DOMINANT_LANES],
+        rows: [Option<[f64; 4]>; N],
         out: &mut Vec<Result<MeanResult, MeanError>>,
+        sin2: impl FnOnce(&Prepared<'g, 'a, N>, &[[f64; 4]; N]) -> [f64; N],
     ) {
-        let (m, references) = (&self.moments, &self.references);
-        let chordal: [ChordalMean; DOMINANT_LANES] = std::array::from_fn(|s| {
-            ChordalMean::new(references[s], rows[s], || {
-                ChordalSetup::from_moments(references[s], &passes::Moments::of_lane(m, s)).mp
-            })
+        let Prepared {
+            group,
+            rotations,
+            weights,
+            references,
+        } = &self.sets;
+        let means = compose_lanes(references, &rows);
+        let chordal: [ChordalMean; N] = std::array::from_fn(|s| match rows[s] {
+            Some(_) => ChordalMean {
+                mean: means[s],
+                reference: references[s],
+                spectrum: None,
+            },
+            None => ChordalMean::new(references[s], None, || {
+                let m = passes::Moments::of_lane(&self.moments, s);
+                ChordalSetup::from_moments(references[s], &m).mp
+            }),
         });
-        let (rotations, weights) = (
-            &self.group.each_ref().map(|set| set.rotations),
-            &self.weights,
-        );
-        if self
-            .group
-            .iter()
-            .all(|set| set.method == MeanMethod::Chordal)
-        {
-            let means = chordal.each_ref().map(|c| c.mean.wxyz());
-            let sums = passes::set_sin2_sums(simd, rotations, weights, &means);
+        if group.iter().all(|set| set.method == MeanMethod::Chordal) {
+            let sums = sin2(&self.sets, &chordal.each_ref().map(|c| c.mean.wxyz()));
             // [Huynh09 eq 33]: Φ5² = 8 sin² h, as objective_scaled forms it.
-            for s in 0..DOMINANT_LANES {
+            for s in 0..N {
                 out.push(Ok(chordal[s].result(8.0 * sums[s] * weights[s].scale())));
             }
             return;
         }
-        for s in 0..DOMINANT_LANES {
-            let method = self.group[s].method;
+        for s in 0..N {
+            let method = group[s].method;
             out.push(Ok(from_chordal(
                 rotations[s],
                 &weights[s],
@@ -711,13 +804,49 @@ impl<'g, 'a> LaneGroup<'g, 'a> {
     }
 }
 
+/// `compose_unit(rᵢ, eᵢ)` of each lane with a row eᵢ (the same bits; lanes without one get
+/// a value to be ignored), in lanes: the products, norms and divisions of `N` compositions at
+/// once instead of one after another.
+fn compose_lanes<const N: usize>(
+    references: &[UnitQuat; N],
+    rows: &[Option<[f64; 4]>; N],
+) -> [UnitQuat; N] {
+    const IDENTITY: [f64; 4] = [1.0, 0.0, 0.0, 0.0];
+    let e: [[f64; 4]; N] = rows.map(|r| r.unwrap_or(IDENTITY));
+    let r: [[f64; 4]; N] = references.map(|r| r.wxyz());
+    let a = |k: usize| -> [f64; N] { std::array::from_fn(|l| r[l][k]) };
+    let b = |k: usize| -> [f64; N] { std::array::from_fn(|l| e[l][k]) };
+    let ([aw, ax, ay, az], [bw, bx, by, bz]) = ([0, 1, 2, 3].map(a), [0, 1, 2, 3].map(b));
+    // quat_mul's products, in its order, lane by lane.
+    let q: [[f64; N]; 4] = [
+        std::array::from_fn(|l| aw[l] * bw[l] - ax[l] * bx[l] - ay[l] * by[l] - az[l] * bz[l]),
+        std::array::from_fn(|l| aw[l] * bx[l] + ax[l] * bw[l] + ay[l] * bz[l] - az[l] * by[l]),
+        std::array::from_fn(|l| aw[l] * by[l] - ax[l] * bz[l] + ay[l] * bw[l] + az[l] * bx[l]),
+        std::array::from_fn(|l| aw[l] * bz[l] + ax[l] * by[l] - ay[l] * bx[l] + az[l] * bw[l]),
+    ];
+    // from_unit_components' norm and divisions.
+    let n: [f64; N] = std::array::from_fn(|l| {
+        (q[0][l] * q[0][l] + q[1][l] * q[1][l] + q[2][l] * q[2][l] + q[3][l] * q[3][l]).sqrt()
+    });
+    let unit: [[f64; N]; 4] = q.map(|c| std::array::from_fn(|l| c[l] / n[l]));
+    std::array::from_fn(|l| {
+        if e[l] == IDENTITY {
+            references[l]
+        } else if n[l] > 0.0 && n[l].is_finite() {
+            UnitQuat::from_normalised(std::array::from_fn(|k| unit[k][l]))
+        } else {
+            UnitQuat::IDENTITY
+        }
+    })
+}
+
 /// A group of four sets through the lanes with their own squarings (`None` as
 /// [`LaneGroup::new`]): what [`rotation_means`] gives them.
 #[cfg(test)]
 fn in_lanes(group: &[MeanInput<'_>]) -> Option<[MeanResult; DOMINANT_LANES]> {
     let simd = Simd::detect();
     let mut out = Vec::with_capacity(DOMINANT_LANES);
-    LaneGroup::new(simd, group)?.finish_alone(simd, &mut out);
+    LaneGroup::four(simd, Prepared::new(simd, group)?).solve_four(simd, &mut out);
     let results: Vec<MeanResult> = out
         .into_iter()
         .map(|r| r.expect("a set in lanes"))
@@ -1007,21 +1136,27 @@ impl ChordalMean {
 }
 
 /// M′ = W e₀e₀ᵀ + e₀uᵀ + ue₀ᵀ + G from the moments in r's frame, by its upper triangle in G's
-/// order (00 01 02 03 11 12 13 22 23 33): the one place it is formed, alone or in lanes.
+/// order (00 01 02 03 11 12 13 22 23 33).
 fn m_prime_upper(m: &passes::Moments) -> [f64; 10] {
-    let (u, g) = (m.first, m.second);
-    [
-        m.weight + 2.0 * u[0] + g[0],
-        u[1] + g[1],
-        u[2] + g[2],
-        u[3] + g[3],
-        g[4],
-        g[5],
-        g[6],
-        g[7],
-        g[8],
-        g[9],
-    ]
+    let lanes: [[f64; 1]; 15] = std::array::from_fn(|k| match k {
+        0 => [m.weight],
+        1..5 => [m.first[k - 1]],
+        _ => [m.second[k - 5]],
+    });
+    m_prime_lanes(&lanes).map(|[x]| x)
+}
+
+/// [`m_prime_upper`] of `N` sets' moments in lanes (entry k of every set's W, u₀…u₃, G₀₀ G₀₁
+/// … G₃₃ across the lanes): the one place M′ is formed, alone or in lanes.
+fn m_prime_lanes<const N: usize>(m: &[[f64; N]; 15]) -> [[f64; N]; 10] {
+    let (w, u, g) = (&m[0], &m[1..5], &m[5..]);
+    std::array::from_fn(|e| {
+        std::array::from_fn(|l| match e {
+            0 => w[l] + 2.0 * u[0][l] + g[0][l],
+            1..4 => u[e][l] + g[e][l],
+            _ => g[e][l],
+        })
+    })
 }
 
 /// The moments about r (s, D) turned into r's frame (L s, L D Lᵀ), the form that

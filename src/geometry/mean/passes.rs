@@ -349,8 +349,8 @@ pub(super) fn sets_in_lanes(simd: Simd, sets: &[&[UnitQuat]; SETS]) -> bool {
 pub(super) type LaneMoments = [[f64; SETS]; 15];
 
 impl Moments {
-    /// Set `s`'s moments from their lanes.
-    pub(super) fn of_lane(lanes: &LaneMoments, s: usize) -> Moments {
+    /// Set `s`'s moments from their lanes (of four sets, as [`LaneMoments`], or of any number).
+    pub(super) fn of_lane<const N: usize>(lanes: &[[f64; N]; 15], s: usize) -> Moments {
         Moments {
             weight: lanes[0][s],
             first: std::array::from_fn(|k| lanes[1 + k][s]),
@@ -417,6 +417,71 @@ pub(super) fn set_sin2_sums(
         return sums;
     }
     std::array::from_fn(|s| sin2_sum_at(simd, sets[s], &weights[s], &qs[s]))
+}
+
+/// Sets that [`set_moments_eight`] and [`set_sin2_sums_eight`] take at once.
+pub(super) const EIGHT: usize = 2 * SETS;
+
+/// The moments of eight sets in lanes, as [`LaneMoments`]: `[k][set]`.
+pub(super) type EightMoments = [[f64; EIGHT]; 15];
+
+/// [`set_moments`] of eight sets at once: on AVX-512 (where `simd` has it) one set per lane of
+/// 512-bit registers, whose arithmetic rate is that of 256-bit ones on the CPUs that have
+/// them, each lane with the operations of the four-lane kernels; else four by four. The same
+/// values bit for bit.
+pub(super) fn set_moments_eight(
+    simd: Simd,
+    sets: &[&[UnitQuat]; EIGHT],
+    weights: &[Weights<'_>; EIGHT],
+    refs: &[[f64; 4]; EIGHT],
+) -> EightMoments {
+    #[cfg(target_arch = "x86_64")]
+    if eight_in_lanes(simd, sets) {
+        // SAFETY: a `Simd` is made only by `Simd::detect`, and AVX-512F/VL and AVX2 + FMA are
+        // its level `Avx512Vl`: the CPU has them, the only requirement.
+        return unsafe { avx512::set_moments(sets, weights, refs) };
+    }
+    let [a, b] = [0, 1].map(|h| {
+        let four = |l: usize| h * SETS + l;
+        set_moments(
+            simd,
+            &std::array::from_fn(|l| sets[four(l)]),
+            &std::array::from_fn(|l| weights[four(l)]),
+            &std::array::from_fn(|l| refs[four(l)]),
+        )
+    });
+    std::array::from_fn(|k| std::array::from_fn(|l| [a, b][l / SETS][k][l % SETS]))
+}
+
+/// [`set_sin2_sums`] of eight sets at once, as [`set_moments_eight`].
+pub(super) fn set_sin2_sums_eight(
+    simd: Simd,
+    sets: &[&[UnitQuat]; EIGHT],
+    weights: &[Weights<'_>; EIGHT],
+    qs: &[[f64; 4]; EIGHT],
+) -> [f64; EIGHT] {
+    #[cfg(target_arch = "x86_64")]
+    if eight_in_lanes(simd, sets) {
+        // SAFETY: as in `set_moments_eight`.
+        return unsafe { avx512::set_sin2_sums(sets, weights, qs) };
+    }
+    let [a, b] = [0, 1].map(|h| {
+        let four = |l: usize| h * SETS + l;
+        set_sin2_sums(
+            simd,
+            &std::array::from_fn(|l| sets[four(l)]),
+            &std::array::from_fn(|l| weights[four(l)]),
+            &std::array::from_fn(|l| qs[four(l)]),
+        )
+    });
+    std::array::from_fn(|l| [a, b][l / SETS][l % SETS])
+}
+
+/// Whether the eight-set passes run in the lanes of 512-bit registers: `simd` has AVX-512
+/// and each set fills one summation block of at least a group (as [`sets_in_lanes`]).
+#[cfg(target_arch = "x86_64")]
+fn eight_in_lanes(simd: Simd, sets: &[&[UnitQuat]; EIGHT]) -> bool {
+    simd.level() >= Level::Avx512Vl && sets.iter().all(|s| (GROUP..=CHUNK).contains(&s.len()))
 }
 
 /// The passes on AVX2 registers: the operations of the portable code, in its order, on four
@@ -502,11 +567,11 @@ mod avx2 {
     /// and a 4×4 transpose in registers).
     #[target_feature(enable = "avx2,fma")]
     fn transpose(group: &[UnitQuat]) -> [__m256d; 4] {
-        transpose_quats(&[
-            group[0].wxyz(),
-            group[1].wxyz(),
-            group[2].wxyz(),
-            group[3].wxyz(),
+        transpose_refs([
+            group[0].wxyz_ref(),
+            group[1].wxyz_ref(),
+            group[2].wxyz_ref(),
+            group[3].wxyz_ref(),
         ])
     }
 
@@ -615,9 +680,15 @@ mod avx2 {
     /// Four quaternions as the columns of four registers (register k: their components k).
     #[target_feature(enable = "avx2,fma")]
     fn transpose_quats(q: &[[f64; 4]; 4]) -> [__m256d; 4] {
+        transpose_refs([&q[0], &q[1], &q[2], &q[3]])
+    }
+
+    /// [`transpose_quats`] of quaternions where they are stored.
+    #[target_feature(enable = "avx2,fma")]
+    fn transpose_refs(q: [&[f64; 4]; 4]) -> [__m256d; 4] {
         // SAFETY: four contiguous f64 each; loadu has no alignment requirement.
         let load = |v: &[f64; 4]| unsafe { _mm256_loadu_pd(v.as_ptr()) };
-        let (a, b, c, d) = (load(&q[0]), load(&q[1]), load(&q[2]), load(&q[3]));
+        let (a, b, c, d) = (load(q[0]), load(q[1]), load(q[2]), load(q[3]));
         let (ab02, ab13) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
         let (cd02, cd13) = (_mm256_unpacklo_pd(c, d), _mm256_unpackhi_pd(c, d));
         [
@@ -628,15 +699,14 @@ mod avx2 {
         ]
     }
 
-    /// Rotation i of each set in its lane (the set's `pad` past its end), and the weights in
-    /// lanes when any set is weighted (0 past the end; 1 for an unweighted set). A macro, not
-    /// a function: this is the loop body of both passes, and a `target_feature` function is
-    /// not inlined into it.
+    /// Rotation i of each set in its lane (the set's `pad` past its end; each loaded from where
+    /// it is stored), and the weights in lanes when any set is weighted (0 past the end; 1 for
+    /// an unweighted set). A macro, not a function: this is the loop body of both passes, and
+    /// a `target_feature` function is not inlined into it.
     macro_rules! rotation_i {
         ($sets:expr, $weights:expr, $pad:expr, $i:expr, $any_weights:expr) => {{
             let (sets, weights, pad, i) = ($sets, $weights, $pad, $i);
-            let q: [[f64; 4]; SETS] =
-                std::array::from_fn(|s| sets[s].get(i).map_or(pad[s], UnitQuat::wxyz));
+            let q = |s: usize| sets[s].get(i).map_or(&pad[s], UnitQuat::wxyz_ref);
             let w = $any_weights.then(|| {
                 let w = |s: usize| {
                     if i < sets[s].len() {
@@ -647,7 +717,7 @@ mod avx2 {
                 };
                 _mm256_setr_pd(w(0), w(1), w(2), w(3))
             });
-            (transpose_quats(&q), w)
+            (transpose_refs([q(0), q(1), q(2), q(3)]), w)
         }};
     }
 
@@ -662,10 +732,16 @@ mod avx2 {
         let rv = transpose_quats(refs);
         let any_weights = weights.iter().any(|w| matches!(w, Weights::Given { .. }));
         let n = sets.iter().map(|s| s.len()).max().unwrap_or(0);
+        // Partial sum p takes rotations p, p + 4, … in order, as lane p of block_moments'
+        // registers does: one partial sum at a time, so its fifteen lanes stay in registers.
         let mut acc = [[_mm256_setzero_pd(); 16]; 4];
-        for i in 0..n {
-            let (c, w) = rotation_i!(sets, weights, refs, i, any_weights);
-            add_moments(&mut acc[i % 4], w, &in_frame(&rv, &differences(&rv, &c)));
+        for (p, sums) in acc.iter_mut().enumerate() {
+            let mut lanes = [_mm256_setzero_pd(); 16];
+            for i in (p..n).step_by(4) {
+                let (c, w) = rotation_i!(sets, weights, refs, i, any_weights);
+                add_moments(&mut lanes, w, &in_frame(&rv, &differences(&rv, &c)));
+            }
+            *sums = lanes;
         }
         let mut t = [[0.0_f64; 4]; 15];
         for (m, out) in t.iter_mut().enumerate() {
@@ -702,11 +778,14 @@ mod avx2 {
         let qv = transpose_quats(qs);
         let any_weights = weights.iter().any(|w| matches!(w, Weights::Given { .. }));
         let n = sets.iter().map(|s| s.len()).max().unwrap_or(0);
+        // Partial sum p takes rotations p, p + 4, … in order (as set_moments).
         let mut acc = [_mm256_setzero_pd(); 4];
-        for i in 0..n {
-            let (c, w) = rotation_i!(sets, weights, qs, i, any_weights);
-            let s2 = sin2_lanes(&qv, &differences(&qv, &c));
-            acc[i % 4] = _mm256_add_pd(acc[i % 4], weighted(w, s2));
+        for (p, sum) in acc.iter_mut().enumerate() {
+            for i in (p..n).step_by(4) {
+                let (c, w) = rotation_i!(sets, weights, qs, i, any_weights);
+                let s2 = sin2_lanes(&qv, &differences(&qv, &c));
+                *sum = _mm256_add_pd(*sum, weighted(w, s2));
+            }
         }
         // Added to +0 as `over_blocks` adds it (a sum of non-negative terms is never −0; the
         // same operations all the same).
@@ -770,6 +849,210 @@ mod avx2 {
         }
         lane_total(&lanes(sum))
     }
+    }
+}
+
+/// The eight-set passes on 512-bit registers: lane l holds set l, with the operations of the
+/// [`avx2`] set kernels in their order (so each set's sums are the same bits).
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::{EIGHT, EightMoments, UnitQuat, Weights};
+    use std::arch::x86_64::{
+        __m512d, __m512i, _CMP_LT_OQ, _mm256_loadu_pd, _mm512_add_pd, _mm512_castpd256_pd512,
+        _mm512_cmp_pd_mask, _mm512_fmadd_pd, _mm512_fnmadd_pd, _mm512_insertf64x4,
+        _mm512_mask_blend_pd, _mm512_max_pd, _mm512_mul_pd, _mm512_permutex2var_pd, _mm512_set1_pd,
+        _mm512_setr_epi64, _mm512_setr_pd, _mm512_setzero_pd, _mm512_storeu_pd, _mm512_sub_pd,
+        _mm512_unpackhi_pd, _mm512_unpacklo_pd,
+    };
+
+    /// Eight quaternions as the columns of four registers (register k: their components k).
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn transpose(q: [&[f64; 4]; EIGHT]) -> [__m512d; 4] {
+        // SAFETY: four contiguous f64 each; loadu has no alignment requirement.
+        let load = |v: &[f64; 4]| unsafe { _mm256_loadu_pd(v.as_ptr()) };
+        // [qₗ | qₗ₊₄]: components w x y z of set l, then of set l + 4.
+        let pair =
+            |l: usize| _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(load(q[l])), load(q[l + 4]));
+        let (a, b, c, d) = (pair(0), pair(1), pair(2), pair(3));
+        // Per 128-bit block: [a w, b w], [a y, b y], … and [a x, b x], [a z, b z], ….
+        let (ab_wy, ab_xz) = (_mm512_unpacklo_pd(a, b), _mm512_unpackhi_pd(a, b));
+        let (cd_wy, cd_xz) = (_mm512_unpacklo_pd(c, d), _mm512_unpackhi_pd(c, d));
+        // Blocks 0 and 2 (w, or x) or 1 and 3 (y, or z) of ab and cd, interleaved.
+        let first: __m512i = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13);
+        let second: __m512i = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+        [
+            _mm512_permutex2var_pd(ab_wy, first, cd_wy),
+            _mm512_permutex2var_pd(ab_xz, first, cd_xz),
+            _mm512_permutex2var_pd(ab_wy, second, cd_wy),
+            _mm512_permutex2var_pd(ab_xz, second, cd_xz),
+        ]
+    }
+
+    /// `avx2::differences` in eight lanes.
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn differences(p: &[__m512d; 4], c: &[__m512d; 4]) -> [__m512d; 4] {
+        let m = _mm512_mul_pd;
+        let dot = _mm512_add_pd(
+            _mm512_add_pd(_mm512_add_pd(m(p[0], c[0]), m(p[1], c[1])), m(p[2], c[2])),
+            m(p[3], c[3]),
+        );
+        let negative = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(dot, _mm512_setzero_pd());
+        let sigma = _mm512_mask_blend_pd(negative, _mm512_set1_pd(1.0), _mm512_set1_pd(-1.0));
+        [
+            _mm512_sub_pd(m(sigma, c[0]), p[0]),
+            _mm512_sub_pd(m(sigma, c[1]), p[1]),
+            _mm512_sub_pd(m(sigma, c[2]), p[2]),
+            _mm512_sub_pd(m(sigma, c[3]), p[3]),
+        ]
+    }
+
+    /// `avx2::in_frame` in eight lanes.
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn in_frame(r: &[__m512d; 4], d: &[__m512d; 4]) -> [__m512d; 4] {
+        let (m, add, sub) = (_mm512_mul_pd, _mm512_add_pd, _mm512_sub_pd);
+        let [rw, rx, ry, rz] = *r;
+        [
+            add(add(add(m(rw, d[0]), m(rx, d[1])), m(ry, d[2])), m(rz, d[3])),
+            sub(sub(m(rw, d[1]), m(d[0], rx)), sub(m(ry, d[3]), m(rz, d[2]))),
+            sub(sub(m(rw, d[2]), m(d[0], ry)), sub(m(rz, d[1]), m(rx, d[3]))),
+            sub(sub(m(rw, d[3]), m(d[0], rz)), sub(m(rx, d[2]), m(ry, d[1]))),
+        ]
+    }
+
+    /// w·x, or x for unit weights (`None`), as `avx2::weighted`.
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn weighted(w: Option<__m512d>, x: __m512d) -> __m512d {
+        match w {
+            None => x,
+            Some(w) => _mm512_mul_pd(w, x),
+        }
+    }
+
+    /// `avx2::add_moments` in eight lanes.
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn add_moments(acc: &mut [__m512d; 16], w: Option<__m512d>, g: &[__m512d; 4]) {
+        if let Some(w) = w {
+            acc[0] = _mm512_add_pd(acc[0], w);
+        }
+        let mut e = 5;
+        for k in 0..4 {
+            let wgk = weighted(w, g[k]);
+            acc[1 + k] = _mm512_add_pd(acc[1 + k], wgk);
+            for gj in &g[k..] {
+                acc[e] = _mm512_fmadd_pd(wgk, *gj, acc[e]);
+                e += 1;
+            }
+        }
+    }
+
+    /// `avx2::sin2_lanes` in eight lanes.
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn sin2_lanes(qv: &[__m512d; 4], d: &[__m512d; 4]) -> __m512d {
+        let f = _mm512_fmadd_pd;
+        let dd = f(
+            d[3],
+            d[3],
+            f(d[2], d[2], f(d[1], d[1], _mm512_mul_pd(d[0], d[0]))),
+        );
+        let qd = f(
+            qv[3],
+            d[3],
+            f(qv[2], d[2], f(qv[1], d[1], _mm512_mul_pd(qv[0], d[0]))),
+        );
+        _mm512_max_pd(_mm512_fnmadd_pd(qd, qd, dd), _mm512_setzero_pd())
+    }
+
+    /// The per-lane total 0 + ((p₀ + p₁) + (p₂ + p₃)) of four partial sums, as the AVX2 set
+    /// kernels add them.
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn total(p: [__m512d; 4]) -> __m512d {
+        _mm512_add_pd(
+            _mm512_setzero_pd(),
+            _mm512_add_pd(_mm512_add_pd(p[0], p[1]), _mm512_add_pd(p[2], p[3])),
+        )
+    }
+
+    /// The eight lanes of a register.
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn lanes(x: __m512d) -> [f64; EIGHT] {
+        let mut out = [0.0; EIGHT];
+        // SAFETY: eight contiguous f64; storeu has no alignment requirement.
+        unsafe { _mm512_storeu_pd(out.as_mut_ptr(), x) };
+        out
+    }
+
+    /// Rotation i of each set in its lane (the set's `pad` past its end), and the weights in
+    /// lanes when any set is weighted, as `avx2`'s `rotation_i!`.
+    macro_rules! rotation_i {
+        ($sets:expr, $weights:expr, $pad:expr, $i:expr, $any_weights:expr) => {{
+            let (sets, weights, pad, i) = ($sets, $weights, $pad, $i);
+            let q = |s: usize| sets[s].get(i).map_or(&pad[s], UnitQuat::wxyz_ref);
+            let w = $any_weights.then(|| {
+                let w = |s: usize| {
+                    if i < sets[s].len() {
+                        weights[s].at(i)
+                    } else {
+                        0.0
+                    }
+                };
+                _mm512_setr_pd(w(0), w(1), w(2), w(3), w(4), w(5), w(6), w(7))
+            });
+            (transpose(std::array::from_fn(q)), w)
+        }};
+    }
+
+    /// `super::set_moments_eight` on AVX-512: each lane the operations of
+    /// `avx2::set_moments`.
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    pub(super) fn set_moments(
+        sets: &[&[UnitQuat]; EIGHT],
+        weights: &[Weights<'_>; EIGHT],
+        refs: &[[f64; 4]; EIGHT],
+    ) -> EightMoments {
+        let rv = transpose(refs.each_ref());
+        let any_weights = weights.iter().any(|w| matches!(w, Weights::Given { .. }));
+        let n = sets.iter().map(|s| s.len()).max().unwrap_or(0);
+        // Partial sum p takes rotations p, p + 4, … in order (as avx2::set_moments).
+        let mut acc = [[_mm512_setzero_pd(); 16]; 4];
+        for (p, sums) in acc.iter_mut().enumerate() {
+            let mut lanes = [_mm512_setzero_pd(); 16];
+            for i in (p..n).step_by(4) {
+                let (c, w) = rotation_i!(sets, weights, refs, i, any_weights);
+                add_moments(&mut lanes, w, &in_frame(&rv, &differences(&rv, &c)));
+            }
+            *sums = lanes;
+        }
+        let mut out: EightMoments =
+            std::array::from_fn(|m| lanes(total([acc[0][m], acc[1][m], acc[2][m], acc[3][m]])));
+        // Unit weights: W is the count, as block_moments has it.
+        for (l, set) in sets.iter().enumerate() {
+            if let Weights::Unit = weights[l] {
+                out[0][l] = set.len() as f64;
+            }
+        }
+        out
+    }
+
+    /// `super::set_sin2_sums_eight` on AVX-512: each lane the operations of
+    /// `avx2::set_sin2_sums`.
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    pub(super) fn set_sin2_sums(
+        sets: &[&[UnitQuat]; EIGHT],
+        weights: &[Weights<'_>; EIGHT],
+        qs: &[[f64; 4]; EIGHT],
+    ) -> [f64; EIGHT] {
+        let qv = transpose(qs.each_ref());
+        let any_weights = weights.iter().any(|w| matches!(w, Weights::Given { .. }));
+        let n = sets.iter().map(|s| s.len()).max().unwrap_or(0);
+        let mut acc = [_mm512_setzero_pd(); 4];
+        for (p, sum) in acc.iter_mut().enumerate() {
+            for i in (p..n).step_by(4) {
+                let (c, w) = rotation_i!(sets, weights, qs, i, any_weights);
+                let s2 = sin2_lanes(&qv, &differences(&qv, &c));
+                *sum = _mm512_add_pd(*sum, weighted(w, s2));
+            }
+        }
+        lanes(total(acc))
     }
 }
 

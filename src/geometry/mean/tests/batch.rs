@@ -143,7 +143,7 @@ fn sets_in_lanes_get_their_own_result_bit_for_bit() {
 fn the_passes_in_lanes_equal_the_set_by_set_passes_bit_for_bit() {
     let mut rng = rng(20130621);
     for trial in 0..301 {
-        let sets: Vec<(Vec<UnitQuat>, Option<Vec<f64>>)> = (0..passes::SETS)
+        let sets: Vec<(Vec<UnitQuat>, Option<Vec<f64>>)> = (0..passes::EIGHT)
             .map(|s| {
                 if trial == 300 {
                     // An underflowing product makes a partial sum of G −0: both paths give +0.
@@ -157,30 +157,56 @@ fn the_passes_in_lanes_equal_the_set_by_set_passes_bit_for_bit() {
                 random_problem(&mut rng, n, sigma, (trial + s) % 2 == 0)
             })
             .collect();
-        let rotations: [&[UnitQuat]; passes::SETS] = std::array::from_fn(|s| &sets[s].0[..]);
+        let rotations: [&[UnitQuat]; passes::EIGHT] = std::array::from_fn(|s| &sets[s].0[..]);
+        let weights: [Weights<'_>; passes::EIGHT] =
+            std::array::from_fn(|s| Weights::new(sets[s].0.len(), sets[s].1.as_deref()).unwrap());
+        let refs: [[f64; 4]; passes::EIGHT] = std::array::from_fn(|s| sets[s].0[0].wxyz());
+        let at: [[f64; 4]; passes::EIGHT] = std::array::from_fn(|_| random_quat(&mut rng).wxyz());
+        let four = |h: usize| -> [&[UnitQuat]; passes::SETS] {
+            std::array::from_fn(|l| rotations[h * passes::SETS + l])
+        };
         // The lanes run where the CPU has AVX2 and FMA (else the fallback is compared).
         assert_eq!(
-            passes::sets_in_lanes(Simd::detect(), &rotations),
+            passes::sets_in_lanes(Simd::detect(), &four(0)),
             Simd::detect().level() >= Level::Avx2
         );
-        let weights: [Weights<'_>; passes::SETS] =
-            std::array::from_fn(|s| Weights::new(sets[s].0.len(), sets[s].1.as_deref()).unwrap());
-        let refs: [[f64; 4]; passes::SETS] = std::array::from_fn(|s| sets[s].0[0].wxyz());
-        let at: [[f64; 4]; passes::SETS] = std::array::from_fn(|_| random_quat(&mut rng).wxyz());
-        // Each kernel variant of the lanes, and the portable set-by-set passes, against the
-        // set-by-set passes of this CPU.
+        let bits = |m: &passes::Moments| {
+            (
+                m.weight.to_bits(),
+                m.first.map(f64::to_bits),
+                m.second.map(f64::to_bits),
+            )
+        };
+        // Each kernel variant of the lanes (four sets, and eight), and the portable set-by-set
+        // passes, against the set-by-set passes of this CPU.
         for simd in Simd::available() {
-            let lanes = passes::set_moments(simd, &rotations, &weights, &refs);
-            let sums = passes::set_sin2_sums(simd, &rotations, &weights, &at);
-            for s in 0..passes::SETS {
-                let one = passes::moments(rotations[s], &weights[s], &refs[s], passes::Frame::In);
-                let lane = passes::Moments::of_lane(&lanes, s);
-                assert_eq!(lane.weight.to_bits(), one.weight.to_bits(), "{simd:?}");
-                let bits =
-                    |m: &passes::Moments| (m.first.map(f64::to_bits), m.second.map(f64::to_bits));
-                assert_eq!(bits(&lane), bits(&one), "{trial} {s} {simd:?}");
-                let sum = passes::sin2_sum(rotations[s], &weights[s], &at[s]);
-                assert_eq!(sums[s].to_bits(), sum.to_bits(), "{trial} {s} {simd:?}");
+            let eight = passes::set_moments_eight(simd, &rotations, &weights, &refs);
+            let eight_sums = passes::set_sin2_sums_eight(simd, &rotations, &weights, &at);
+            for h in 0..2 {
+                let part = |l: usize| h * passes::SETS + l;
+                let (w4, r4, at4) = (
+                    std::array::from_fn(|l| weights[part(l)]),
+                    std::array::from_fn(|l| refs[part(l)]),
+                    std::array::from_fn(|l| at[part(l)]),
+                );
+                let lanes = passes::set_moments(simd, &four(h), &w4, &r4);
+                let sums = passes::set_sin2_sums(simd, &four(h), &w4, &at4);
+                for (l, &lane_sum) in sums.iter().enumerate() {
+                    let s = part(l);
+                    let one =
+                        passes::moments(rotations[s], &weights[s], &refs[s], passes::Frame::In);
+                    let lane = passes::Moments::of_lane(&lanes, l);
+                    assert_eq!(bits(&lane), bits(&one), "{trial} {s} {simd:?}");
+                    let wide = passes::Moments::of_lane(&eight, s);
+                    assert_eq!(bits(&wide), bits(&one), "{trial} {s} {simd:?} eight");
+                    let sum = passes::sin2_sum(rotations[s], &weights[s], &at[s]);
+                    assert_eq!(lane_sum.to_bits(), sum.to_bits(), "{trial} {s} {simd:?}");
+                    assert_eq!(
+                        eight_sums[s].to_bits(),
+                        sum.to_bits(),
+                        "{trial} {s} {simd:?}"
+                    );
+                }
             }
         }
     }
