@@ -58,14 +58,18 @@ def main():
         rotations = means_scipy.Rotation.from_quat(large)
         blocks = [means_scipy.Rotation.from_quat(b) for b in small.reshape(sets, size, 4)]
         for k in range(args.rounds):
+            # Best of N over windows of about the same length on both sides (≈ 45 ms for the
+            # large set, ≈ 0.4 s for the sets): this machine's speed changes within seconds,
+            # so a side timed over a much shorter window is more likely to see only a slow
+            # phase of it.
             with means_scipy._one_thread():
-                big_s, _, big_mean = means_scipy._best_of(rotations.mean, 7)
+                big_s, _, big_mean = means_scipy._best_of(rotations.mean, 50)
                 loop_s, loop_cpu, loop_means = means_scipy._best_of(
                     lambda: [b.mean() for b in blocks], 3
                 )
             rust = json.loads(
                 subprocess.run(
-                    [args.example, large_path, sets_path, str(size), "300", "30"],
+                    [args.example, large_path, sets_path, str(size), "300", "300"],
                     check=True,
                     capture_output=True,
                     text=True,
