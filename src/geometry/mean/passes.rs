@@ -267,29 +267,64 @@ fn block_sin2(
     block_sin2_portable(block, first, weights, q)
 }
 
-/// `f` over the blocks of `rotations` (with the index of each block's first rotation), summed
-/// by `add` in block order; the blocks run in parallel for a large set.
+/// Rotations that [`over_blocks`] gives its function at once: two summation blocks.
+const SPAN: usize = 2 * CHUNK;
+
+/// `f` over the spans of up to two blocks of `rotations` (with the index of each span's first
+/// rotation): the value of its first block and of its second (`None` for a span of one
+/// block), summed by `add` in block order; the spans run in parallel for a large set.
 fn over_blocks<T: Send + Default>(
     rotations: &[UnitQuat],
-    f: impl Fn(&[UnitQuat], usize) -> T + Sync,
+    f: impl Fn(&[UnitQuat], usize) -> [Option<T>; 2] + Sync,
     add: impl Fn(&mut T, &T),
 ) -> T {
     let mut total = T::default();
+    let mut add_span = |values: &[Option<T>; 2]| {
+        for value in values.iter().flatten() {
+            add(&mut total, value);
+        }
+    };
     if rotations.len() >= PARALLEL_MIN {
-        let blocks: Vec<T> = rotations
-            .par_chunks(CHUNK)
+        let spans: Vec<[Option<T>; 2]> = rotations
+            .par_chunks(SPAN)
             .enumerate()
-            .map(|(b, block)| f(block, b * CHUNK))
+            .map(|(s, span)| f(span, s * SPAN))
             .collect();
-        for block in &blocks {
-            add(&mut total, block);
+        for values in &spans {
+            add_span(values);
         }
     } else {
-        for (b, block) in rotations.chunks(CHUNK).enumerate() {
-            add(&mut total, &f(block, b * CHUNK));
+        for (s, span) in rotations.chunks(SPAN).enumerate() {
+            add_span(&f(span, s * SPAN));
         }
     }
     total
+}
+
+/// The two blocks of a span (the second empty for a span of one block).
+fn blocks(span: &[UnitQuat]) -> [&[UnitQuat]; 2] {
+    let (a, b) = span.split_at(span.len().min(CHUNK));
+    [a, b]
+}
+
+/// `one` of each block of a span (starting at rotation `first`), as [`over_blocks`] takes it.
+fn each_block<T>(
+    span: &[UnitQuat],
+    first: usize,
+    one: impl Fn(&[UnitQuat], usize) -> T,
+) -> [Option<T>; 2] {
+    let [a, b] = blocks(span);
+    [
+        Some(one(a, first)),
+        (!b.is_empty()).then(|| one(b, first + CHUNK)),
+    ]
+}
+
+/// Whether the two blocks of a span take the two-block kernels of AVX-512: `simd` has it and
+/// both are whole blocks.
+#[cfg(target_arch = "x86_64")]
+fn two_blocks_in_lanes(simd: Simd, blocks: &[&[UnitQuat]; 2]) -> bool {
+    simd.level() >= Level::Avx512Vl && blocks.iter().all(|b| b.len() == CHUNK)
 }
 
 /// The moments of gᵢ = dᵢ = σᵢqᵢ − r (σᵢ = sign(r·qᵢ)) or gᵢ = r* ⊗ dᵢ ([`Frame`]) over the
@@ -314,7 +349,18 @@ fn moments_at(
     let weights = *w;
     over_blocks(
         rotations,
-        |block, first| block_moments(block, first, weights, r, frame, simd),
+        |span, first| {
+            #[cfg(target_arch = "x86_64")]
+            if frame == Frame::About && two_blocks_in_lanes(simd, &blocks(span)) {
+                // SAFETY: a `Simd` is made only by `Simd::detect`, and AVX-512F/VL and AVX2 +
+                // FMA are its level `Avx512Vl`: the CPU has them, the only requirement.
+                let [a, b] = unsafe { avx512::two_block_moments(blocks(span), first, weights, r) };
+                return [Some(a), Some(b)];
+            }
+            each_block(span, first, |block, first| {
+                block_moments(block, first, weights, r, frame, simd)
+            })
+        },
         Moments::add,
     )
 }
@@ -329,7 +375,17 @@ fn sin2_sum_at(simd: Simd, rotations: &[UnitQuat], w: &Weights<'_>, q: &[f64; 4]
     let weights = *w;
     over_blocks(
         rotations,
-        |block, first| block_sin2(block, first, weights, q, simd),
+        |span, first| {
+            #[cfg(target_arch = "x86_64")]
+            if two_blocks_in_lanes(simd, &blocks(span)) {
+                // SAFETY: as in `moments_at`.
+                let [a, b] = unsafe { avx512::two_block_sin2(blocks(span), first, weights, q) };
+                return [Some(a), Some(b)];
+            }
+            each_block(span, first, |block, first| {
+                block_sin2(block, first, weights, q, simd)
+            })
+        },
         |total: &mut f64, x| *total += x,
     )
 }
@@ -856,10 +912,10 @@ mod avx2 {
 /// [`avx2`] set kernels in their order (so each set's sums are the same bits).
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
-    use super::{EIGHT, EightMoments, UnitQuat, Weights};
+    use super::{CHUNK, EIGHT, EightMoments, Moments, UnitQuat, Weights, lane_total};
     use std::arch::x86_64::{
         __m512d, __m512i, _CMP_LT_OQ, _mm256_loadu_pd, _mm512_add_pd, _mm512_castpd256_pd512,
-        _mm512_cmp_pd_mask, _mm512_fmadd_pd, _mm512_fnmadd_pd, _mm512_insertf64x4,
+        _mm512_cmp_pd_mask, _mm512_div_pd, _mm512_fmadd_pd, _mm512_fnmadd_pd, _mm512_insertf64x4,
         _mm512_mask_blend_pd, _mm512_max_pd, _mm512_mul_pd, _mm512_permutex2var_pd, _mm512_set1_pd,
         _mm512_setr_epi64, _mm512_setr_pd, _mm512_setzero_pd, _mm512_storeu_pd, _mm512_sub_pd,
         _mm512_unpackhi_pd, _mm512_unpacklo_pd,
@@ -999,6 +1055,83 @@ mod avx512 {
             });
             (transpose(std::array::from_fn(q)), w)
         }};
+    }
+
+    /// Register k: component k of rotations 4j… of block a in lanes 0–3 and of block b in
+    /// lanes 4–7.
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn group_pair(blocks: &[&[UnitQuat]; 2], j: usize) -> [__m512d; 4] {
+        transpose(std::array::from_fn(|l| {
+            blocks[l / 4][4 * j + l % 4].wxyz_ref()
+        }))
+    }
+
+    /// The scaled weights of rotations 4j… of both blocks, as `avx2::weight_group` computes
+    /// them (w / max), or `None` for unit weights.
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn weight_pair(weights: Weights<'_>, first: usize, j: usize) -> Option<__m512d> {
+        let Weights::Given { values, max } = weights else {
+            return None;
+        };
+        let a = &values[first + 4 * j..first + 4 * j + 4];
+        let b = &values[first + CHUNK + 4 * j..first + CHUNK + 4 * j + 4];
+        // SAFETY: four contiguous f64 each; loadu has no alignment requirement.
+        let load = |w: &[f64]| unsafe { _mm256_loadu_pd(w.as_ptr()) };
+        let both = _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(load(a)), load(b));
+        Some(_mm512_div_pd(both, _mm512_set1_pd(max)))
+    }
+
+    /// The lane totals (l₀ + l₁) + (l₂ + l₃) of each half of a register, as `lane_total` adds
+    /// them: block a's and block b's.
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn half_totals(x: __m512d) -> [f64; 2] {
+        let l = lanes(x);
+        [0, 4].map(|h| lane_total(&[l[h], l[h + 1], l[h + 2], l[h + 3]]))
+    }
+
+    /// `avx2::block_moments::<false>` of two whole blocks at once (the second starting at
+    /// rotation `first + CHUNK`): block a in lanes 0–3, block b in lanes 4–7, each half with
+    /// that kernel's operations, so each block's moments are its bits.
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    pub(super) fn two_block_moments(
+        blocks: [&[UnitQuat]; 2],
+        first: usize,
+        weights: Weights<'_>,
+        r: &[f64; 4],
+    ) -> [Moments; 2] {
+        let rv = r.map(|x| _mm512_set1_pd(x));
+        let mut acc = [_mm512_setzero_pd(); 16];
+        for j in 0..CHUNK / 4 {
+            let w = weight_pair(weights, first, j);
+            add_moments(&mut acc, w, &differences(&rv, &group_pair(&blocks, j)));
+        }
+        let t: [[f64; 2]; 16] = acc.map(|x| half_totals(x));
+        [0, 1].map(|h| Moments {
+            // Unit weights: the lanes of W would hold the counts, their total exactly.
+            weight: match weights {
+                Weights::Unit => CHUNK as f64,
+                Weights::Given { .. } => t[0][h],
+            },
+            first: std::array::from_fn(|k| t[1 + k][h]),
+            second: std::array::from_fn(|e| t[5 + e][h]),
+        })
+    }
+
+    /// `avx2::block_sin2` of two whole blocks at once, as [`two_block_moments`].
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    pub(super) fn two_block_sin2(
+        blocks: [&[UnitQuat]; 2],
+        first: usize,
+        weights: Weights<'_>,
+        q: &[f64; 4],
+    ) -> [f64; 2] {
+        let qv = q.map(|x| _mm512_set1_pd(x));
+        let mut sum = _mm512_setzero_pd();
+        for j in 0..CHUNK / 4 {
+            let s2 = sin2_lanes(&qv, &differences(&qv, &group_pair(&blocks, j)));
+            sum = _mm512_add_pd(sum, weighted(weight_pair(weights, first, j), s2));
+        }
+        half_totals(sum)
     }
 
     /// `super::set_moments_eight` on AVX-512: each lane the operations of
@@ -1156,6 +1289,44 @@ mod tests {
                         (want - got).abs() <= 1e-13 * scale * spread,
                         "{trial} G{i}{j}: {want} vs {got}"
                     );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn sets_of_several_blocks_have_the_portable_bits_at_every_level() {
+        // Spans of two whole blocks take the two-block kernels where the CPU has AVX-512; a
+        // last span of one block, or of a whole block and a part, takes the one-block kernels.
+        let levels = Simd::available();
+        let mut rng = rng(20070408);
+        for n in [
+            2 * CHUNK,
+            2 * CHUNK + 1,
+            3 * CHUNK - 5,
+            4 * CHUNK,
+            7 * CHUNK + 100,
+        ] {
+            let set: Vec<UnitQuat> = (0..n).map(|_| random_quat(&mut rng)).collect();
+            let values: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..3.0)).collect();
+            let given = Weights::new(n, Some(&values)).unwrap();
+            let r = set[rng.random_range(0..n)].wxyz();
+            let q = random_quat(&mut rng).wxyz();
+            for weights in [Weights::Unit, given] {
+                let portable = moments_at(levels[0], &set, &weights, &r, Frame::About);
+                let s2 = sin2_sum_at(levels[0], &set, &weights, &q);
+                for &simd in &levels[1..] {
+                    let fast = moments_at(simd, &set, &weights, &r, Frame::About);
+                    let bits = |m: &Moments| {
+                        (
+                            m.weight.to_bits(),
+                            m.first.map(f64::to_bits),
+                            m.second.map(f64::to_bits),
+                        )
+                    };
+                    assert_eq!(bits(&fast), bits(&portable), "{n} {simd:?}");
+                    let fast_s2 = sin2_sum_at(simd, &set, &weights, &q);
+                    assert_eq!(fast_s2.to_bits(), s2.to_bits(), "{n} {simd:?}");
                 }
             }
         }
