@@ -11,9 +11,11 @@
 //! SO(3) (`[Kanatani94]`); Huynh 2009 for the metrics (`[Huynh09]`).
 //!
 //! [`rotation_mean`] answers one set; [`rotation_means`] many, with the same results bit for bit:
-//! four sets of up to 256 rotations at a time take their passes and their 4×4 squarings in the
-//! lanes of one register (`passes::set_moments`, `passes::set_sin2_sums`,
-//! `linalg::dominant_rows_psd4`), which is what a list request calls.
+//! four sets of 4 to 256 rotations at a time take their passes, M′, their 4×4 squarings and
+//! the compositions with their references in the lanes of one register (`passes::set_moments`,
+//! `passes::set_sin2_sums`, `linalg::dominant_rows_upper`), eight at a time in 512-bit
+//! registers where the CPU has AVX-512 (`passes::set_moments_eight`, …,
+//! `linalg::dominant_rows_upper_wide`), which is what a list request calls.
 //!
 //! # The four problems
 //!
@@ -554,9 +556,9 @@ pub struct MeanInput<'a> {
 }
 
 /// [`rotation_mean`] of every set, in order, with the same results bit for bit; faster for
-/// many small sets, whose chordal eigensolves (every method starts from the chordal mean) run
-/// four at a time in the lanes of one register (`linalg::dominant_rows_psd4`) instead
-/// of one after another.
+/// many small sets, whose chordal means (every method starts from the chordal mean) are found
+/// four or eight at a time in the lanes of one register instead of one after another (see the
+/// module documentation).
 ///
 /// # Errors
 /// Each set's entry is [`rotation_mean`]'s error for it.

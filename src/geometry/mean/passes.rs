@@ -10,9 +10,15 @@
 //! the block size plus the number of blocks, not with n); within a block rotation 4j + l goes
 //! into lane l of four, and the lanes are added as (l₀ + l₁) + (l₂ + l₃); the block sums are
 //! added in block order (a block shorter than [`GROUP`] has its moments summed one rotation
-//! after the other, on both paths). Sets of [`PARALLEL_MIN`] rotations or more have their blocks computed
-//! on every core (rayon), with the same sums in the same order: the result does not depend on
-//! the number of threads.
+//! after the other, on both paths). Where the CPU has AVX-512, two whole blocks share a 512-bit
+//! register (one in lanes 0–3, the other in lanes 4–7, each with the four-lane operations).
+//! Sets of [`PARALLEL_MIN`] rotations or more have their blocks computed on every core (rayon),
+//! with the same sums in the same order: the result does not depend on the number of threads.
+//!
+//! Many small sets (4 to [`CHUNK`] rotations each) take the passes one set per lane: four sets
+//! to a 256-bit register ([`set_moments`], [`set_sin2_sums`]) or eight to a 512-bit one
+//! ([`set_moments_eight`], [`set_sin2_sums_eight`]); rotation i of a set goes to the partial sum
+//! that its one-set pass adds it to (lane i mod 4), so each set's sums are its bits alone.
 
 // Indexing here is over fixed-size 4-vectors and 4×4 matrices with loop counters bounded by
 // their size, never with request data: the crate-wide `indexing_slicing` lint is relaxed for
