@@ -9,7 +9,10 @@
 //! keeps fifteen accumulators and four broadcast constants in registers (the moments pass) no
 //! longer spills them to the stack on every group of four rotations. Every variant gives the
 //! same bits as the portable code (tested per variant). (Outside the loops LLVM may copy a
-//! result with 512-bit moves and permutes; no arithmetic is done on 512-bit registers.)
+//! result with 512-bit moves and permutes; no arithmetic is done on 512-bit registers.) The
+//! kernels that do compute on 512-bit registers are written for them, for [`Level::Avx512Vl`]
+//! only: the eight-lane squarings (`linalg::dominant`) and the two-block and eight-set passes
+//! (`mean::passes`).
 //!
 //! rustfmt does not format the inside of a macro call: the kernels inside [`lane_kernel!`] are
 //! formatted by hand, as rustfmt formats functions.

@@ -28,8 +28,8 @@ pub(crate) mod vectors;
 
 pub use dominant::dominant_eigen_psd4;
 pub(crate) use dominant::{
-    LANES as DOMINANT_LANES, dominant_row_psd4, dominant_rows_psd4, dominant_rows_upper,
-    dominant_rows_upper_wide, wide_squarings,
+    LANES as DOMINANT_LANES, WIDE_LANES, dominant_row_psd4, dominant_rows_psd4,
+    dominant_rows_upper, dominant_rows_upper_wide, wide_squarings,
 };
 pub use eigen::symmetric_eigen;
 pub use psd::{COVARIANCE_RTOL, CovarianceDefect, check_covariance};

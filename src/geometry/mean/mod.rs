@@ -573,12 +573,6 @@ pub fn rotation_means(sets: &[MeanInput<'_>]) -> Vec<Result<MeanResult, MeanErro
     let mut out = Vec::with_capacity(sets.len());
     let mut rest = sets;
     while !rest.is_empty() {
-        // The pair after this one, towards the caches while this one is solved: the first
-        // touch of a set's rotations is otherwise a wait on memory in the middle of a pass.
-        prefetch(
-            rest.get(2 * DOMINANT_LANES..4 * DOMINANT_LANES)
-                .unwrap_or_default(),
-        );
         let (group, tail) = rest.split_at(rest.len().min(DOMINANT_LANES));
         rest = tail;
         let Some(a) = Prepared::new(simd, group) else {
@@ -596,33 +590,6 @@ pub fn rotation_means(sets: &[MeanInput<'_>]) -> Vec<Result<MeanResult, MeanErro
         LaneGroup::four(simd, a).solve_four(simd, &mut out);
     }
     out
-}
-
-/// Asks the caches for the first rotations and weights of `sets` (up to 1 KiB of each), without
-/// waiting for them: a hint, which changes no result.
-fn prefetch(sets: &[MeanInput<'_>]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        const LINE: usize = 64;
-        const BYTES: usize = 1024;
-        let lines = |ptr: *const u8, len: usize| {
-            for offset in (0..len.min(BYTES)).step_by(LINE) {
-                // SAFETY: SSE is part of every x86-64 CPU (the feature the intrinsic asks
-                // for); a prefetch reads nothing and cannot fault, and the address is in the
-                // slice.
-                unsafe { _mm_prefetch::<_MM_HINT_T0>(ptr.wrapping_add(offset).cast()) };
-            }
-        };
-        for set in sets {
-            lines(set.rotations.as_ptr().cast(), size_of_val(set.rotations));
-            if let Some(w) = set.weights {
-                lines(w.as_ptr().cast(), size_of_val(w));
-            }
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = sets;
 }
 
 /// The sets of a group that the lanes do not take, one by one (their squarings still four at
@@ -842,8 +809,8 @@ fn compose_lanes<const N: usize>(
     })
 }
 
-/// A group of four sets through the lanes with their own squarings (`None` as
-/// [`LaneGroup::new`]): what [`rotation_means`] gives them.
+/// A group of four sets through the four lanes with their own squarings (`None` as
+/// [`Prepared::new`]): what [`rotation_means`] gives them without AVX-512.
 #[cfg(test)]
 fn in_lanes(group: &[MeanInput<'_>]) -> Option<[MeanResult; DOMINANT_LANES]> {
     let simd = Simd::detect();

@@ -2,8 +2,9 @@
 //! its rotations, or in its frame ([`moments`]), and Σ wᵢ sin² hᵢ about the mean ([`sin2_sum`], the chordal
 //! objective / 8). They are the whole cost of a large set, so each has an AVX2 + FMA form (four
 //! rotations per register, chosen at run time, and compiled again with AVX-512VL's 32
-//! registers: [`Simd`]) beside the portable one; all compute the same operations in the same
-//! order (fused multiply-adds where the portable code calls `mul_add`), so their results are
+//! registers: [`Simd`]) and, where the CPU has AVX-512, 512-bit forms (two blocks or eight sets
+//! at once, below) beside the portable one; all compute the same operations in the same order
+//! (fused multiply-adds where the portable code calls `mul_add`), so their results are
 //! identical bit for bit (tested for each).
 //!
 //! Summation: blocks of [`CHUNK`] rotations sum into fresh accumulators (the rounding grows with
@@ -357,10 +358,13 @@ fn moments_at(
         rotations,
         |span, first| {
             #[cfg(target_arch = "x86_64")]
-            if frame == Frame::About && two_blocks_in_lanes(simd, &blocks(span)) {
+            if let two = blocks(span)
+                && frame == Frame::About
+                && two_blocks_in_lanes(simd, &two)
+            {
                 // SAFETY: a `Simd` is made only by `Simd::detect`, and AVX-512F/VL and AVX2 +
                 // FMA are its level `Avx512Vl`: the CPU has them, the only requirement.
-                let [a, b] = unsafe { avx512::two_block_moments(blocks(span), first, weights, r) };
+                let [a, b] = unsafe { avx512::two_block_moments(two, first, weights, r) };
                 return [Some(a), Some(b)];
             }
             each_block(span, first, |block, first| {
@@ -383,9 +387,11 @@ fn sin2_sum_at(simd: Simd, rotations: &[UnitQuat], w: &Weights<'_>, q: &[f64; 4]
         rotations,
         |span, first| {
             #[cfg(target_arch = "x86_64")]
-            if two_blocks_in_lanes(simd, &blocks(span)) {
+            if let two = blocks(span)
+                && two_blocks_in_lanes(simd, &two)
+            {
                 // SAFETY: as in `moments_at`.
-                let [a, b] = unsafe { avx512::two_block_sin2(blocks(span), first, weights, q) };
+                let [a, b] = unsafe { avx512::two_block_sin2(two, first, weights, q) };
                 return [Some(a), Some(b)];
             }
             each_block(span, first, |block, first| {
@@ -484,6 +490,11 @@ pub(super) fn set_sin2_sums(
 /// Sets that [`set_moments_eight`] and [`set_sin2_sums_eight`] take at once.
 pub(super) const EIGHT: usize = 2 * SETS;
 
+// The sets of the passes in lanes are those of the squarings in lanes, four and eight.
+const _: () = assert!(
+    SETS == crate::geometry::linalg::DOMINANT_LANES && EIGHT == crate::geometry::linalg::WIDE_LANES
+);
+
 /// The moments of eight sets in lanes, as [`LaneMoments`]: `[k][set]`.
 pub(super) type EightMoments = [[f64; EIGHT]; 15];
 
@@ -503,15 +514,7 @@ pub(super) fn set_moments_eight(
         // its level `Avx512Vl`: the CPU has them, the only requirement.
         return unsafe { avx512::set_moments(sets, weights, refs) };
     }
-    let [a, b] = [0, 1].map(|h| {
-        let four = |l: usize| h * SETS + l;
-        set_moments(
-            simd,
-            &std::array::from_fn(|l| sets[four(l)]),
-            &std::array::from_fn(|l| weights[four(l)]),
-            &std::array::from_fn(|l| refs[four(l)]),
-        )
-    });
+    let [a, b] = by_fours(sets, weights, refs, |s, w, r| set_moments(simd, s, w, r));
     std::array::from_fn(|k| std::array::from_fn(|l| [a, b][l / SETS][k][l % SETS]))
 }
 
@@ -527,23 +530,54 @@ pub(super) fn set_sin2_sums_eight(
         // SAFETY: as in `set_moments_eight`.
         return unsafe { avx512::set_sin2_sums(sets, weights, qs) };
     }
-    let [a, b] = [0, 1].map(|h| {
-        let four = |l: usize| h * SETS + l;
-        set_sin2_sums(
-            simd,
-            &std::array::from_fn(|l| sets[four(l)]),
-            &std::array::from_fn(|l| weights[four(l)]),
-            &std::array::from_fn(|l| qs[four(l)]),
-        )
-    });
+    let [a, b] = by_fours(sets, weights, qs, |s, w, q| set_sin2_sums(simd, s, w, q));
     std::array::from_fn(|l| [a, b][l / SETS][l % SETS])
+}
+
+/// `f` of the first four sets and of the last four (with their weights and quaternions).
+fn by_fours<'s, 'w, T>(
+    sets: &[&'s [UnitQuat]; EIGHT],
+    weights: &[Weights<'w>; EIGHT],
+    qs: &[[f64; 4]; EIGHT],
+    f: impl Fn(&[&'s [UnitQuat]; SETS], &[Weights<'w>; SETS], &[[f64; 4]; SETS]) -> T,
+) -> [T; 2] {
+    [0, SETS].map(|h| {
+        f(
+            &std::array::from_fn(|l| sets[h + l]),
+            &std::array::from_fn(|l| weights[h + l]),
+            &std::array::from_fn(|l| qs[h + l]),
+        )
+    })
 }
 
 /// Whether the eight-set passes run in the lanes of 512-bit registers: `simd` has AVX-512
 /// and each set fills one summation block of at least a group (as [`sets_in_lanes`]).
 #[cfg(target_arch = "x86_64")]
-fn eight_in_lanes(simd: Simd, sets: &[&[UnitQuat]; EIGHT]) -> bool {
+pub(super) fn eight_in_lanes(simd: Simd, sets: &[&[UnitQuat]; EIGHT]) -> bool {
     simd.level() >= Level::Avx512Vl && sets.iter().all(|s| (GROUP..=CHUNK).contains(&s.len()))
+}
+
+/// Rotation i of each set in its lane (the set's `pad` past its end; each loaded from where it
+/// is stored) as the columns `$transpose` makes of them, and the weights in lanes (`weights_in`
+/// of the kernel's module) when any set is weighted (0 past the end; 1 for an unweighted set):
+/// the loop body of the four- and eight-set passes. A macro, not a function: a
+/// `target_feature` function is not inlined into the loop.
+#[cfg(target_arch = "x86_64")]
+macro_rules! rotation_i {
+    ($sets:expr, $weights:expr, $pad:expr, $i:expr, $any_weights:expr, $transpose:ident) => {{
+        let (sets, weights, pad, i) = ($sets, $weights, $pad, $i);
+        let q = |s: usize| sets[s].get(i).map_or(&pad[s], UnitQuat::wxyz_ref);
+        let w = $any_weights.then(|| {
+            weights_in(std::array::from_fn(|s| {
+                if i < sets[s].len() {
+                    weights[s].at(i)
+                } else {
+                    0.0
+                }
+            }))
+        });
+        ($transpose(std::array::from_fn(q)), w)
+    }};
 }
 
 /// The passes on AVX2 registers: the operations of the portable code, in its order, on four
@@ -761,26 +795,10 @@ mod avx2 {
         ]
     }
 
-    /// Rotation i of each set in its lane (the set's `pad` past its end; each loaded from where
-    /// it is stored), and the weights in lanes when any set is weighted (0 past the end; 1 for
-    /// an unweighted set). A macro, not a function: this is the loop body of both passes, and
-    /// a `target_feature` function is not inlined into it.
-    macro_rules! rotation_i {
-        ($sets:expr, $weights:expr, $pad:expr, $i:expr, $any_weights:expr) => {{
-            let (sets, weights, pad, i) = ($sets, $weights, $pad, $i);
-            let q = |s: usize| sets[s].get(i).map_or(&pad[s], UnitQuat::wxyz_ref);
-            let w = $any_weights.then(|| {
-                let w = |s: usize| {
-                    if i < sets[s].len() {
-                        weights[s].at(i)
-                    } else {
-                        0.0
-                    }
-                };
-                _mm256_setr_pd(w(0), w(1), w(2), w(3))
-            });
-            (transpose_refs([q(0), q(1), q(2), q(3)]), w)
-        }};
+    /// Four weights in the lanes of a register.
+    #[target_feature(enable = "avx2,fma")]
+    fn weights_in(w: [f64; SETS]) -> __m256d {
+        _mm256_setr_pd(w[0], w[1], w[2], w[3])
     }
 
     lane_kernel! {
@@ -800,7 +818,7 @@ mod avx2 {
         for (p, sums) in acc.iter_mut().enumerate() {
             let mut lanes = [_mm256_setzero_pd(); 16];
             for i in (p..n).step_by(4) {
-                let (c, w) = rotation_i!(sets, weights, refs, i, any_weights);
+                let (c, w) = rotation_i!(sets, weights, refs, i, any_weights, transpose_refs);
                 add_moments(&mut lanes, w, &in_frame(&rv, &differences(&rv, &c)));
             }
             *sums = lanes;
@@ -844,7 +862,7 @@ mod avx2 {
         let mut acc = [_mm256_setzero_pd(); 4];
         for (p, sum) in acc.iter_mut().enumerate() {
             for i in (p..n).step_by(4) {
-                let (c, w) = rotation_i!(sets, weights, qs, i, any_weights);
+                let (c, w) = rotation_i!(sets, weights, qs, i, any_weights, transpose_refs);
                 let s2 = sin2_lanes(&qv, &differences(&qv, &c));
                 *sum = _mm256_add_pd(*sum, weighted(w, s2));
             }
@@ -914,8 +932,10 @@ mod avx2 {
     }
 }
 
-/// The eight-set passes on 512-bit registers: lane l holds set l, with the operations of the
-/// [`avx2`] set kernels in their order (so each set's sums are the same bits).
+/// The passes on 512-bit registers, with the operations of the [`avx2`] kernels lane by lane
+/// in their order (so each block's or set's sums are the same bits): two whole blocks of one
+/// set, block a in lanes 0–3 and block b in lanes 4–7 (`two_block_moments`, `two_block_sin2`),
+/// or eight sets, set l in lane l (`set_moments`, `set_sin2_sums`).
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
     use super::{CHUNK, EIGHT, EightMoments, Moments, UnitQuat, Weights, lane_total};
@@ -1043,24 +1063,10 @@ mod avx512 {
         out
     }
 
-    /// Rotation i of each set in its lane (the set's `pad` past its end), and the weights in
-    /// lanes when any set is weighted, as `avx2`'s `rotation_i!`.
-    macro_rules! rotation_i {
-        ($sets:expr, $weights:expr, $pad:expr, $i:expr, $any_weights:expr) => {{
-            let (sets, weights, pad, i) = ($sets, $weights, $pad, $i);
-            let q = |s: usize| sets[s].get(i).map_or(&pad[s], UnitQuat::wxyz_ref);
-            let w = $any_weights.then(|| {
-                let w = |s: usize| {
-                    if i < sets[s].len() {
-                        weights[s].at(i)
-                    } else {
-                        0.0
-                    }
-                };
-                _mm512_setr_pd(w(0), w(1), w(2), w(3), w(4), w(5), w(6), w(7))
-            });
-            (transpose(std::array::from_fn(q)), w)
-        }};
+    /// Eight weights in the lanes of a register.
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn weights_in(w: [f64; EIGHT]) -> __m512d {
+        _mm512_setr_pd(w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7])
     }
 
     /// Register k: component k of rotations 4j… of block a in lanes 0–3 and of block b in
@@ -1156,7 +1162,7 @@ mod avx512 {
         for (p, sums) in acc.iter_mut().enumerate() {
             let mut lanes = [_mm512_setzero_pd(); 16];
             for i in (p..n).step_by(4) {
-                let (c, w) = rotation_i!(sets, weights, refs, i, any_weights);
+                let (c, w) = rotation_i!(sets, weights, refs, i, any_weights, transpose);
                 add_moments(&mut lanes, w, &in_frame(&rv, &differences(&rv, &c)));
             }
             *sums = lanes;
@@ -1186,7 +1192,7 @@ mod avx512 {
         let mut acc = [_mm512_setzero_pd(); 4];
         for (p, sum) in acc.iter_mut().enumerate() {
             for i in (p..n).step_by(4) {
-                let (c, w) = rotation_i!(sets, weights, qs, i, any_weights);
+                let (c, w) = rotation_i!(sets, weights, qs, i, any_weights, transpose);
                 let s2 = sin2_lanes(&qv, &differences(&qv, &c));
                 *sum = _mm512_add_pd(*sum, weighted(w, s2));
             }
@@ -1318,6 +1324,14 @@ mod tests {
             let given = Weights::new(n, Some(&values)).unwrap();
             let r = set[rng.random_range(0..n)].wxyz();
             let q = random_quat(&mut rng).wxyz();
+            // The two-block kernels run where the CPU has AVX-512.
+            #[cfg(target_arch = "x86_64")]
+            assert_eq!(
+                levels
+                    .iter()
+                    .any(|&simd| two_blocks_in_lanes(simd, &blocks(&set[..SPAN]))),
+                Simd::detect().level() >= Level::Avx512Vl
+            );
             for weights in [Weights::Unit, given] {
                 let portable = moments_at(levels[0], &set, &weights, &r, Frame::About);
                 let s2 = sin2_sum_at(levels[0], &set, &weights, &q);

@@ -102,6 +102,9 @@ fn sets_in_lanes_get_their_own_result_bit_for_bit() {
                 let x = half_turn(Vector3::x());
                 (vec![UnitQuat::IDENTITY, x, UnitQuat::IDENTITY, x], None)
             }
+            // Copies of one rotation, a power of two of them: M′ = W e₀e₀ᵀ exactly, and the
+            // dominant row is exactly e₀ (the mean is the reference itself, bit for bit).
+            9 => (vec![random_quat(&mut rng); 4 << (k % 3)], None),
             // Zero weights first: the reference is not the set's first rotation.
             3 => {
                 let (set, _) = random_problem(&mut rng, n, sigma, false);
@@ -165,10 +168,16 @@ fn the_passes_in_lanes_equal_the_set_by_set_passes_bit_for_bit() {
         let four = |h: usize| -> [&[UnitQuat]; passes::SETS] {
             std::array::from_fn(|l| rotations[h * passes::SETS + l])
         };
-        // The lanes run where the CPU has AVX2 and FMA (else the fallback is compared).
+        // The lanes run where the CPU has AVX2 and FMA, eight at once where it has AVX-512
+        // (else the fallbacks are compared).
         assert_eq!(
             passes::sets_in_lanes(Simd::detect(), &four(0)),
             Simd::detect().level() >= Level::Avx2
+        );
+        #[cfg(target_arch = "x86_64")]
+        assert_eq!(
+            passes::eight_in_lanes(Simd::detect(), &rotations),
+            Simd::detect().level() >= Level::Avx512Vl
         );
         let bits = |m: &passes::Moments| {
             (
