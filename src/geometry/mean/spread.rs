@@ -2,9 +2,12 @@
 //! Huynh 2009 metrics Φ1–Φ6 [Huynh09 eqs 17–23]: weighted mean, weighted rms and maximum.
 
 use super::{MeanError, Weights};
-use crate::geometry::distance::{Metric, chords};
+use crate::geometry::distance::{Metric, Side, metric_into};
 use crate::geometry::euler::{EulerSequence, euler_distance};
 use crate::geometry::rotation::UnitQuat;
+
+/// Rotations whose distances [`spread`] computes at once.
+const BLOCK: usize = 256;
 
 /// The spread of a set about a rotation under one metric.
 ///
@@ -47,26 +50,33 @@ pub fn spread(
     } else {
         None
     };
-    // Per metric: Σ w d, Σ w d², max.
-    let mut sums = vec![(0.0_f64, 0.0_f64, 0.0_f64); metrics.len()];
     let mut total = 0.0;
-    w.for_each(rotations, |_, q, wi| {
-        total += wi;
-        let (d2, s2) = chords(center, q);
+    w.for_each(rotations, |_, _, wi| total += wi);
+    // Per metric: Σ w d, Σ w d², max, in the rotations' order; the distances of a block at a
+    // time, Φ2–Φ6 by the batch kernels of `distance` (the same operations as one pair's).
+    let mut sums = vec![(0.0_f64, 0.0_f64, 0.0_f64); metrics.len()];
+    let mut distances = [0.0_f64; BLOCK];
+    for (b, block) in rotations.chunks(BLOCK).enumerate() {
+        let d = &mut distances[..block.len()];
         for (metric, (sum, sum2, max)) in metrics.iter().zip(sums.iter_mut()) {
-            let d = match (metric, &euler) {
+            match (metric, &euler) {
                 (Metric::Euler, Some((sequence, angles))) => {
-                    euler_distance(angles, &sequence.angles(q))
+                    for (d, q) in d.iter_mut().zip(block) {
+                        *d = euler_distance(angles, &sequence.angles(q));
+                    }
                 }
-                _ => metric.from_chords(d2, s2),
-            };
-            *sum += wi * d;
-            *sum2 += wi * d * d;
-            if wi > 0.0 {
-                *max = max.max(d);
+                _ => metric_into(*metric, Side::One(center), Side::Each(block), 1.0, d),
+            }
+            for (k, &d) in d.iter().enumerate() {
+                let wi = w.at(b * BLOCK + k);
+                *sum += wi * d;
+                *sum2 += wi * d * d;
+                if wi > 0.0 {
+                    *max = max.max(d);
+                }
             }
         }
-    });
+    }
     Ok(metrics
         .iter()
         .zip(sums)

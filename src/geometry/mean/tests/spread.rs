@@ -53,6 +53,60 @@ fn the_spread_is_the_weighted_mean_rms_and_max_of_the_per_pair_distances() {
 }
 
 #[test]
+fn the_spread_has_the_bits_of_the_pair_by_pair_sums() {
+    // The distances come a block at a time from the batch kernels of `distance`, which do one
+    // pair's operations: the spread is, bit for bit, the sums of the one-pair functions taken
+    // rotation by rotation (sets of one block, of exactly one, and of several).
+    use crate::geometry::distance::chords;
+    use crate::geometry::euler::euler_distance;
+    let mut rng = rng(18);
+    let seq: EulerSequence = "ZYX".parse().unwrap();
+    for n in [1, 9, 255, 256, 257, 700] {
+        for weighted in [false, true] {
+            let center = random_quat(&mut rng);
+            let set = cluster(&mut rng, &center, n, 0.5);
+            let weights = weighted.then(|| {
+                let mut w = random_weights(&mut rng, n);
+                if n > 1 {
+                    w[n / 2] = 0.0;
+                }
+                w
+            });
+            let got = spread(&set, weights.as_deref(), &center, &Metric::ALL, Some(&seq)).unwrap();
+            let max_w = weights
+                .as_ref()
+                .map_or(1.0, |w| w.iter().fold(0.0_f64, |m, &x| m.max(x)));
+            for (s, metric) in got.iter().zip(Metric::ALL) {
+                let (mut total, mut sum, mut sum2, mut max) = (0.0, 0.0, 0.0, 0.0_f64);
+                for (i, q) in set.iter().enumerate() {
+                    let wi = weights.as_ref().map_or(1.0, |w| w[i] / max_w);
+                    let d = match metric {
+                        Metric::Euler => euler_distance(&seq.angles(&center), &seq.angles(q)),
+                        _ => {
+                            let (d2, s2) = chords(&center, q);
+                            metric.from_chords(d2, s2)
+                        }
+                    };
+                    total += wi;
+                    sum += wi * d;
+                    sum2 += wi * d * d;
+                    if wi > 0.0 {
+                        max = max.max(d);
+                    }
+                }
+                assert_eq!(s.mean.to_bits(), (sum / total).to_bits(), "{n} {metric:?}");
+                assert_eq!(
+                    s.rmse.to_bits(),
+                    (sum2 / total).sqrt().to_bits(),
+                    "{n} {metric:?}"
+                );
+                assert_eq!(s.max.to_bits(), max.to_bits(), "{n} {metric:?}");
+            }
+        }
+    }
+}
+
+#[test]
 fn a_zero_weight_rotation_changes_no_mean_and_no_spread() {
     let mut rng = rng(18);
     for trial in 0..20 {
