@@ -2,8 +2,10 @@
 
 The criterion rows of bench/run and scipy's rows are measured minutes apart, and this shared
 machine's speed changes by up to 2x from one minute to the next (other tenants), so their ratio
-carries that change. Here each round times scipy and the Rust library within seconds of each
-other on the same rotations, best of N on both sides, and the ratio of each round is reported:
+carries that change. Here each round times scipy and the Rust library on the same rotations
+in three windows per side that alternate with the other side's (each side's best over its
+windows, the windows of about the same length on both sides), and the ratio of each round is
+reported:
 
 - one large set (1e5 rotations): `Rotation.mean` (one thread) against `rotation_mean` (the
   service's call; every core from 65,536 rotations), best wall time on both sides;
@@ -28,6 +30,10 @@ import tempfile
 import numpy as np
 
 import means_scipy
+
+
+# Alternating timing windows per side in each round.
+WINDOWS = 3
 
 
 def _write_wxyz(path, xyzw):
@@ -58,23 +64,34 @@ def main():
         rotations = means_scipy.Rotation.from_quat(large)
         blocks = [means_scipy.Rotation.from_quat(b) for b in small.reshape(sets, size, 4)]
         for k in range(args.rounds):
-            # Best of N over windows of about the same length on both sides (≈ 45 ms for the
-            # large set, ≈ 0.4 s for the sets): this machine's speed changes within seconds,
-            # so a side timed over a much shorter window is more likely to see only a slow
-            # phase of it.
-            with means_scipy._one_thread():
-                big_s, _, big_mean = means_scipy._best_of(rotations.mean, 50)
-                loop_s, loop_cpu, loop_means = means_scipy._best_of(
-                    lambda: [b.mean() for b in blocks], 3
+            # Each side is timed in three windows that alternate with the other side's, and
+            # its best over them is taken; the windows are of about the same length on both
+            # sides (≈ 15 ms for the large set, ≈ 0.15 s for the sets). This machine's speed
+            # changes within seconds, so a side timed over a much shorter window, or at one
+            # moment only, is more likely to see only a slow phase of it.
+            big_s = loop_s = loop_cpu = float("inf")
+            rust = None
+            for _ in range(WINDOWS):
+                with means_scipy._one_thread():
+                    s, _, big_mean = means_scipy._best_of(rotations.mean, 17)
+                    big_s = min(big_s, s)
+                    s, c, loop_means = means_scipy._best_of(
+                        lambda: [b.mean() for b in blocks], 1
+                    )
+                    loop_s, loop_cpu = min(loop_s, s), min(loop_cpu, c)
+                window = json.loads(
+                    subprocess.run(
+                        [args.example, large_path, sets_path, str(size), "100", "100"],
+                        check=True,
+                        capture_output=True,
+                        text=True,
+                    ).stdout
                 )
-            rust = json.loads(
-                subprocess.run(
-                    [args.example, large_path, sets_path, str(size), "300", "300"],
-                    check=True,
-                    capture_output=True,
-                    text=True,
-                ).stdout
-            )
+                if rust is None:
+                    rust = window
+                else:
+                    for key in ("large_best_s", "sets_best_s", "sets_best_cpu_s"):
+                        rust[key] = min(rust[key], window[key])
             row = {
                 "name": "side_by_side_round",
                 "round": k,
