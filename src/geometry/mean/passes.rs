@@ -557,6 +557,90 @@ pub(super) fn eight_in_lanes(simd: Simd, sets: &[&[UnitQuat]; EIGHT]) -> bool {
     simd.level() >= Level::Avx512Vl && sets.iter().all(|s| (GROUP..=CHUNK).contains(&s.len()))
 }
 
+/// The per-lane helpers of the lane kernels, for one register type (`__m256d` in [`avx2`],
+/// `__m512d` in [`avx512`]) and its operations: the same operations in the same order at either
+/// width, so each lane gives the bits of the portable code.
+#[cfg(target_arch = "x86_64")]
+macro_rules! lane_helpers {
+    (
+        $features:literal, $reg:ty,
+        mul: $mul:ident, add: $add:ident, sub: $sub:ident,
+        fmadd: $fmadd:ident, fnmadd: $fnmadd:ident, max: $max:ident,
+        zero: $zero:ident, sign: $sign:ident
+    ) => {
+        /// σc − p per component, σ = sign(p·c) (the dot product left to right), as
+        /// `difference`.
+        #[target_feature(enable = $features)]
+        fn differences(p: &[$reg; 4], c: &[$reg; 4]) -> [$reg; 4] {
+            let m = $mul;
+            let dot = $add(
+                $add($add(m(p[0], c[0]), m(p[1], c[1])), m(p[2], c[2])),
+                m(p[3], c[3]),
+            );
+            let sigma = $sign(dot);
+            [
+                $sub(m(sigma, c[0]), p[0]),
+                $sub(m(sigma, c[1]), p[1]),
+                $sub(m(sigma, c[2]), p[2]),
+                $sub(m(sigma, c[3]), p[3]),
+            ]
+        }
+
+        /// `super::in_frame` in lanes.
+        #[target_feature(enable = $features)]
+        fn in_frame(r: &[$reg; 4], d: &[$reg; 4]) -> [$reg; 4] {
+            let (m, add, sub) = ($mul, $add, $sub);
+            let [rw, rx, ry, rz] = *r;
+            [
+                add(add(add(m(rw, d[0]), m(rx, d[1])), m(ry, d[2])), m(rz, d[3])),
+                sub(sub(m(rw, d[1]), m(d[0], rx)), sub(m(ry, d[3]), m(rz, d[2]))),
+                sub(sub(m(rw, d[2]), m(d[0], ry)), sub(m(rz, d[1]), m(rx, d[3]))),
+                sub(sub(m(rw, d[3]), m(d[0], rz)), sub(m(rx, d[2]), m(ry, d[1]))),
+            ]
+        }
+
+        /// w·x, or x for unit weights (`None`), which is the same bits.
+        #[target_feature(enable = $features)]
+        fn weighted(w: Option<$reg>, x: $reg) -> $reg {
+            match w {
+                None => x,
+                Some(w) => $mul(w, x),
+            }
+        }
+
+        /// One group's contribution to the moment lanes W, u₀…u₃, G₀₀ G₀₁ … G₃₃ (fifteen of
+        /// sixteen registers; `w` `None`: unit weights, whose W the caller sets to the count).
+        #[target_feature(enable = $features)]
+        fn add_moments(acc: &mut [$reg; 16], w: Option<$reg>, g: &[$reg; 4]) {
+            if let Some(w) = w {
+                acc[0] = $add(acc[0], w);
+            }
+            let mut e = 5;
+            for k in 0..4 {
+                let wgk = weighted(w, g[k]);
+                acc[1 + k] = $add(acc[1 + k], wgk);
+                for gj in &g[k..] {
+                    acc[e] = $fmadd(wgk, *gj, acc[e]);
+                    e += 1;
+                }
+            }
+        }
+
+        /// sin² h in lanes from the differences d = σqᵢ − q (as `super::sin2_half_angle`).
+        #[target_feature(enable = $features)]
+        fn sin2_lanes(qv: &[$reg; 4], d: &[$reg; 4]) -> $reg {
+            let f = $fmadd;
+            let dd = f(d[3], d[3], f(d[2], d[2], f(d[1], d[1], $mul(d[0], d[0]))));
+            let qd = f(
+                qv[3],
+                d[3],
+                f(qv[2], d[2], f(qv[1], d[1], $mul(qv[0], d[0]))),
+            );
+            $max($fnmadd(qd, qd, dd), $zero())
+        }
+    };
+}
+
 /// Rotation i of each set in its lane (the set's `pad` past its end; each loaded from where it
 /// is stored) as the columns `$transpose` makes of them, and the weights in lanes (`weights_in`
 /// of the kernel's module) when any set is weighted (0 past the end; 1 for an unweighted set):
@@ -641,22 +725,18 @@ mod avx2 {
         ]
     }
 
-    /// σc − p per component, σ = sign(p·c) (the dot product left to right), as `difference`.
+    lane_helpers! {
+        "avx2,fma", __m256d,
+        mul: _mm256_mul_pd, add: _mm256_add_pd, sub: _mm256_sub_pd,
+        fmadd: _mm256_fmadd_pd, fnmadd: _mm256_fnmadd_pd, max: _mm256_max_pd,
+        zero: _mm256_setzero_pd, sign: sign
+    }
+
+    /// ±1 in each lane: −1 where `dot` < 0 (not for NaN).
     #[target_feature(enable = "avx2,fma")]
-    fn differences(p: &[__m256d; 4], c: &[__m256d; 4]) -> [__m256d; 4] {
-        let m = _mm256_mul_pd;
-        let dot = _mm256_add_pd(
-            _mm256_add_pd(_mm256_add_pd(m(p[0], c[0]), m(p[1], c[1])), m(p[2], c[2])),
-            m(p[3], c[3]),
-        );
+    fn sign(dot: __m256d) -> __m256d {
         let negative = _mm256_cmp_pd::<_CMP_LT_OQ>(dot, _mm256_setzero_pd());
-        let sigma = _mm256_blendv_pd(_mm256_set1_pd(1.0), _mm256_set1_pd(-1.0), negative);
-        [
-            _mm256_sub_pd(m(sigma, c[0]), p[0]),
-            _mm256_sub_pd(m(sigma, c[1]), p[1]),
-            _mm256_sub_pd(m(sigma, c[2]), p[2]),
-            _mm256_sub_pd(m(sigma, c[3]), p[3]),
-        ]
+        _mm256_blendv_pd(_mm256_set1_pd(1.0), _mm256_set1_pd(-1.0), negative)
     }
 
     /// Four quaternions as columns: register k holds component k of `group[0..4]` (four loads
@@ -688,46 +768,6 @@ mod avx2 {
             Weights::Unit => None,
             Weights::Given { values, max } => Some((values, _mm256_set1_pd(max))),
         }
-    }
-
-    /// w·x, or x for unit weights (`None`), which is the same bits.
-    #[target_feature(enable = "avx2,fma")]
-    fn weighted(w: Option<__m256d>, x: __m256d) -> __m256d {
-        match w {
-            None => x,
-            Some(w) => _mm256_mul_pd(w, x),
-        }
-    }
-
-    /// One group's contribution to the moment lanes W, u₀…u₃, G₀₀ G₀₁ … G₃₃ (fifteen of
-    /// sixteen registers; `w` `None`: unit weights, whose W the caller sets to the count).
-    #[target_feature(enable = "avx2,fma")]
-    fn add_moments(acc: &mut [__m256d; 16], w: Option<__m256d>, g: &[__m256d; 4]) {
-        if let Some(w) = w {
-            acc[0] = _mm256_add_pd(acc[0], w);
-        }
-        let mut e = 5;
-        for k in 0..4 {
-            let wgk = weighted(w, g[k]);
-            acc[1 + k] = _mm256_add_pd(acc[1 + k], wgk);
-            for gj in &g[k..] {
-                acc[e] = _mm256_fmadd_pd(wgk, *gj, acc[e]);
-                e += 1;
-            }
-        }
-    }
-
-    /// `super::in_frame` in four lanes.
-    #[target_feature(enable = "avx2,fma")]
-    fn in_frame(r: &[__m256d; 4], d: &[__m256d; 4]) -> [__m256d; 4] {
-        let (m, add, sub) = (_mm256_mul_pd, _mm256_add_pd, _mm256_sub_pd);
-        let [rw, rx, ry, rz] = *r;
-        [
-            add(add(add(m(rw, d[0]), m(rx, d[1])), m(ry, d[2])), m(rz, d[3])),
-            sub(sub(m(rw, d[1]), m(d[0], rx)), sub(m(ry, d[3]), m(rz, d[2]))),
-            sub(sub(m(rw, d[2]), m(d[0], ry)), sub(m(rz, d[1]), m(rx, d[3]))),
-            sub(sub(m(rw, d[3]), m(d[0], rz)), sub(m(rx, d[2]), m(ry, d[1]))),
-        ]
     }
 
     lane_kernel! {
@@ -887,23 +927,6 @@ mod avx2 {
         _mm256_add_pd(low, high)
     }
 
-    /// sin² h in four lanes from the differences d = σqᵢ − q (as `super::sin2_half_angle`).
-    #[target_feature(enable = "avx2,fma")]
-    fn sin2_lanes(qv: &[__m256d; 4], d: &[__m256d; 4]) -> __m256d {
-        let f = _mm256_fmadd_pd;
-        let dd = f(
-            d[3],
-            d[3],
-            f(d[2], d[2], f(d[1], d[1], _mm256_mul_pd(d[0], d[0]))),
-        );
-        let qd = f(
-            qv[3],
-            d[3],
-            f(qv[2], d[2], f(qv[1], d[1], _mm256_mul_pd(qv[0], d[0]))),
-        );
-        _mm256_max_pd(_mm256_fnmadd_pd(qd, qd, dd), _mm256_setzero_pd())
-    }
-
     lane_kernel! {
     /// `super::block_sin2_portable` on AVX2 (both variants).
     pub(super) fn block_sin2 / block_sin2_wide(
@@ -970,78 +993,18 @@ mod avx512 {
         ]
     }
 
-    /// `avx2::differences` in eight lanes.
+    lane_helpers! {
+        "avx2,fma,avx512f,avx512vl", __m512d,
+        mul: _mm512_mul_pd, add: _mm512_add_pd, sub: _mm512_sub_pd,
+        fmadd: _mm512_fmadd_pd, fnmadd: _mm512_fnmadd_pd, max: _mm512_max_pd,
+        zero: _mm512_setzero_pd, sign: sign
+    }
+
+    /// ±1 in each lane: −1 where `dot` < 0 (not for NaN), as `avx2::sign`.
     #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-    fn differences(p: &[__m512d; 4], c: &[__m512d; 4]) -> [__m512d; 4] {
-        let m = _mm512_mul_pd;
-        let dot = _mm512_add_pd(
-            _mm512_add_pd(_mm512_add_pd(m(p[0], c[0]), m(p[1], c[1])), m(p[2], c[2])),
-            m(p[3], c[3]),
-        );
+    fn sign(dot: __m512d) -> __m512d {
         let negative = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(dot, _mm512_setzero_pd());
-        let sigma = _mm512_mask_blend_pd(negative, _mm512_set1_pd(1.0), _mm512_set1_pd(-1.0));
-        [
-            _mm512_sub_pd(m(sigma, c[0]), p[0]),
-            _mm512_sub_pd(m(sigma, c[1]), p[1]),
-            _mm512_sub_pd(m(sigma, c[2]), p[2]),
-            _mm512_sub_pd(m(sigma, c[3]), p[3]),
-        ]
-    }
-
-    /// `avx2::in_frame` in eight lanes.
-    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-    fn in_frame(r: &[__m512d; 4], d: &[__m512d; 4]) -> [__m512d; 4] {
-        let (m, add, sub) = (_mm512_mul_pd, _mm512_add_pd, _mm512_sub_pd);
-        let [rw, rx, ry, rz] = *r;
-        [
-            add(add(add(m(rw, d[0]), m(rx, d[1])), m(ry, d[2])), m(rz, d[3])),
-            sub(sub(m(rw, d[1]), m(d[0], rx)), sub(m(ry, d[3]), m(rz, d[2]))),
-            sub(sub(m(rw, d[2]), m(d[0], ry)), sub(m(rz, d[1]), m(rx, d[3]))),
-            sub(sub(m(rw, d[3]), m(d[0], rz)), sub(m(rx, d[2]), m(ry, d[1]))),
-        ]
-    }
-
-    /// w·x, or x for unit weights (`None`), as `avx2::weighted`.
-    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-    fn weighted(w: Option<__m512d>, x: __m512d) -> __m512d {
-        match w {
-            None => x,
-            Some(w) => _mm512_mul_pd(w, x),
-        }
-    }
-
-    /// `avx2::add_moments` in eight lanes.
-    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-    fn add_moments(acc: &mut [__m512d; 16], w: Option<__m512d>, g: &[__m512d; 4]) {
-        if let Some(w) = w {
-            acc[0] = _mm512_add_pd(acc[0], w);
-        }
-        let mut e = 5;
-        for k in 0..4 {
-            let wgk = weighted(w, g[k]);
-            acc[1 + k] = _mm512_add_pd(acc[1 + k], wgk);
-            for gj in &g[k..] {
-                acc[e] = _mm512_fmadd_pd(wgk, *gj, acc[e]);
-                e += 1;
-            }
-        }
-    }
-
-    /// `avx2::sin2_lanes` in eight lanes.
-    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-    fn sin2_lanes(qv: &[__m512d; 4], d: &[__m512d; 4]) -> __m512d {
-        let f = _mm512_fmadd_pd;
-        let dd = f(
-            d[3],
-            d[3],
-            f(d[2], d[2], f(d[1], d[1], _mm512_mul_pd(d[0], d[0]))),
-        );
-        let qd = f(
-            qv[3],
-            d[3],
-            f(qv[2], d[2], f(qv[1], d[1], _mm512_mul_pd(qv[0], d[0]))),
-        );
-        _mm512_max_pd(_mm512_fnmadd_pd(qd, qd, dd), _mm512_setzero_pd())
+        _mm512_mask_blend_pd(negative, _mm512_set1_pd(1.0), _mm512_set1_pd(-1.0))
     }
 
     /// The per-lane total 0 + ((p₀ + p₁) + (p₂ + p₃)) of four partial sums, as the AVX2 set
