@@ -136,6 +136,84 @@ fn squarings<R: Copy>(
 
 /// The squarings on AVX2 registers, one row per register: [`square`]'s and [`trace`]'s
 /// operations in their order (bit-identical).
+/// The per-lane helpers of the lane squarings for one register type (`__m256d` in `avx2`,
+/// `__m512d` in `avx512`) and its operations: the same operations at either width, so each lane
+/// is bit for bit the one-matrix squaring.
+#[cfg(target_arch = "x86_64")]
+macro_rules! lane_helpers {
+    (
+        $features:literal, $reg:ty, $ireg:ty,
+        mul: $mul:ident, add: $add:ident, add_epi64: $add_epi64:ident,
+        sub_epi64: $sub_epi64:ident, srli_epi64: $srli:ident, slli_epi64: $slli:ident,
+        set1_epi64: $set1_epi64:ident, castpd_si: $castpd_si:ident, castsi_pd: $castsi_pd:ident
+    ) => {
+        /// Entry (I, J) of P²·s in every lane, as [`super::square`] forms it:
+        /// ((pᵢ₀·p₀ⱼ + pᵢ₁·p₁ⱼ) + (pᵢ₂·p₂ⱼ + pᵢ₃·p₃ⱼ))·s.
+        #[target_feature(enable = $features)]
+        fn entry<const I: usize, const J: usize>(p: &[$reg; 10], s: $reg) -> $reg {
+            let t = |k: usize, l: usize| $mul(p[sym(I, k)], p[sym(l, J)]);
+            let sum = $add($add(t(0, 0), t(1, 1)), $add(t(2, 2), t(3, 3)));
+            $mul(sum, s)
+        }
+
+        /// The exponent ⌊log₂ x⌋ of each lane's positive normal x, as an integer.
+        #[target_feature(enable = $features)]
+        fn exponent(x: $reg) -> $ireg {
+            $sub_epi64($srli::<52>($castpd_si(x)), $set1_epi64(1023))
+        }
+
+        /// 2^e in each lane, for e in the normal range (which every lane's scale stays in: see
+        /// [`super::squarings`]).
+        #[target_feature(enable = $features)]
+        fn power_of_two(e: $ireg) -> $reg {
+            $castsi_pd($slli::<52>($add_epi64(e, $set1_epi64(1023))))
+        }
+
+        /// (p₀₀ + p₁₁) + (p₂₂ + p₃₃) in every lane.
+        #[target_feature(enable = $features)]
+        fn trace_lanes(p: &[$reg; 10]) -> $reg {
+            $add($add(p[0], p[4]), $add(p[7], p[9]))
+        }
+
+        /// P²·2⁻ᶜ by its upper triangle, and its trace.
+        #[target_feature(enable = $features)]
+        fn squared(p: &[$reg; 10], c: $ireg, zero: $ireg) -> ([$reg; 10], $reg) {
+            let s = power_of_two($sub_epi64(zero, c));
+            let q = [
+                entry::<0, 0>(p, s),
+                entry::<0, 1>(p, s),
+                entry::<0, 2>(p, s),
+                entry::<0, 3>(p, s),
+                entry::<1, 1>(p, s),
+                entry::<1, 2>(p, s),
+                entry::<1, 3>(p, s),
+                entry::<2, 2>(p, s),
+                entry::<2, 3>(p, s),
+                entry::<3, 3>(p, s),
+            ];
+            let tq = trace_lanes(&q);
+            (q, tq)
+        }
+
+        /// tr(P)² and tr(P²) from the scaled traces, as in `squarings` (m² and t₂ of its rank-one
+        /// test), and the next squaring's exponents c and e.
+        #[target_feature(enable = $features)]
+        fn scaled_traces(
+            tp: $reg,
+            tq: $reg,
+            e: $ireg,
+            c: $ireg,
+            zero: $ireg,
+        ) -> ($reg, $reg, $ireg, $ireg) {
+            let m = $mul(tp, power_of_two($sub_epi64(zero, e)));
+            let m2 = $mul(m, m);
+            let t2 = $mul(tq, power_of_two($sub_epi64(c, $add_epi64(e, e))));
+            let a = $sub_epi64($add_epi64(e, e), c);
+            (m2, t2, $add_epi64(a, a), exponent(tq))
+        }
+    };
+}
+
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::{EXTRA_SQUARINGS, LANES, MAX_SQUARINGS, RANK_ONE_TOL, Rows, Sym, squarings, sym};
@@ -190,35 +268,12 @@ mod avx2 {
         _mm_cvtsd_f64(_mm_add_sd(pairs, _mm_unpackhi_pd(pairs, pairs)))
     }
 
-    /// Entry (I, J) of P²·s in every lane, as [`super::square`] forms it:
-    /// ((pᵢ₀·p₀ⱼ + pᵢ₁·p₁ⱼ) + (pᵢ₂·p₂ⱼ + pᵢ₃·p₃ⱼ))·s.
-    #[target_feature(enable = "avx2")]
-    fn entry<const I: usize, const J: usize>(p: &[__m256d; 10], s: __m256d) -> __m256d {
-        let t = |k: usize, l: usize| _mm256_mul_pd(p[sym(I, k)], p[sym(l, J)]);
-        let sum = _mm256_add_pd(
-            _mm256_add_pd(t(0, 0), t(1, 1)),
-            _mm256_add_pd(t(2, 2), t(3, 3)),
-        );
-        _mm256_mul_pd(sum, s)
-    }
-
-    /// The exponent ⌊log₂ x⌋ of each lane's positive normal x, as an integer.
-    #[target_feature(enable = "avx2")]
-    fn exponent(x: __m256d) -> __m256i {
-        _mm256_sub_epi64(
-            _mm256_srli_epi64::<52>(_mm256_castpd_si256(x)),
-            _mm256_set1_epi64x(1023),
-        )
-    }
-
-    /// 2^e in each lane, for e in the normal range (which every lane's scale stays in: see
-    /// [`super::squarings`]).
-    #[target_feature(enable = "avx2")]
-    fn power_of_two(e: __m256i) -> __m256d {
-        _mm256_castsi256_pd(_mm256_slli_epi64::<52>(_mm256_add_epi64(
-            e,
-            _mm256_set1_epi64x(1023),
-        )))
+    lane_helpers! {
+        "avx2", __m256d, __m256i,
+        mul: _mm256_mul_pd, add: _mm256_add_pd, add_epi64: _mm256_add_epi64,
+        sub_epi64: _mm256_sub_epi64, srli_epi64: _mm256_srli_epi64,
+        slli_epi64: _mm256_slli_epi64, set1_epi64: _mm256_set1_epi64x,
+        castpd_si: _mm256_castpd_si256, castsi_pd: _mm256_castsi256_pd
     }
 
     lane_kernel! {
@@ -233,14 +288,12 @@ mod avx2 {
     ) -> [Option<Rows>; LANES] {
         // SAFETY: each entry is four contiguous f64; loadu has no alignment requirement.
         let mut p: [__m256d; 10] = p.map(|e| unsafe { _mm256_loadu_pd(e.as_ptr()) });
-        let trace =
-            |p: &[__m256d; 10]| _mm256_add_pd(_mm256_add_pd(p[0], p[4]), _mm256_add_pd(p[7], p[9]));
         let zero = _mm256_setzero_si256();
         let tol = _mm256_set1_pd(RANK_ONE_TOL);
         // "Never passed" is far below any squaring count, so passed + EXTRA never equals k.
         let never = _mm256_set1_epi64x(-1024);
         let extra = _mm256_set1_epi64x(EXTRA_SQUARINGS as i64);
-        let mut tp = trace(&p);
+        let mut tp = trace_lanes(&p);
         let mut e = exponent(tp);
         let mut c = _mm256_add_epi64(e, e);
         let mut passed = never;
@@ -250,30 +303,10 @@ mod avx2 {
         let all = (1 << LANES) - 1;
         let inactive = (0..LANES).fold(0, |m, l| if active[l] { m } else { m | 1 << l });
         for k in 0..MAX_SQUARINGS {
-            let s = power_of_two(_mm256_sub_epi64(zero, c));
-            let q = [
-                entry::<0, 0>(&p, s),
-                entry::<0, 1>(&p, s),
-                entry::<0, 2>(&p, s),
-                entry::<0, 3>(&p, s),
-                entry::<1, 1>(&p, s),
-                entry::<1, 2>(&p, s),
-                entry::<1, 3>(&p, s),
-                entry::<2, 2>(&p, s),
-                entry::<2, 3>(&p, s),
-                entry::<3, 3>(&p, s),
-            ];
-            let tq = trace(&q);
+            let (q, tq) = squared(&p, c, zero);
             // tr(P²)/tr(P)² from the scaled traces, as in `squarings`.
-            let m = _mm256_mul_pd(tp, power_of_two(_mm256_sub_epi64(zero, e)));
-            let m2 = _mm256_mul_pd(m, m);
-            let t2 = _mm256_mul_pd(
-                tq,
-                power_of_two(_mm256_sub_epi64(c, _mm256_add_epi64(e, e))),
-            );
-            let a = _mm256_sub_epi64(_mm256_add_epi64(e, e), c);
-            c = _mm256_add_epi64(a, a);
-            e = exponent(tq);
+            let (m2, t2, next_c, next_e) = scaled_traces(tp, tq, e, c, zero);
+            (c, e) = (next_c, next_e);
             let test = _mm256_castpd_si256(_mm256_cmp_pd::<_CMP_LE_OQ>(
                 _mm256_sub_pd(m2, t2),
                 _mm256_mul_pd(tol, m2),
@@ -340,33 +373,12 @@ mod avx512 {
         _mm512_srli_epi64, _mm512_storeu_pd, _mm512_sub_epi64, _mm512_sub_pd,
     };
 
-    /// Entry (I, J) of P²·s in every lane, as `avx2::entry` forms it.
-    #[target_feature(enable = "avx512f")]
-    fn entry<const I: usize, const J: usize>(p: &[__m512d; 10], s: __m512d) -> __m512d {
-        let t = |k: usize, l: usize| _mm512_mul_pd(p[sym(I, k)], p[sym(l, J)]);
-        let sum = _mm512_add_pd(
-            _mm512_add_pd(t(0, 0), t(1, 1)),
-            _mm512_add_pd(t(2, 2), t(3, 3)),
-        );
-        _mm512_mul_pd(sum, s)
-    }
-
-    /// The exponent ⌊log₂ x⌋ of each lane's positive normal x, as an integer.
-    #[target_feature(enable = "avx512f")]
-    fn exponent(x: __m512d) -> __m512i {
-        _mm512_sub_epi64(
-            _mm512_srli_epi64::<52>(_mm512_castpd_si512(x)),
-            _mm512_set1_epi64(1023),
-        )
-    }
-
-    /// 2^e in each lane, for e in the normal range.
-    #[target_feature(enable = "avx512f")]
-    fn power_of_two(e: __m512i) -> __m512d {
-        _mm512_castsi512_pd(_mm512_slli_epi64::<52>(_mm512_add_epi64(
-            e,
-            _mm512_set1_epi64(1023),
-        )))
+    lane_helpers! {
+        "avx512f", __m512d, __m512i,
+        mul: _mm512_mul_pd, add: _mm512_add_pd, add_epi64: _mm512_add_epi64,
+        sub_epi64: _mm512_sub_epi64, srli_epi64: _mm512_srli_epi64,
+        slli_epi64: _mm512_slli_epi64, set1_epi64: _mm512_set1_epi64,
+        castpd_si: _mm512_castpd_si512, castsi_pd: _mm512_castsi512_pd
     }
 
     /// `avx2::lanes_avx2` on eight matrices: each lane's P bit for bit the one
@@ -376,13 +388,11 @@ mod avx512 {
     pub(super) fn lanes(p: &SymWide, active: [bool; WIDE_LANES]) -> [Option<Rows>; WIDE_LANES] {
         // SAFETY: each entry is eight contiguous f64; loadu has no alignment requirement.
         let mut p: [__m512d; 10] = p.map(|e| unsafe { _mm512_loadu_pd(e.as_ptr()) });
-        let trace =
-            |p: &[__m512d; 10]| _mm512_add_pd(_mm512_add_pd(p[0], p[4]), _mm512_add_pd(p[7], p[9]));
         let zero = _mm512_setzero_si512();
         let tol = _mm512_set1_pd(RANK_ONE_TOL);
         let never = _mm512_set1_epi64(-1024);
         let extra = _mm512_set1_epi64(EXTRA_SQUARINGS as i64);
-        let mut tp = trace(&p);
+        let mut tp = trace_lanes(&p);
         let mut e = exponent(tp);
         let mut c = _mm512_add_epi64(e, e);
         let mut passed = never;
@@ -392,29 +402,9 @@ mod avx512 {
         let all: u32 = (1 << WIDE_LANES) - 1;
         let inactive = (0..WIDE_LANES).fold(0, |m, l| if active[l] { m } else { m | 1 << l });
         for k in 0..MAX_SQUARINGS {
-            let s = power_of_two(_mm512_sub_epi64(zero, c));
-            let q = [
-                entry::<0, 0>(&p, s),
-                entry::<0, 1>(&p, s),
-                entry::<0, 2>(&p, s),
-                entry::<0, 3>(&p, s),
-                entry::<1, 1>(&p, s),
-                entry::<1, 2>(&p, s),
-                entry::<1, 3>(&p, s),
-                entry::<2, 2>(&p, s),
-                entry::<2, 3>(&p, s),
-                entry::<3, 3>(&p, s),
-            ];
-            let tq = trace(&q);
-            let m = _mm512_mul_pd(tp, power_of_two(_mm512_sub_epi64(zero, e)));
-            let m2 = _mm512_mul_pd(m, m);
-            let t2 = _mm512_mul_pd(
-                tq,
-                power_of_two(_mm512_sub_epi64(c, _mm512_add_epi64(e, e))),
-            );
-            let a = _mm512_sub_epi64(_mm512_add_epi64(e, e), c);
-            c = _mm512_add_epi64(a, a);
-            e = exponent(tq);
+            let (q, tq) = squared(&p, c, zero);
+            let (m2, t2, next_c, next_e) = scaled_traces(tp, tq, e, c, zero);
+            (c, e) = (next_c, next_e);
             let test =
                 _mm512_cmp_pd_mask::<_CMP_LE_OQ>(_mm512_sub_pd(m2, t2), _mm512_mul_pd(tol, m2));
             let first = _mm512_cmpeq_epi64_mask(passed, never) & test;
