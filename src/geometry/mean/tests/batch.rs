@@ -122,21 +122,31 @@ fn sets_in_lanes_get_their_own_result_bit_for_bit() {
         sets.push((set, weights, method));
     }
     let inputs = inputs_of(&sets);
-    // Every group takes the lanes where the CPU has them (so this test is not vacuous).
-    if Simd::detect().level() >= Level::Avx2 {
-        assert!(inputs.chunks(DOMINANT_LANES).all(|g| in_lanes(g).is_some()));
-    }
+    // Every group takes the four lanes where the CPU has them (so this test is not vacuous),
+    // and `rotation_means` takes pairs of groups in eight lanes where it has AVX-512: both
+    // paths are compared with each set alone.
+    let four: Vec<MeanResult> = if Simd::detect().level() >= Level::Avx2 {
+        inputs
+            .chunks(DOMINANT_LANES)
+            .flat_map(|g| in_lanes(g).expect("a group in lanes"))
+            .collect()
+    } else {
+        Vec::new()
+    };
     let batch = rotation_means(&inputs);
     let mut ties = 0;
-    for (input, got) in inputs.iter().zip(batch) {
+    for (k, (input, got)) in inputs.iter().zip(batch).enumerate() {
         let want = rotation_mean(input.rotations, input.weights, input.method).unwrap();
         let got = got.unwrap();
-        assert_eq!(
-            got.mean.wxyz().map(f64::to_bits),
-            want.mean.wxyz().map(f64::to_bits)
-        );
-        assert_eq!(got.objective.to_bits(), want.objective.to_bits());
-        assert_eq!(got, want);
+        for got in std::iter::once(&got).chain(four.get(k)) {
+            assert_eq!(
+                got.mean.wxyz().map(f64::to_bits),
+                want.mean.wxyz().map(f64::to_bits),
+                "{k}"
+            );
+            assert_eq!(got.objective.to_bits(), want.objective.to_bits(), "{k}");
+            assert_eq!(got, &want, "{k}");
+        }
         ties += usize::from(!got.unique);
     }
     assert!(ties >= 30, "{ties}");
