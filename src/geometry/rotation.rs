@@ -127,12 +127,6 @@ impl UnitQuat {
         Self::from_wxyz([q[3], q[0], q[1], q[2]])
     }
 
-    /// Builds from components already divided by their norm, as [`UnitQuat::from_unit_components`]
-    /// divides them (internal use: that division done elsewhere, e.g. in lanes).
-    pub(crate) fn from_normalised(q: [f64; 4]) -> Self {
-        Self(q)
-    }
-
     /// Builds from components already known to be a unit quaternion (internal use: products of
     /// unit quaternions, closed forms). Renormalises to absorb round-off.
     pub(crate) fn from_unit_components(q: [f64; 4]) -> Self {

@@ -11,8 +11,8 @@
 //! SO(3) (`[Kanatani94]`); Huynh 2009 for the metrics (`[Huynh09]`).
 //!
 //! [`rotation_mean`] answers one set; [`rotation_means`] many, with the same results bit for bit:
-//! four sets of 4 to 256 rotations at a time take their passes, M′, their 4×4 squarings and
-//! the compositions with their references in the lanes of one register (`passes::set_moments`,
+//! four sets of 4 to 256 rotations at a time take their passes, M′ and their 4×4 squarings in
+//! the lanes of one register (`passes::set_moments`,
 //! `passes::set_sin2_sums`, `linalg::dominant_rows_upper`), eight at a time in 512-bit
 //! registers where the CPU has AVX-512 (`passes::set_moments_eight`, …,
 //! `linalg::dominant_rows_upper_wide`), which is what a list request calls.
@@ -741,17 +741,11 @@ impl<'g, 'a, const N: usize> LaneGroup<'g, 'a, N> {
             weights,
             references,
         } = &self.sets;
-        let means = compose_lanes(references, &rows);
-        let chordal: [ChordalMean; N] = std::array::from_fn(|s| match rows[s] {
-            Some(_) => ChordalMean {
-                mean: means[s],
-                reference: references[s],
-                spectrum: None,
-            },
-            None => ChordalMean::new(references[s], None, || {
+        let chordal: [ChordalMean; N] = std::array::from_fn(|s| {
+            ChordalMean::new(references[s], rows[s], || {
                 let m = passes::Moments::of_lane(&self.moments, s);
                 ChordalSetup::from_moments(references[s], &m).mp
-            }),
+            })
         });
         if group.iter().all(|set| set.method == MeanMethod::Chordal) {
             let sums = sin2(&self.sets, &chordal.each_ref().map(|c| c.mean.wxyz()));
@@ -771,42 +765,6 @@ impl<'g, 'a, const N: usize> LaneGroup<'g, 'a, N> {
             )));
         }
     }
-}
-
-/// `compose_unit(rᵢ, eᵢ)` of each lane with a row eᵢ (the same bits; lanes without one get
-/// a value to be ignored), in lanes: the products, norms and divisions of `N` compositions at
-/// once instead of one after another.
-fn compose_lanes<const N: usize>(
-    references: &[UnitQuat; N],
-    rows: &[Option<[f64; 4]>; N],
-) -> [UnitQuat; N] {
-    const IDENTITY: [f64; 4] = [1.0, 0.0, 0.0, 0.0];
-    let e: [[f64; 4]; N] = rows.map(|r| r.unwrap_or(IDENTITY));
-    let r: [[f64; 4]; N] = references.map(|r| r.wxyz());
-    let a = |k: usize| -> [f64; N] { std::array::from_fn(|l| r[l][k]) };
-    let b = |k: usize| -> [f64; N] { std::array::from_fn(|l| e[l][k]) };
-    let ([aw, ax, ay, az], [bw, bx, by, bz]) = ([0, 1, 2, 3].map(a), [0, 1, 2, 3].map(b));
-    // quat_mul's products, in its order, lane by lane.
-    let q: [[f64; N]; 4] = [
-        std::array::from_fn(|l| aw[l] * bw[l] - ax[l] * bx[l] - ay[l] * by[l] - az[l] * bz[l]),
-        std::array::from_fn(|l| aw[l] * bx[l] + ax[l] * bw[l] + ay[l] * bz[l] - az[l] * by[l]),
-        std::array::from_fn(|l| aw[l] * by[l] - ax[l] * bz[l] + ay[l] * bw[l] + az[l] * bx[l]),
-        std::array::from_fn(|l| aw[l] * bz[l] + ax[l] * by[l] - ay[l] * bx[l] + az[l] * bw[l]),
-    ];
-    // from_unit_components' norm and divisions.
-    let n: [f64; N] = std::array::from_fn(|l| {
-        (q[0][l] * q[0][l] + q[1][l] * q[1][l] + q[2][l] * q[2][l] + q[3][l] * q[3][l]).sqrt()
-    });
-    let unit: [[f64; N]; 4] = q.map(|c| std::array::from_fn(|l| c[l] / n[l]));
-    std::array::from_fn(|l| {
-        if e[l] == IDENTITY {
-            references[l]
-        } else if n[l] > 0.0 && n[l].is_finite() {
-            UnitQuat::from_normalised(std::array::from_fn(|k| unit[k][l]))
-        } else {
-            UnitQuat::IDENTITY
-        }
-    })
 }
 
 /// A group of four sets through the four lanes with their own squarings (`None` as

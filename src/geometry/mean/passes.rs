@@ -409,7 +409,13 @@ pub(super) const SETS: usize = 4;
 /// FMA, and each set fills one summation block of at least a group ([`moments`] sums shorter
 /// ones one rotation after the other, longer ones about r in several blocks).
 pub(super) fn sets_in_lanes(simd: Simd, sets: &[&[UnitQuat]; SETS]) -> bool {
-    simd.level() >= Level::Avx2 && sets.iter().all(|s| (GROUP..=CHUNK).contains(&s.len()))
+    simd.level() >= Level::Avx2 && sets.iter().all(|s| one_lane_block(s))
+}
+
+/// Whether a set fills one summation block of at least a group: the sets the passes in lanes
+/// take.
+fn one_lane_block(set: &[UnitQuat]) -> bool {
+    (GROUP..=CHUNK).contains(&set.len())
 }
 
 /// The moments of four sets in lanes: entry k of every set's W, u, G (in [`Moments`]' order:
@@ -554,7 +560,7 @@ fn by_fours<'s, 'w, T>(
 /// and each set fills one summation block of at least a group (as [`sets_in_lanes`]).
 #[cfg(target_arch = "x86_64")]
 pub(super) fn eight_in_lanes(simd: Simd, sets: &[&[UnitQuat]; EIGHT]) -> bool {
-    simd.level() >= Level::Avx512Vl && sets.iter().all(|s| (GROUP..=CHUNK).contains(&s.len()))
+    simd.level() >= Level::Avx512Vl && sets.iter().all(|s| one_lane_block(s))
 }
 
 /// The per-lane helpers of the lane kernels, for one register type (`__m256d` in [`avx2`],

@@ -50,14 +50,18 @@ pub fn spread(
     } else {
         None
     };
+    // Per metric: Σ w d, Σ w d², max, in the rotations' order; the weights and distances of a
+    // block at a time, Φ2–Φ6 by the batch kernels of `distance` (the same operations as one
+    // pair's).
     let mut total = 0.0;
-    w.for_each(rotations, |_, _, wi| total += wi);
-    // Per metric: Σ w d, Σ w d², max, in the rotations' order; the distances of a block at a
-    // time, Φ2–Φ6 by the batch kernels of `distance` (the same operations as one pair's).
     let mut sums = vec![(0.0_f64, 0.0_f64, 0.0_f64); metrics.len()];
-    let mut distances = [0.0_f64; BLOCK];
+    let (mut distances, mut scaled) = ([0.0_f64; BLOCK], [0.0_f64; BLOCK]);
     for (b, block) in rotations.chunks(BLOCK).enumerate() {
-        let d = &mut distances[..block.len()];
+        let (d, ws) = (&mut distances[..block.len()], &mut scaled[..block.len()]);
+        for (k, wi) in ws.iter_mut().enumerate() {
+            *wi = w.at(b * BLOCK + k);
+            total += *wi;
+        }
         for (metric, (sum, sum2, max)) in metrics.iter().zip(sums.iter_mut()) {
             match (metric, &euler) {
                 (Metric::Euler, Some((sequence, angles))) => {
@@ -67,8 +71,7 @@ pub fn spread(
                 }
                 _ => metric_into(*metric, Side::One(center), Side::Each(block), 1.0, d),
             }
-            for (k, &d) in d.iter().enumerate() {
-                let wi = w.at(b * BLOCK + k);
+            for (&d, &wi) in d.iter().zip(ws.iter()) {
                 *sum += wi * d;
                 *sum2 += wi * d * d;
                 if wi > 0.0 {
