@@ -1,6 +1,6 @@
 //! The binary arrays codec (api.md "Binary arrays — NPY in multipart/form-data"): the NPY
 //! reader against files numpy wrote (tests/data/npy, from scripts/gen_npy_fixtures.py), the
-//! multipart parser and the overlay decoder into service-shaped request structs, the NPZ
+//! multipart parser and the decoder into the service's request types, the NPZ
 //! writer read back with the zip crate, and properties over arbitrary and random inputs
 //! (no panic, no allocation beyond a small multiple of the input, exact round trips).
 
@@ -200,7 +200,11 @@ fn every_numpy_fixture_reads_as_numpy_wrote_it() {
         assert_eq!(Some(a.dtype().descr()), f.descr.as_deref(), "{}", f.file);
         assert_eq!(Some(a.fortran_order()), f.fortran_order, "{}", f.file);
         assert_eq!(Some(a.shape()), f.shape.as_deref(), "{}", f.file);
-        let bits: Vec<String> = a.iter().map(|v| format!("{:016x}", v.to_bits())).collect();
+        let bits: Vec<String> = a
+            .to_vec()
+            .iter()
+            .map(|v| format!("{:016x}", v.to_bits()))
+            .collect();
         assert_eq!(Some(&bits), f.bits.as_ref(), "{}", f.file);
         read += 1;
     }
@@ -240,7 +244,7 @@ fn npy_files_we_write_match_numpy_files_byte_for_byte() {
     ] {
         let theirs = std::fs::read(data(name)).unwrap();
         let a = NpyArray::parse(Bytes::from(theirs.clone())).unwrap();
-        let values: Vec<f64> = a.iter().collect();
+        let values: Vec<f64> = a.to_vec();
         let ours = write_npy(
             a.version(),
             a.dtype(),
@@ -254,50 +258,37 @@ fn npy_files_we_write_match_numpy_files_byte_for_byte() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The overlay decoder, with structs shaped like the service's requests.
+// The multipart decoder, into the service's own request types.
 
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-struct Batch {
-    quaternions: Option<Vec<[f64; 4]>>,
-    #[serde(default)]
-    scalar_last: bool,
-    matrices: Option<Vec<[[f64; 3]; 3]>>,
-    tolerance: Option<f64>,
-    sequence: Option<String>,
-}
-
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-struct Distances {
-    a: Batch,
-    b: Batch,
-    metrics: Option<Vec<String>>,
-    #[serde(default)]
-    degrees: bool,
-}
-
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-struct FitProblem {
-    source: Option<Vec<[f64; 3]>>,
-    target: Option<Vec<[f64; 3]>>,
-    weights: Option<Vec<f64>>,
-    #[serde(default)]
-    scale: bool,
-    method: Option<String>,
-}
-
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-struct FitBatch {
-    problems: Vec<FitProblem>,
-}
+use rotation_service::api::distances::DistancesRequest;
+use rotation_service::api::fit::FitList;
+use rotation_service::api::pipeline::Parsed;
+use rotation_service::api::trajectory::ApeRequest;
 
 fn rows<const N: usize>(values: &[f64]) -> Vec<[f64; N]> {
     values
         .chunks(N)
         .map(|c| std::array::from_fn(|i| c[i]))
+        .collect()
+}
+
+fn distances(parts: &Parts) -> Result<DistancesRequest, ApiError> {
+    decode(parts, &[])
+}
+
+fn fit_list(parts: &Parts) -> Result<FitList, ApiError> {
+    decode(parts, &["problems"])
+}
+
+/// The valid problems of a list, in order.
+fn valid(list: &FitList) -> Vec<&rotation_service::api::fit::FitProblem> {
+    list.problems
+        .as_slice()
+        .iter()
+        .map(|p| match p {
+            Parsed::Valid(p) => p,
+            Parsed::Invalid(e) => panic!("an invalid problem: {e:?}"),
+        })
         .collect()
 }
 
@@ -319,37 +310,31 @@ fn a_rotation_batch_reads_from_npy_parts_with_siblings_from_the_request_part() {
         ("a.quaternions", Some("qa.npy"), &fa),
         ("b.quaternions", Some("qb.npy"), &fb),
     ]);
-    let req: Distances = decode(&parts, &[]).unwrap();
-    assert_eq!(req.a.quaternions, Some(rows::<4>(&qa)));
+    let req = distances(&parts).unwrap();
+    assert_eq!(req.a.quaternions.as_deref(), Some(&rows::<4>(&qa)[..]));
     assert!(req.a.scalar_last);
-    assert_eq!(req.b.quaternions, Some(rows::<4>(&qb32)));
+    assert_eq!(req.b.quaternions.as_deref(), Some(&rows::<4>(&qb32)[..]));
     assert!(!req.b.scalar_last);
-    assert_eq!(
+    assert!(matches!(
         req.metrics,
-        Some(vec!["geodesic".to_owned(), "phi3".to_owned()])
-    );
+        Some(rotation_service::api::distances::MetricSelection::Many(ref m)) if m == &["geodesic", "phi3"]
+    ));
 }
 
 #[test]
 fn a_request_decodes_the_same_from_json_and_from_npy_parts() {
-    // Values with short decimal forms: serde_json (without its float_roundtrip feature) may
-    // read a 17-digit decimal one ulp off, and this test compares the two decoders exactly.
-    use rand::Rng;
+    // Full-precision values: the JSON decoder reads every decimal correctly rounded, so both
+    // decoders give the same bits.
     let mut rng = seeded(2);
     for n in [0usize, 1, 7, 100] {
-        let mut short = |k: usize| -> Vec<f64> {
-            (0..k)
-                .map(|_| f64::from(rng.random_range(-4096..4096)) / 512.0)
-                .collect()
-        };
-        let q = short(n * 4);
-        let m = short(n * 9);
+        let q = random_values(&mut rng, n * 4);
+        let m = random_values(&mut rng, n * 9);
         let json_req = json!({
             "a": {"quaternions": rows::<4>(&q), "scalar_last": true},
             "b": {"matrices": m.chunks(9).map(|c| [[c[0], c[1], c[2]], [c[3], c[4], c[5]], [c[6], c[7], c[8]]]).collect::<Vec<_>>(), "tolerance": 1e-3},
             "degrees": true
         });
-        let from_json: Distances =
+        let from_json: DistancesRequest =
             rotation_service::api::pipeline::json::decode(json_req.to_string().as_bytes()).unwrap();
         let fq = npy(&[n, 4], &q);
         let fm = write_npy(Version::V2, Dtype::F8Be, true, &[n, 3, 3], &m).unwrap();
@@ -362,14 +347,17 @@ fn a_request_decodes_the_same_from_json_and_from_npy_parts() {
             ("a.quaternions", None, &fq),
             ("b.matrices", None, &fm),
         ]);
-        let from_npy: Distances = decode(&parts, &[]).unwrap();
-        assert_eq!(from_npy, from_json, "n = {n}");
+        let from_npy = distances(&parts).unwrap();
+        assert_eq!(from_npy.a.quaternions, from_json.a.quaternions, "n = {n}");
+        assert_eq!(from_npy.b.matrices, from_json.b.matrices, "n = {n}");
+        assert_eq!(from_npy.b.tolerance, from_json.b.tolerance);
+        assert_eq!(from_npy.a.scalar_last, from_json.a.scalar_last);
+        assert_eq!(from_npy.degrees, from_json.degrees);
     }
 }
 
 #[test]
 fn the_real_distances_request_reads_from_parts() {
-    use rotation_service::api::distances::DistancesRequest;
     let q = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0];
     let f = npy(&[2, 4], &q);
     let parts = parts_of(&[
@@ -377,7 +365,7 @@ fn the_real_distances_request_reads_from_parts() {
         ("a.quaternions", None, &f),
         ("b.quaternions", None, &f),
     ]);
-    let req: DistancesRequest = decode(&parts, &[]).unwrap();
+    let req = distances(&parts).unwrap();
     assert_eq!(req.a.quaternions.as_deref(), Some(&rows::<4>(&q)[..]));
     assert_eq!(req.b.len(), 2);
     assert!(req.summary);
@@ -401,23 +389,33 @@ fn a_fit_problem_list_reads_problems_from_a_leading_axis() {
     ]);
     assert!(has_key(&parts, "problems"));
     assert!(!has_key(&parts, "source"));
-    let batch: FitBatch = decode(&parts, &["problems"]).unwrap();
-    assert_eq!(batch.problems.len(), p);
-    for (i, prob) in batch.problems.iter().enumerate() {
+    let batch = fit_list(&parts).unwrap();
+    let problems = valid(&batch);
+    assert_eq!(problems.len(), p);
+    for (i, prob) in problems.iter().enumerate() {
         let span = i * n * 3..(i + 1) * n * 3;
         assert_eq!(
-            prob.source,
-            Some(rows::<3>(&src[span.clone()])),
+            prob.source.as_deref(),
+            Some(&rows::<3>(&src[span.clone()])[..]),
             "problem {i}"
         );
-        assert_eq!(prob.target, Some(rows::<3>(&dst[span])), "problem {i}");
+        assert!(
+            prob.source.as_ref().unwrap().is_view(),
+            "a C-order <f8 slice is a view"
+        );
+        assert_eq!(
+            prob.target.as_deref(),
+            Some(&rows::<3>(&dst[span])[..]),
+            "problem {i}"
+        );
         assert_eq!(
             prob.weights.as_deref(),
             Some(&w[i * n..(i + 1) * n]),
             "problem {i}"
         );
-        assert!(
+        assert_eq!(
             prob.scale,
+            Some(true),
             "the request's problems object applies to every problem"
         );
     }
@@ -434,17 +432,49 @@ fn a_list_of_request_objects_pairs_with_the_slices_in_order() {
         ),
         ("problems.source", None, &src),
     ]);
-    let batch: FitBatch = decode(&parts, &["problems"]).unwrap();
-    assert_eq!(batch.problems[0].method.as_deref(), Some("svd"));
-    assert_eq!(batch.problems[1].method.as_deref(), Some("polar"));
-    assert_eq!(batch.problems[1].source, Some(vec![[4.0, 5.0, 6.0]]));
-    assert_eq!(batch.problems[1].target, Some(vec![[0.0, 1.0, 0.0]]));
+    let batch = fit_list(&parts).unwrap();
+    let problems = valid(&batch);
+    use rotation_service::api::fit::Method;
+    assert_eq!(problems[0].method, Method::Svd);
+    assert_eq!(problems[1].method, Method::Polar);
+    assert_eq!(problems[1].source.as_deref(), Some(&[[4.0, 5.0, 6.0]][..]));
+    assert_eq!(problems[1].target.as_deref(), Some(&[[0.0, 1.0, 0.0]][..]));
+}
+
+#[test]
+fn a_bad_problem_object_spoils_its_own_problem_and_a_bad_template_every_one() {
+    let src = npy(&[2, 1, 3], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    let parts = parts_of(&[
+        (
+            "request",
+            None,
+            br#"{"problems": [{"method": "horn"}, {"method": "polar"}]}"#,
+        ),
+        ("problems.source", None, &src),
+    ]);
+    let batch = fit_list(&parts).unwrap();
+    let items = batch.problems.as_slice();
+    assert!(matches!(&items[0], Parsed::Invalid(e) if e.problem.errors[0].pointer == "/method"));
+    assert!(
+        matches!(&items[1], Parsed::Valid(p) if p.source.as_deref() == Some(&[[4.0, 5.0, 6.0]][..]))
+    );
+    let parts = parts_of(&[
+        ("request", None, br#"{"problems": {"method": "horn"}}"#),
+        ("problems.source", None, &src),
+    ]);
+    let batch = fit_list(&parts).unwrap();
+    assert_eq!(batch.problems.len(), 2);
+    assert!(
+        batch
+            .problems
+            .as_slice()
+            .iter()
+            .all(|p| matches!(p, Parsed::Invalid(_)))
+    );
 }
 
 #[test]
 fn the_real_fit_batch_reads_from_a_leading_axis() {
-    use rotation_service::api::fit::FitList as RealBatch;
-    use rotation_service::api::pipeline::Parsed;
     let pts = npy(&[3, 4, 3], &random_values(&mut seeded(4), 36));
     let parts = parts_of(&[
         (
@@ -455,14 +485,12 @@ fn the_real_fit_batch_reads_from_a_leading_axis() {
         ("problems.source", None, &pts),
         ("problems.target", None, &pts),
     ]);
-    let batch: RealBatch = decode(&parts, &["problems"]).unwrap();
+    let batch = fit_list(&parts).unwrap();
     assert_eq!(batch.problems.len(), 3);
     assert!(
-        batch
-            .problems
-            .0
+        valid(&batch)
             .iter()
-            .all(|p| matches!(p, Parsed::Valid(p) if p.source.as_ref().map(Vec::len) == Some(4)))
+            .all(|p| p.source.as_ref().map(|s| s.len()) == Some(4))
     );
 }
 
@@ -471,7 +499,7 @@ fn list_parts_that_disagree_on_the_number_of_problems_name_the_second_part() {
     let a = npy(&[3, 2, 3], &[0.0; 18]);
     let b = npy(&[2, 2, 3], &[0.0; 12]);
     let parts = parts_of(&[("problems.source", None, &a), ("problems.target", None, &b)]);
-    let e = decode::<FitBatch>(&parts, &["problems"]).unwrap_err();
+    let e = fit_list(&parts).unwrap_err();
     let (pointer, message) = the_error(&e);
     assert_eq!(pointer, "/problems/target");
     assert!(
@@ -482,50 +510,90 @@ fn list_parts_that_disagree_on_the_number_of_problems_name_the_second_part() {
         ("request", None, br#"{"problems": [{}, {}]}"#),
         ("problems.source", None, &a),
     ]);
-    let e = decode::<FitBatch>(&parts, &["problems"]).unwrap_err();
+    let e = fit_list(&parts).unwrap_err();
     assert_eq!(the_error(&e).0, "/problems");
+    // A problem's array of the wrong shape.
+    let c = npy(&[3, 2, 4], &[0.0; 24]);
+    let parts = parts_of(&[("problems.source", None, &c), ("problems.target", None, &a)]);
+    let e = fit_list(&parts).unwrap_err();
+    assert_eq!(
+        the_error(&e),
+        (
+            "/problems/source",
+            "part `problems.source`: has shape (2, 4) for each problem; expected (2, 3)"
+        )
+    );
 }
 
 #[test]
-fn a_part_the_struct_does_not_know_is_422_naming_the_part() {
+fn a_part_the_request_does_not_know_is_422_at_its_whole_place_naming_the_part() {
     let f = npy(&[1, 4], &[1.0, 0.0, 0.0, 0.0]);
     let parts = parts_of(&[
         ("a.quaternions", None, &f),
         ("b.quaternions", None, &f),
         ("a.quaternionz", None, &f),
     ]);
-    let e = decode::<Distances>(&parts, &[]).unwrap_err();
+    let e = distances(&parts).unwrap_err();
     let (pointer, message) = the_error(&e);
     assert_eq!(pointer, "/a/quaternionz");
     assert!(
         message.contains("unknown field `quaternionz`") && message.contains("part `a.quaternionz`"),
         "{message}"
     );
-
-    // A struct without deny_unknown_fields ignores the key; the part is still unknown.
-    #[derive(Debug, Deserialize)]
-    #[allow(dead_code)]
-    struct Lenient {
-        a: Option<Batch>,
-    }
+    // An unknown place above the array: the pointer is the part's whole place.
     let parts = parts_of(&[
         ("a.quaternions", None, &f),
-        ("extra", None, &f),
-        ("more.x", None, &f),
+        ("b.quaternions", None, &f),
+        ("c.quaternions", None, &f),
     ]);
-    let e = decode::<Lenient>(&parts, &[]).unwrap_err();
-    let pointers: Vec<&str> = e
-        .problem
-        .errors
-        .iter()
-        .map(|e| e.pointer.as_str())
-        .collect();
-    assert_eq!(pointers, ["/extra", "/more/x"]);
+    let e = distances(&parts).unwrap_err();
+    let (pointer, message) = the_error(&e);
+    assert_eq!(pointer, "/c/quaternions");
     assert!(
-        e.problem.errors[0]
-            .message
-            .starts_with("unknown part `extra`")
+        message.contains("unknown field `c`") && message.contains("part `c.quaternions`"),
+        "{message}"
     );
+}
+
+#[test]
+fn a_part_where_a_field_takes_no_array_is_422_naming_the_part() {
+    let f = npy(&[1, 4], &[1.0, 0.0, 0.0, 0.0]);
+    for (name, pointer) in [
+        ("metrics", "/metrics"),
+        ("pairing", "/pairing"),
+        ("a.sequence", "/a/sequence"),
+    ] {
+        let parts = parts_of(&[
+            ("a.quaternions", None, &f),
+            ("b.quaternions", None, &f),
+            (name, None, &f),
+        ]);
+        let e = distances(&parts).unwrap_err();
+        assert_eq!(
+            the_error(&e),
+            (
+                pointer,
+                format!("part `{name}`: `{name}` takes no array").as_str()
+            )
+        );
+    }
+    let src = npy(&[2, 1, 3], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    let m = npy(&[2], &[1.0, 2.0]);
+    for request in [&br#"{"problems": {}}"#[..], br#"{"problems": [{}, {}]}"#] {
+        let parts = parts_of(&[
+            ("request", None, request),
+            ("problems.source", None, &src),
+            ("problems.method", None, &m),
+        ]);
+        let e = fit_list(&parts).unwrap_err();
+        let (pointer, message) = the_error(&e);
+        assert!(pointer.starts_with("/problems"), "{pointer}");
+        assert!(pointer.ends_with("/method"), "{pointer}");
+        assert_eq!(
+            message,
+            "part `problems.method`: `problems.method` takes no array"
+        );
+    }
 }
 
 #[test]
@@ -538,14 +606,15 @@ fn an_unknown_field_in_the_request_part_points_where_the_json_decoder_points() {
         json!({"a": {"quaternions": [[1, 0, 0, 0]]}, "b": {"quaternions": [[1, 0, 0, 0]]}, "degrees": 3}),
         json!({"a": {"quaternions": [[1, 0, 0, 0]]}}),
     ] {
-        let json_err =
-            rotation_service::api::pipeline::json::decode::<Distances>(body.to_string().as_bytes())
-                .unwrap_err();
+        let json_err = rotation_service::api::pipeline::json::decode::<DistancesRequest>(
+            body.to_string().as_bytes(),
+        )
+        .unwrap_err();
         let Value::Object(map) = body.clone() else {
             unreachable!()
         };
-        let ours = decode::<Distances>(&Parts::new(map), &[]).unwrap_err();
-        assert_eq!(the_error(&ours).0, the_error(&json_err).0, "{body}");
+        let ours = distances(&Parts::new(map)).unwrap_err();
+        assert_eq!(ours.problem.errors, json_err.problem.errors, "{body}");
     }
     // The same bad request value next to parts.
     let parts = parts_of(&[
@@ -553,7 +622,7 @@ fn an_unknown_field_in_the_request_part_points_where_the_json_decoder_points() {
         ("a.quaternions", None, &f),
         ("b.quaternions", None, &f),
     ]);
-    let e = decode::<Distances>(&parts, &[]).unwrap_err();
+    let e = distances(&parts).unwrap_err();
     assert_eq!(the_error(&e).0, "/a/tolerance");
 }
 
@@ -569,7 +638,7 @@ fn an_array_given_both_ways_is_422_naming_the_part() {
         ("a.quaternions", None, &f),
         ("b.quaternions", None, &f),
     ]);
-    let e = decode::<Distances>(&parts, &[]).unwrap_err();
+    let e = distances(&parts).unwrap_err();
     let (pointer, message) = the_error(&e);
     assert_eq!(pointer, "/a/quaternions");
     assert!(message.contains("both"), "{message}");
@@ -578,17 +647,22 @@ fn an_array_given_both_ways_is_422_naming_the_part() {
         ("request", None, br#"{"a": 5}"#),
         ("a.quaternions", None, &f),
     ]);
-    let e = decode::<Distances>(&parts, &[]).unwrap_err();
+    let e = distances(&parts).unwrap_err();
     assert_eq!(the_error(&e).0, "/a");
     // A part inside another part's array.
     let parts = parts_of(&[("a", None, &f), ("a.quaternions", None, &f)]);
-    let e = decode::<Distances>(&parts, &[]).unwrap_err();
+    let e = distances(&parts).unwrap_err();
     assert_eq!(the_error(&e).0, "/a/quaternions");
+    assert!(
+        the_error(&e).1.contains("inside the NPY part `a`"),
+        "{:?}",
+        the_error(&e)
+    );
 }
 
 #[test]
 fn a_wrong_shape_names_the_part_and_both_shapes() {
-    let cases: [(&str, Vec<usize>, &str); 4] = [
+    let cases: [(&str, Vec<usize>, &str); 5] = [
         (
             "a.quaternions",
             vec![5, 3],
@@ -605,13 +679,14 @@ fn a_wrong_shape_names_the_part_and_both_shapes() {
             "has shape (5, 3); expected (5, 3, 3)",
         ),
         ("a.quaternions", vec![4], "has shape (4,); expected (4, 4)"),
+        ("a.quaternions", vec![], "has shape (); expected (N, 4)"),
     ];
     let ok = npy(&[1, 4], &[1.0, 0.0, 0.0, 0.0]);
     for (name, shape, want) in cases {
         let n: usize = shape.iter().product();
         let f = npy(&shape, &vec![0.5; n]);
         let parts = parts_of(&[(name, None, &f), ("b.quaternions", None, &ok)]);
-        let e = decode::<Distances>(&parts, &[]).unwrap_err();
+        let e = distances(&parts).unwrap_err();
         let (pointer, message) = the_error(&e);
         assert_eq!(
             pointer,
@@ -627,39 +702,14 @@ fn a_wrong_shape_names_the_part_and_both_shapes() {
         ("a.quaternions", None, &ok),
         ("b.quaternions", None, &ok),
     ]);
-    let e = decode::<Distances>(&parts, &[]).unwrap_err();
+    let e = distances(&parts).unwrap_err();
     assert_eq!(
         the_error(&e),
         (
             "/a/tolerance",
-            "part `a.tolerance` has shape (1,); expected () (a number is expected here)"
+            "part `a.tolerance`: has shape (1,); expected ()"
         )
     );
-}
-
-#[test]
-fn a_visitor_error_inside_an_array_points_at_the_element() {
-    #[derive(Debug, Deserialize)]
-    #[allow(dead_code)]
-    struct Counts {
-        counts: Vec<[u32; 2]>,
-    }
-    let f = npy(&[2, 2], &[1.0, 2.0, 3.0, 4.0]);
-    let parts = parts_of(&[("counts", None, &f)]);
-    let e = decode::<Counts>(&parts, &[]).unwrap_err();
-    let (pointer, message) = the_error(&e);
-    assert_eq!(pointer, "/counts/0/0");
-    assert!(message.contains("floating point"), "{message}");
-    // A string where an NPY part stands.
-    let s = npy(&[], &[1.0]);
-    let q = npy(&[1, 4], &[1.0, 0.0, 0.0, 0.0]);
-    let parts = parts_of(&[
-        ("a.sequence", None, &s),
-        ("a.quaternions", None, &q),
-        ("b.quaternions", None, &q),
-    ]);
-    let e = decode::<Distances>(&parts, &[]).unwrap_err();
-    assert_eq!(the_error(&e).0, "/a/sequence");
 }
 
 #[test]
@@ -671,31 +721,14 @@ fn a_zero_d_array_is_a_number_and_nan_passes_through() {
         ("a.tolerance", None, &tol),
         ("b.quaternions", None, &ok),
     ]);
-    let req: Distances = decode(&parts, &[]).unwrap();
+    let req = distances(&parts).unwrap();
     assert_eq!(req.a.tolerance, Some(2.5e-4));
     let q = req.a.quaternions.unwrap()[0];
     assert!(q[0].is_nan() && q[2] == f64::INFINITY);
 }
 
-#[derive(Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-struct TrajectoryFile {
-    text: String,
-    filename: Option<String>,
-    format: Option<String>,
-}
-
-#[derive(Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-struct Ape {
-    reference: TrajectoryFile,
-    estimate: TrajectoryFile,
-    #[serde(default)]
-    degrees: bool,
-}
-
 #[test]
-fn file_parts_are_text_objects_merged_with_the_request() {
+fn file_parts_fill_the_trajectory_with_the_request_parts_siblings() {
     let parts = parts_of(&[
         (
             "request",
@@ -705,18 +738,27 @@ fn file_parts_are_text_objects_merged_with_the_request() {
         ("reference", Some("gt.txt"), b"0 1 2 3 0 0 0 1\n"),
         ("estimate", None, b"# est\n"),
     ]);
-    let ape: Ape = decode(&parts, &[]).unwrap();
-    assert_eq!(
-        ape.reference,
-        TrajectoryFile {
-            text: "0 1 2 3 0 0 0 1\n".to_owned(),
-            filename: Some("gt.txt".to_owned()),
-            format: Some("tum".to_owned()),
-        }
-    );
-    assert_eq!(ape.estimate.text, "# est\n");
-    assert_eq!(ape.estimate.filename, None);
+    let ape: ApeRequest = decode(&parts, &[]).unwrap();
+    let reference = ape.reference.unwrap();
+    assert_eq!(reference.text.as_deref(), Some("0 1 2 3 0 0 0 1\n"));
+    assert_eq!(reference.filename.as_deref(), Some("gt.txt"));
+    assert!(reference.format.is_some());
+    let estimate = ape.estimate.unwrap();
+    assert_eq!(estimate.text.as_deref(), Some("# est\n"));
+    assert_eq!(estimate.filename, None);
     assert!(ape.degrees);
+    // A text given both ways.
+    let parts = parts_of(&[
+        ("request", None, br#"{"reference": {"text": "x"}}"#),
+        ("reference", Some("gt.txt"), b"0 1 2 3 0 0 0 1\n"),
+    ]);
+    let e = decode::<ApeRequest>(&parts, &[]).unwrap_err();
+    assert_eq!(the_error(&e).0, "/reference");
+    assert!(
+        the_error(&e).1.contains("`text` is given both"),
+        "{:?}",
+        the_error(&e)
+    );
 }
 
 #[test]
@@ -725,12 +767,12 @@ fn a_file_part_that_is_not_text_or_stands_for_an_array_is_422() {
         ("reference", None, b"\xff\xfe\x00"),
         ("estimate", None, b"x"),
     ]);
-    let e = decode::<Ape>(&parts, &[]).unwrap_err();
+    let e = decode::<ApeRequest>(&parts, &[]).unwrap_err();
     assert_eq!(
         the_error(&e),
         (
             "/reference",
-            "part `reference` is neither an NPY file nor UTF-8 text"
+            "part `reference`: is neither an NPY file nor UTF-8 text"
         )
     );
     let ok = npy(&[1, 4], &[1.0, 0.0, 0.0, 0.0]);
@@ -738,42 +780,19 @@ fn a_file_part_that_is_not_text_or_stands_for_an_array_is_422() {
         ("a.quaternions", None, b"1 0 0 0"),
         ("b.quaternions", None, &ok),
     ]);
-    let e = decode::<Distances>(&parts, &[]).unwrap_err();
+    let e = distances(&parts).unwrap_err();
     let (pointer, message) = the_error(&e);
     assert_eq!(pointer, "/a/quaternions");
     assert!(
-        message.starts_with("part `a.quaternions` is not an NPY file"),
+        message.starts_with("part `a.quaternions`: is not an NPY file"),
         "{message}"
     );
 }
 
 #[test]
-fn decoding_into_a_value_shows_the_merged_request() {
-    let f = npy(&[2, 2], &[1.0, 2.0, 3.0, 4.0]);
-    let parts = parts_of(&[
-        (
-            "request",
-            None,
-            br#"{"a": {"scalar_last": true}, "metrics": "all"}"#,
-        ),
-        ("a.quaternions", None, &f),
-        ("note", Some("n.txt"), b"hi"),
-    ]);
-    let v: Value = decode(&parts, &[]).unwrap();
-    assert_eq!(
-        v,
-        json!({
-            "a": {"scalar_last": true, "quaternions": [[1.0, 2.0], [3.0, 4.0]]},
-            "metrics": "all",
-            "note": {"text": "hi", "filename": "n.txt"}
-        })
-    );
-}
-
-#[test]
-fn a_million_quaternion_pairs_decode_without_copying_the_body_more_than_once() {
-    // Two (1e6, 4) <f8 parts: 64 MB of payload. Peak live memory: the body (64 MB), multer's
-    // copy of it (64 MB), then the two Vec<[f64; 4]> (64 MB) while the body is still held.
+fn a_million_quaternion_pairs_decode_as_views_of_the_body() {
+    // Two (1e6, 4) <f8 parts: 64 MB of payload. The decoded request's arrays are views of the
+    // body, which the multipart parser reads in place: peak live memory is the body.
     let n = 1_000_000usize;
     let q: Vec<f64> = (0..n * 4).map(|i| (i % 97) as f64 * 0.25).collect();
     let f = npy(&[n, 4], &q);
@@ -786,16 +805,19 @@ fn a_million_quaternion_pairs_decode_without_copying_the_body_more_than_once() {
     let body_len = body.len();
     let (req, peak) = peak_during(move || {
         let parts = parse_multipart(body, &content_type()).unwrap();
-        decode::<Distances>(&parts, &[]).unwrap()
+        distances(&parts).unwrap()
     });
     let a = req.a.quaternions.unwrap();
+    assert!(a.is_view());
     assert_eq!(a.len(), n);
     assert_eq!(
         a[n - 1],
         [q[4 * n - 4], q[4 * n - 3], q[4 * n - 2], q[4 * n - 1]]
     );
-    // multer's copy + the decoded arrays with Vec's doubling slack; never a second body copy.
-    assert!(peak < 3 * body_len, "peak {peak} for a body of {body_len}");
+    assert!(
+        peak < body_len / 50,
+        "peak {peak} beyond the body of {body_len}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1350,7 +1372,7 @@ proptest! {
         let (r, peak) = peak_during(|| NpyArray::parse(Bytes::from(bytes)));
         prop_assert!(peak <= 4 * len + 4096, "peak {} for {} bytes", peak, len);
         if let Ok(a) = r {
-            prop_assert_eq!(a.iter().count(), a.len());
+            prop_assert_eq!(a.to_vec().len(), a.len());
         }
     }
 
@@ -1377,7 +1399,7 @@ proptest! {
         let len = body.len();
         let (r, peak) = peak_during(|| {
             let parsed = parse_multipart(Bytes::from(body), &content_type());
-            parsed.and_then(|p| decode::<FitBatch>(&p, &["problems"]).map(|_| ()))
+            parsed.and_then(|p| fit_list(&p).map(|_| ()))
         });
         if let Err(e) = r {
             prop_assert!(e.status.is_client_error(), "{:?}", e);
@@ -1404,11 +1426,11 @@ proptest! {
         prop_assert_eq!(a.shape(), &shape[..]);
         prop_assert_eq!(a.dtype(), dtype);
         prop_assert_eq!(a.version(), version);
-        prop_assert_eq!(a.iter().collect::<Vec<_>>(), values.clone());
-        // Multi-index access agrees with the flat C order.
-        if n > 0 {
-            let last: Vec<usize> = shape.iter().map(|d| d - 1).collect();
-            prop_assert_eq!(a.get(&last), values.last().copied());
+        prop_assert_eq!(a.to_vec(), values.clone());
+        // A slice along the first axis agrees with the flat C order.
+        if let [p, rest @ ..] = &shape[..] && *p > 0 {
+            let per: usize = rest.iter().product();
+            prop_assert_eq!(a.exact(Some(p - 1), rest).unwrap(), values[(p - 1) * per..].to_vec());
         }
     }
 }

@@ -1,6 +1,8 @@
 //! Rotation batches (api.md "Rotation batches"): the wire form, and its conversion into checked
 //! unit quaternions with a JSON Pointer for every bad element.
 
+use super::binary::{ArrayField, Slot, Slots};
+use super::block::Block;
 use super::error::{ApiError, FieldError, MAX_REPORTED_ERRORS};
 use super::pipeline::parallel::PARALLEL_THRESHOLD;
 use super::wire::{AngleUnit, Mat3, Quat4, Vec3, matrix, present_fields};
@@ -19,14 +21,14 @@ pub struct RotationBatch {
     /// Quaternions `[w, x, y, z]` (scalar first, as in both papers), or `[x, y, z, w]` with
     /// `scalar_last`. Any non-zero finite length is normalised; q and −q are one rotation.
     #[schema(value_type = Option<Vec<super::schema::Quaternion>>, min_items = 1)]
-    pub quaternions: Option<Vec<Quat4>>,
+    pub quaternions: Option<Block<Quat4>>,
     /// Read `quaternions` as `[x, y, z, w]`.
     #[serde(default)]
     pub scalar_last: bool,
     /// Row-major rotation matrices; each must satisfy max |RᵀR − I| ≤ `tolerance` and det > 0
     /// unless `orthonormalize` is set.
     #[schema(value_type = Option<Vec<super::schema::Matrix3>>, min_items = 1)]
-    pub matrices: Option<Vec<Mat3>>,
+    pub matrices: Option<Block<Mat3>>,
     /// Tolerance on max |RᵀR − I| for `matrices` (default 1e-6).
     #[schema(minimum = 0.0)]
     pub tolerance: Option<f64>,
@@ -36,13 +38,13 @@ pub struct RotationBatch {
     pub orthonormalize: bool,
     /// Rotation vectors: axis times angle (radians, or degrees with `"degrees": true`).
     #[schema(value_type = Option<Vec<super::schema::Vector3>>, min_items = 1)]
-    pub rotation_vectors: Option<Vec<Vec3>>,
+    pub rotation_vectors: Option<Block<Vec3>>,
     /// Axis–angle pairs `[ax, ay, az, angle]`; the axis may have any non-zero length.
     #[schema(value_type = Option<Vec<super::schema::AxisAngle>>, min_items = 1)]
-    pub axis_angles: Option<Vec<Quat4>>,
+    pub axis_angles: Option<Block<Quat4>>,
     /// Euler angles `[a, b, c]` of the axis sequence `sequence`.
     #[schema(value_type = Option<Vec<super::schema::Vector3>>, min_items = 1)]
-    pub euler: Option<Vec<Vec3>>,
+    pub euler: Option<Block<Vec3>>,
     /// The Euler axis sequence, as in scipy: upper case intrinsic (`"ZYX"`), lower case
     /// extrinsic (`"xyz"`), Tait–Bryan or proper (`"ZXZ"`). Required with `euler`.
     #[schema(example = "ZYX")]
@@ -54,11 +56,11 @@ impl RotationBatch {
     pub fn len(&self) -> usize {
         self.quaternions
             .as_ref()
-            .map(Vec::len)
-            .or_else(|| self.matrices.as_ref().map(Vec::len))
-            .or_else(|| self.rotation_vectors.as_ref().map(Vec::len))
-            .or_else(|| self.axis_angles.as_ref().map(Vec::len))
-            .or_else(|| self.euler.as_ref().map(Vec::len))
+            .map(|b| b.len())
+            .or_else(|| self.matrices.as_ref().map(|b| b.len()))
+            .or_else(|| self.rotation_vectors.as_ref().map(|b| b.len()))
+            .or_else(|| self.axis_angles.as_ref().map(|b| b.len()))
+            .or_else(|| self.euler.as_ref().map(|b| b.len()))
             .unwrap_or(0)
     }
 
@@ -71,6 +73,21 @@ impl RotationBatch {
     pub fn euler_sequence(&self) -> Option<EulerSequence> {
         self.euler.as_ref()?;
         self.sequence.as_deref()?.parse().ok()
+    }
+}
+
+impl Slots for RotationBatch {
+    fn slot(&mut self, place: &[&str]) -> Option<Slot<'_>> {
+        let field: &mut dyn ArrayField = match place {
+            ["quaternions"] => &mut self.quaternions,
+            ["matrices"] => &mut self.matrices,
+            ["rotation_vectors"] => &mut self.rotation_vectors,
+            ["axis_angles"] => &mut self.axis_angles,
+            ["euler"] => &mut self.euler,
+            ["tolerance"] => &mut self.tolerance,
+            _ => return None,
+        };
+        Some(Slot::Array(field))
     }
 }
 

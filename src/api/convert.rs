@@ -1,8 +1,10 @@
 //! `POST /v1/rotations/convert`: a rotation batch into every representation.
 
 use super::batch::{RotationBatch, parse_sequence, to_rotations};
+use super::binary::{Slot, Slots, as_optional_column};
 use super::error::ApiError;
 use super::operation::post_operations;
+use super::pipeline::json::Decode;
 use super::pipeline::parallel::map_slice;
 use super::pipeline::{Call, Counted, DATA, Footprint, decode};
 use super::wire::{AngleUnit, Mat3, Quat4, Vec3, rows};
@@ -56,29 +58,57 @@ pub struct ConvertRequest {
     pub degrees: bool,
 }
 
+impl Decode for ConvertRequest {
+    type Lenient = Self;
+}
+
+impl Slots for ConvertRequest {
+    fn slot(&mut self, place: &[&str]) -> Option<Slot<'_>> {
+        match place {
+            ["rotations", rest @ ..] => self.rotations.slot(rest),
+            _ => None,
+        }
+    }
+}
+
 /// A conversion response: only the requested keys.
 #[derive(Debug, Clone, Default, Serialize, ToSchema)]
 pub struct ConvertResponse {
     /// Number of rotations.
     pub count: usize,
     /// Canonical quaternions (w ≥ 0; when w = 0 the first non-zero of x, y, z positive).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "as_optional_column"
+    )]
     #[schema(value_type = Option<Vec<super::schema::Quaternion>>)]
     pub quaternions: Option<Vec<Quat4>>,
     /// Row-major matrices.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "as_optional_column"
+    )]
     #[schema(value_type = Option<Vec<super::schema::Matrix3>>)]
     pub matrices: Option<Vec<Mat3>>,
     /// Rotation vectors.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "as_optional_column"
+    )]
     #[schema(value_type = Option<Vec<super::schema::Vector3>>)]
     pub rotation_vectors: Option<Vec<Vec3>>,
     /// Axis–angle `[ux, uy, uz, θ]`.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "as_optional_column"
+    )]
     #[schema(value_type = Option<Vec<super::schema::AxisAngle>>)]
     pub axis_angles: Option<Vec<Quat4>>,
     /// Euler angles of `euler_sequence`.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "as_optional_column"
+    )]
     #[schema(value_type = Option<Vec<super::schema::Vector3>>)]
     pub euler: Option<Vec<Vec3>>,
     /// The sequence of `euler`.

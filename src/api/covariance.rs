@@ -2,9 +2,14 @@
 //! the covariance of its error rotation, one frame or a batch of frames (Kanatani 1994 §V,
 //! eqs 52–64, over [`crate::geometry::covariance`]).
 
+use super::binary::{ArrayField, ListField, Slot, Slots};
+use super::block::Block;
 use super::error::ApiError;
 use super::operation::post_operations;
-use super::pipeline::{Call, DATA, Footprint, Items, OneOrMany, OneOrManyAnswer, decode};
+use super::pipeline::json::Decode;
+use super::pipeline::{
+    Call, DATA, Footprint, ItemMode, Items, Lenient, OneOrMany, OneOrManyAnswer, Strict, decode,
+};
 use super::wire::{AngleUnit, Mat3, Rotation, Vec3, components, matrix, present_fields, rows};
 use crate::geometry::covariance::{
     CovarianceError, FrameCovariance, FrameField, FrameProblem, rotation_covariance,
@@ -26,39 +31,86 @@ pub struct Frame {
     /// M = Σ Wᵢ mᵢ eᵢᵀ (eq 52). Any non-zero finite length is accepted.
     #[schema(value_type = Vec<super::schema::Vector3>, min_items = 3, max_items = 3, required = true,
         example = json!([[0.244, -0.792, 0.559], [0.300, 0.636, 0.711], [-0.914, 0.030, 0.405]]))]
-    pub vectors: Option<Vec<Vec3>>,
+    pub vectors: Option<Block<Vec3>>,
     /// V[m₁], V[m₂], V[m₃] (exactly three): row-major 3×3 covariances of the vectors (eq 53).
     /// Each must be symmetric within 1e-3 of its largest entry and positive semi-definite within
     /// λmin ≥ −1e-3·‖V‖_F.
     #[schema(value_type = Vec<super::schema::Matrix3>, min_items = 3, max_items = 3, required = true)]
-    pub covariances: Option<Vec<Mat3>>,
+    pub covariances: Option<Block<Mat3>>,
     /// W₁, W₂, W₃: non-negative, at most one zero; normalised to sum 1. Default
     /// Wᵢ ∝ 1 / tr V[mᵢ] (eq 54).
     #[schema(value_type = Option<Vec<f64>>, min_items = 3, max_items = 3)]
-    pub weights: Option<Vec<f64>>,
+    pub weights: Option<Block<f64>>,
 }
 
 /// A covariance request: one frame (`vectors`, `covariances`, optional `weights`) or a batch
 /// (`frames`), not both.
 #[derive(Debug, Clone, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct CovarianceRequest {
+#[serde(deny_unknown_fields, bound = "M: ItemMode")]
+#[schema(bound = "")]
+pub struct CovarianceRequest<M: ItemMode = Strict> {
     /// One frame: m₁, m₂, m₃ (see `Frame`). Required unless `frames` is given.
     #[schema(value_type = Option<Vec<super::schema::Vector3>>, min_items = 3, max_items = 3)]
-    pub vectors: Option<Vec<Vec3>>,
+    pub vectors: Option<Block<Vec3>>,
     /// One frame: V[m₁], V[m₂], V[m₃] (see `Frame`). Required unless `frames` is given.
     #[schema(value_type = Option<Vec<super::schema::Matrix3>>, min_items = 3, max_items = 3)]
-    pub covariances: Option<Vec<Mat3>>,
+    pub covariances: Option<Block<Mat3>>,
     /// One frame: W₁, W₂, W₃ (see `Frame`).
     #[schema(value_type = Option<Vec<f64>>, min_items = 3, max_items = 3)]
-    pub weights: Option<Vec<f64>>,
+    pub weights: Option<Block<f64>>,
     /// A batch of independent frames, answered by `results` in the same order.
     #[schema(value_type = Option<Vec<Frame>>, min_items = 1)]
-    pub frames: Option<Items<Frame>>,
+    pub frames: Option<Items<Frame, M>>,
     /// Angle-valued results (`rms_angle`, `principal_rms`, `discrepancies`) in degrees. The
     /// `covariance` stays in rad² either way.
     #[serde(default)]
     pub degrees: bool,
+}
+
+impl Slots for Frame {
+    fn slot(&mut self, place: &[&str]) -> Option<Slot<'_>> {
+        let field: &mut dyn ArrayField = match place {
+            ["vectors"] => &mut self.vectors,
+            ["covariances"] => &mut self.covariances,
+            ["weights"] => &mut self.weights,
+            _ => return None,
+        };
+        Some(Slot::Array(field))
+    }
+}
+
+impl Decode for CovarianceRequest {
+    type Lenient = CovarianceRequest<Lenient>;
+}
+
+impl From<CovarianceRequest<Lenient>> for CovarianceRequest {
+    fn from(r: CovarianceRequest<Lenient>) -> Self {
+        Self {
+            vectors: r.vectors,
+            covariances: r.covariances,
+            weights: r.weights,
+            frames: r.frames.map(Items::into_mode),
+            degrees: r.degrees,
+        }
+    }
+}
+
+impl Slots for CovarianceRequest {
+    fn slot(&mut self, place: &[&str]) -> Option<Slot<'_>> {
+        let field: &mut dyn ArrayField = match place {
+            ["vectors"] => &mut self.vectors,
+            ["covariances"] => &mut self.covariances,
+            ["weights"] => &mut self.weights,
+            ["frames"] => {
+                return self
+                    .frames
+                    .as_mut()
+                    .map(|f| Slot::List(f as &mut dyn ListField));
+            }
+            _ => return None,
+        };
+        Some(Slot::Array(field))
+    }
 }
 
 /// Working memory per frame beyond the body's share: the result and its JSON (≈ 700 bytes of

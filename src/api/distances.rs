@@ -2,8 +2,10 @@
 //! batches, elementwise (with broadcasting) or cross, with summaries.
 
 use super::batch::{RotationBatch, parse_sequence, to_rotations};
+use super::binary::{Column, Slot, Slots};
 use super::error::ApiError;
 use super::operation::post_operations;
+use super::pipeline::json::Decode;
 use super::pipeline::parallel::{fill_chunked, map_chunked};
 use super::pipeline::{Call, Counted, DATA, Footprint, decode};
 use super::wire::AngleUnit;
@@ -12,7 +14,6 @@ use crate::geometry::euler::{EulerSequence, euler_distances_into};
 use crate::geometry::rotation::UnitQuat;
 use axum::Json;
 use axum::response::Response;
-use serde::ser::SerializeSeq;
 use serde::{Deserialize, Serialize, Serializer};
 use utoipa::ToSchema;
 
@@ -61,6 +62,20 @@ pub struct DistancesRequest {
     /// Also return count, mean, rmse, median, std (population), min and max per metric.
     #[serde(default)]
     pub summary: bool,
+}
+
+impl Decode for DistancesRequest {
+    type Lenient = Self;
+}
+
+impl Slots for DistancesRequest {
+    fn slot(&mut self, place: &[&str]) -> Option<Slot<'_>> {
+        match place {
+            ["a", rest @ ..] => self.a.slot(rest),
+            ["b", rest @ ..] => self.b.slot(rest),
+            _ => None,
+        }
+    }
 }
 
 /// Bytes an answer value takes at its peak: the f64, its JSON text (or NPZ slot) and the
@@ -120,15 +135,8 @@ pub struct MetricValues {
 impl Serialize for MetricValues {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         match self.cols {
-            None => self.values.serialize(s),
-            Some(cols) => {
-                let cols = cols.max(1);
-                let mut seq = s.serialize_seq(Some(self.values.len() / cols))?;
-                for row in self.values.chunks(cols) {
-                    seq.serialize_element(row)?;
-                }
-                seq.end()
-            }
+            None => Column::of(&self.values).serialize(s),
+            Some(cols) => Column::rows(&self.values, self.values.len() / cols.max(1)).serialize(s),
         }
     }
 }

@@ -7,10 +7,14 @@
 //! with x̃ = x₁, x̃′ = x₂: G = E_cvᵀ, R_cv = Rᵀ, t_cv = −Rᵀ h; or, with the views swapped
 //! (x̃ = x₂, x̃′ = x₁): G = E_cv, R_cv = R, t_cv = h.
 
+use super::binary::{ArrayField, Slot, Slots};
+use super::block::Block;
 use super::error::ApiError;
 use super::operation::post_operations;
+use super::pipeline::json::Decode;
 use super::pipeline::{
-    Call, DATA, Footprint, Input, Items, OneOrMany, OneOrManyAnswer, decode, rebase,
+    Call, DATA, Footprint, Input, ItemMode, Items, Lenient, OneOrMany, OneOrManyAnswer, Strict,
+    decode, rebase,
 };
 use super::wire::{Mat3, Rotation, Vec3, components, matrix};
 use crate::geometry::essential::{
@@ -23,28 +27,29 @@ use utoipa::ToSchema;
 
 /// Point correspondences in normalised image coordinates (x̃ = (x, y, 1)), used to choose among
 /// the four candidates of ±G the one that puts the points in front of both cameras.
-#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[derive(Debug, Clone, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CorrespondencesDto {
     /// (x, y) of each point in the first view (Kanatani's x̃).
-    #[schema(value_type = Vec<super::schema::Vector2>, min_items = 1)]
-    pub points: Vec<ImagePoint>,
+    #[schema(value_type = Vec<super::schema::Vector2>, min_items = 1, required = true)]
+    pub points: Option<Block<ImagePoint>>,
     /// (x′, y′) of the same points in the second view (Kanatani's x̃′), in the same order.
-    #[schema(value_type = Vec<super::schema::Vector2>, min_items = 1)]
-    pub points_prime: Vec<ImagePoint>,
+    #[schema(value_type = Vec<super::schema::Vector2>, min_items = 1, required = true)]
+    pub points_prime: Option<Block<ImagePoint>>,
 }
 
 /// An essential-matrix request: exactly one of `matrix` and `matrices`, and options that apply to
 /// every matrix.
 #[derive(Debug, Clone, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct EssentialRequest {
+#[serde(deny_unknown_fields, bound = "M: ItemMode")]
+#[schema(bound = "")]
+pub struct EssentialRequest<M: ItemMode = Strict> {
     /// One essential matrix G (row-major), answered with one result.
     #[schema(value_type = Option<super::schema::Matrix3>)]
     pub matrix: Option<Mat3>,
     /// Several, answered with `{"results": [...]}` in order.
     #[schema(value_type = Option<Vec<super::schema::Matrix3>>, min_items = 1)]
-    pub matrices: Option<Items<Mat3>>,
+    pub matrices: Option<Items<Mat3, M>>,
     /// Scale G to ‖G‖_F = √2, as for a unit translation, before everything else (default true).
     #[schema(default = true)]
     pub normalize: Option<bool>,
@@ -54,6 +59,42 @@ pub struct EssentialRequest {
     pub tolerance: Option<f64>,
     /// Correspondences for the positive-depth choice, applied to every matrix.
     pub correspondences: Option<CorrespondencesDto>,
+}
+
+impl Decode for EssentialRequest {
+    type Lenient = EssentialRequest<Lenient>;
+}
+
+impl From<EssentialRequest<Lenient>> for EssentialRequest {
+    fn from(r: EssentialRequest<Lenient>) -> Self {
+        Self {
+            matrix: r.matrix,
+            matrices: r.matrices.map(Items::into_mode),
+            normalize: r.normalize,
+            tolerance: r.tolerance,
+            correspondences: r.correspondences,
+        }
+    }
+}
+
+impl Slots for EssentialRequest {
+    fn slot(&mut self, place: &[&str]) -> Option<Slot<'_>> {
+        let field: &mut dyn ArrayField = match place {
+            ["matrix"] => &mut self.matrix,
+            ["matrices"] => &mut self.matrices,
+            ["tolerance"] => &mut self.tolerance,
+            ["correspondences", field] => {
+                let c = self.correspondences.get_or_insert_with(Default::default);
+                match *field {
+                    "points" => &mut c.points,
+                    "points_prime" => &mut c.points_prime,
+                    _ => return None,
+                }
+            }
+            _ => return None,
+        };
+        Some(Slot::Array(field))
+    }
 }
 
 /// Working memory per matrix beyond the body's share: the twisted pair, the selection and their
@@ -175,17 +216,28 @@ pub fn solve(
     }
     let correspondences = match &request.correspondences {
         Some(c) => {
-            if c.points.len() > max_items {
+            let (Some(points), Some(points_prime)) = (&c.points, &c.points_prime) else {
+                let missing = if c.points.is_none() {
+                    "points"
+                } else {
+                    "points_prime"
+                };
+                return Err(ApiError::invalid(
+                    "/correspondences",
+                    format!("missing field `{missing}`"),
+                ));
+            };
+            if points.len() > max_items {
                 return Err(ApiError::invalid(
                     "/correspondences/points",
                     format!(
                         "{} correspondences exceed the limit of {max_items} per request",
-                        c.points.len()
+                        points.len()
                     ),
                 ));
             }
             Some(
-                validate_correspondences(&c.points, &c.points_prime)
+                validate_correspondences(points, points_prime)
                     .map_err(|e| rebase(ApiError::from(e), "/correspondences"))?,
             )
         }

@@ -4,9 +4,14 @@
 //! Direction: R maps source onto target, minimising Σ Wα ‖targetα − (s R sourceα + t)‖²; in
 //! Kanatani's letters mα = target, m′α = source.
 
+use super::binary::{ArrayField, Slot, Slots};
+use super::block::Block;
 use super::error::ApiError;
 use super::operation::post_operations;
-use super::pipeline::{Call, DATA, Input, ItemFootprint, Items, OneOrMany, OneOrManyAnswer};
+use super::pipeline::json::Decode;
+use super::pipeline::{
+    Call, DATA, Input, ItemFootprint, ItemMode, Items, Lenient, OneOrMany, OneOrManyAnswer, Strict,
+};
 use super::wire::{AngleUnit, Mat3, Rotation, Vec3, components, matrix, present_fields, rows};
 use crate::geometry::fit::{
     self as geometry, NonUnique, PointFit, PointNoise, PointProblem, RotationFit, fit_points,
@@ -47,13 +52,14 @@ impl From<Method> for geometry::FitMethod {
 pub struct FitProblem {
     /// Points m′α that the rotation maps (Kanatani's m′α).
     #[schema(value_type = Option<Vec<super::schema::Vector3>>, min_items = 1)]
-    pub source: Option<Vec<Vec3>>,
+    pub source: Option<Block<Vec3>>,
     /// Points mα they are mapped onto (Kanatani's mα), one per source point.
     #[schema(value_type = Option<Vec<super::schema::Vector3>>, min_items = 1)]
-    pub target: Option<Vec<Vec3>>,
+    pub target: Option<Block<Vec3>>,
     /// Weights Wα ≥ 0, one per point, not all zero (default: all 1). They enter K = Σ Wα mα m′αᵀ
     /// as given (eq 3); only their ratios change the rotation.
-    pub weights: Option<Vec<f64>>,
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub weights: Option<Block<f64>>,
     /// `svd` (default), `polar` or `quaternion`.
     #[serde(default)]
     pub method: Method,
@@ -71,7 +77,7 @@ pub struct FitProblem {
     /// Covariance V[mα] of each target point (symmetric, positive semi-definite, row-major, in
     /// target units squared), one per point; adds `covariance` and `rms_angle` to the result.
     #[schema(value_type = Option<Vec<super::schema::Matrix3>>)]
-    pub covariances: Option<Vec<Mat3>>,
+    pub covariances: Option<Block<Mat3>>,
     /// Isotropic noise σ of every target point (covariance σ²I, target units); instead of
     /// `covariances`.
     #[schema(minimum = 0.0)]
@@ -88,13 +94,55 @@ impl ItemFootprint for FitProblem {
     const BYTES_PER_ITEM: usize = 800;
 }
 
+impl Decode for FitProblem {
+    type Lenient = Self;
+}
+
+impl Slots for FitProblem {
+    fn slot(&mut self, place: &[&str]) -> Option<Slot<'_>> {
+        let field: &mut dyn ArrayField = match place {
+            ["source"] => &mut self.source,
+            ["target"] => &mut self.target,
+            ["weights"] => &mut self.weights,
+            ["correlation"] => &mut self.correlation,
+            ["covariances"] => &mut self.covariances,
+            ["noise_sigma"] => &mut self.noise_sigma,
+            _ => return None,
+        };
+        Some(Slot::Array(field))
+    }
+}
+
 /// A list of independent fitting problems.
+// Its items are read in mode `M` (see `pipeline::ItemMode`).
 #[derive(Debug, Clone, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct FitList {
+#[serde(deny_unknown_fields, bound = "M: ItemMode")]
+#[schema(bound = "")]
+pub struct FitList<M: ItemMode = Strict> {
     /// The problems, each answered in its place in `results`.
     #[schema(value_type = Vec<FitProblem>, min_items = 1)]
-    pub problems: Items<FitProblem>,
+    pub problems: Items<FitProblem, M>,
+}
+
+impl Decode for FitList {
+    type Lenient = FitList<Lenient>;
+}
+
+impl From<FitList<Lenient>> for FitList {
+    fn from(list: FitList<Lenient>) -> Self {
+        Self {
+            problems: list.problems.into_mode(),
+        }
+    }
+}
+
+impl Slots for FitList {
+    fn slot(&mut self, place: &[&str]) -> Option<Slot<'_>> {
+        match place {
+            ["problems"] => Some(Slot::List(&mut self.problems)),
+            _ => None,
+        }
+    }
 }
 
 /// A fit request: one problem, or `{"problems": [...]}`.
@@ -103,7 +151,7 @@ pub struct FitList {
 #[allow(dead_code)] // only its derived OpenAPI description is used; see [`decode`]
 pub enum FitRequest {
     /// One problem, answered with one result.
-    One(FitProblem),
+    One(Box<FitProblem>),
     /// Several, answered with `{"results": [...]}` in order.
     List(FitList),
 }
@@ -283,7 +331,7 @@ fn point_result(fit: &PointFit, problem: &FitProblem, noise: bool) -> FitResult 
 
 /// The number of points a problem carries (0 for a correlation problem).
 fn point_count(problem: &FitProblem) -> usize {
-    problem.source.as_ref().map_or(0, Vec::len)
+    problem.source.as_ref().map_or(0, |s| s.len())
 }
 
 /// Solves one problem; pointers are relative to the problem.

@@ -2,8 +2,11 @@
 //! difference (Huynh 2009 §5.1, Theorem 3, Fig. 2) as JSON with its contour lines, or as an SVG
 //! contour plot, over [`crate::geometry::contour`] and [`crate::render::svg`].
 
+use super::binary::{ArrayField, Slot, Slots};
+use super::block::Block;
 use super::error::{ApiError, Problem};
 use super::operation::post_operations;
+use super::pipeline::json::Decode;
 use super::pipeline::{Call, Counted, Footprint, Format, Profile, Rendered, decode};
 use super::wire::AngleUnit;
 use crate::geometry::contour::{
@@ -62,7 +65,23 @@ pub struct IsoErrorRequest {
     /// Contour levels (angles), at most 100. Default: 3 to 10 round levels (1, 2 or 5 × 10ᵏ
     /// degrees) strictly inside the range of the grid.
     #[schema(example = json!([10, 20, 30, 40, 60, 80]))]
-    pub levels: Option<Vec<f64>>,
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub levels: Option<Block<f64>>,
+}
+
+impl Decode for IsoErrorRequest {
+    type Lenient = Self;
+}
+
+impl Slots for IsoErrorRequest {
+    fn slot(&mut self, place: &[&str]) -> Option<Slot<'_>> {
+        let field: &mut dyn ArrayField = match place {
+            ["theta0"] => &mut self.theta0,
+            ["levels"] => &mut self.levels,
+            _ => return None,
+        };
+        Some(Slot::Array(field))
+    }
 }
 
 /// Bytes a grid value takes at most while in flight: the f64, its JSON text and its share of
@@ -177,7 +196,7 @@ fn compute(req: &IsoErrorRequest) -> Result<Computed, ApiError> {
         Some(given) => {
             let rad: Vec<f64> = given.iter().map(|l| unit.to_radians(*l)).collect();
             validate_levels(&rad).map_err(ApiError::from)?;
-            (given.clone(), rad)
+            (given.to_vec(), rad)
         }
         None => {
             let rad = default_levels(&grid);

@@ -4,10 +4,15 @@
 //! under Huynh's metrics, one set or a list of sets (over [`crate::geometry::mean`]).
 
 use super::batch::{RotationBatch, parse_sequence, to_rotations};
+use super::binary::{Slot, Slots};
+use super::block::Block;
 use super::distances::ByMetric;
 use super::error::ApiError;
 use super::operation::post_operations;
-use super::pipeline::{Call, DATA, Input, ItemFootprint, Items, OneOrMany, OneOrManyAnswer};
+use super::pipeline::json::Decode;
+use super::pipeline::{
+    Call, DATA, Input, ItemFootprint, ItemMode, Items, Lenient, OneOrMany, OneOrManyAnswer, Strict,
+};
 use super::wire::{AngleUnit, Rotation, Vec3, components, string_enum_schema};
 use crate::geometry::distance::Metric;
 use crate::geometry::euler::EulerSequence;
@@ -73,7 +78,8 @@ pub struct MeanProblem {
     /// Weights wᵢ ≥ 0, one per rotation, not all zero (default: all 1). They count as
     /// multiplicities: a weight of 2 is the rotation given twice, a zero weight removes it.
     /// Only their ratios change the mean.
-    pub weights: Option<Vec<f64>>,
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub weights: Option<Block<f64>>,
     /// `chordal` (default), `geodesic`, `geodesic_median` or `chordal_median`.
     #[schema(value_type = Option<MethodName>, default = "chordal")]
     pub method: Option<String>,
@@ -99,13 +105,53 @@ impl ItemFootprint for MeanProblem {
     const BYTES_PER_ITEM: usize = 1000;
 }
 
+impl Decode for MeanProblem {
+    type Lenient = Self;
+}
+
+impl Slots for MeanProblem {
+    fn slot(&mut self, place: &[&str]) -> Option<Slot<'_>> {
+        match place {
+            ["rotations", rest @ ..] => self
+                .rotations
+                .get_or_insert_with(Default::default)
+                .slot(rest),
+            ["weights"] => Some(Slot::Array(&mut self.weights)),
+            _ => None,
+        }
+    }
+}
+
 /// A list of independent sets.
+// Its items are read in mode `M` (see `pipeline::ItemMode`).
 #[derive(Debug, Clone, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct MeanList {
+#[serde(deny_unknown_fields, bound = "M: ItemMode")]
+#[schema(bound = "")]
+pub struct MeanList<M: ItemMode = Strict> {
     /// The sets, each answered in its place in `results`.
     #[schema(value_type = Vec<MeanProblem>, min_items = 1)]
-    pub problems: Items<MeanProblem>,
+    pub problems: Items<MeanProblem, M>,
+}
+
+impl Decode for MeanList {
+    type Lenient = MeanList<Lenient>;
+}
+
+impl From<MeanList<Lenient>> for MeanList {
+    fn from(list: MeanList<Lenient>) -> Self {
+        Self {
+            problems: list.problems.into_mode(),
+        }
+    }
+}
+
+impl Slots for MeanList {
+    fn slot(&mut self, place: &[&str]) -> Option<Slot<'_>> {
+        match place {
+            ["problems"] => Some(Slot::List(&mut self.problems)),
+            _ => None,
+        }
+    }
 }
 
 /// A mean request: one set, or `{"problems": [...]}`.

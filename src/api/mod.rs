@@ -3,6 +3,7 @@
 
 pub mod batch;
 pub mod binary;
+pub mod block;
 pub mod budget;
 pub mod convert;
 pub mod covariance;

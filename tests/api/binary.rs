@@ -122,7 +122,7 @@ fn assert_npz_matches(body: &[u8], answer: &Value) -> Npz {
         let segs: Vec<&str> = name.split('.').collect();
         let mut want = Vec::new();
         expected(answer, &segs, array.shape(), &mut want);
-        let got: Vec<f64> = array.iter().collect();
+        let got: Vec<f64> = array.to_vec();
         assert_eq!(got.len(), want.len(), "{name}");
         for (k, (g, w)) in got.iter().zip(&want).enumerate() {
             assert!(same_number(*g, *w), "{name}[{k}]: {g} != {w}");
@@ -319,7 +319,7 @@ async fn a_bad_problem_in_a_leading_axis_is_its_own_error_and_nan_in_the_npz() {
     }
     let resp = app.post_multipart("/v1/fit", &parts, Some(NPZ)).await;
     let npz = assert_npz_matches(&resp.body, &answer);
-    let m: Vec<f64> = npz.arrays["results.rotation.matrix"].iter().collect();
+    let m: Vec<f64> = npz.arrays["results.rotation.matrix"].to_vec();
     assert!(m[18..27].iter().all(|v| v.is_nan()));
     assert!(m[..18].iter().chain(&m[27..]).all(|v| v.is_finite()));
     assert_eq!(

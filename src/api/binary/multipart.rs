@@ -1,22 +1,24 @@
-//! `multipart/form-data` request bodies (RFC 7578) read with the `multer` parser into [`Parts`]:
-//! the `request` JSON part, NPY parts by their dotted names, and other parts as files
-//! (api.md "Binary arrays — NPY in multipart/form-data").
+//! `multipart/form-data` request bodies (RFC 7578, RFC 2046 §5.1) taken apart in the received
+//! buffer into [`Parts`]: the `request` JSON part, NPY parts by their dotted names, and other
+//! parts as files (api.md "Binary arrays — NPY in multipart/form-data").
 //!
-//! The body is already in memory, so multer's stream is a single chunk and its futures never
-//! wait: they are polled once with a no-op waker (a `Pending` would mean a truncated body, and
-//! is answered as one). multer copies the body once into its buffer; every part is then a
-//! [`Bytes`] slice of that buffer, and NPY payloads stay slices of it.
+//! One pass: the delimiter `\r\n--boundary` is searched with `memchr`'s `memmem` (SIMD) and each
+//! part's headers are read where they lie. Nothing is copied: every part is a [`Bytes`] slice of
+//! the body. An NPY part's `f8` payload is aligned and made native-endian in place before the
+//! buffer is shared ([`NpyLayout::align_in_place`]), so that the fields it fills can view it.
 
-use super::npy::{MAGIC, NpyArray, NpyError};
+use super::npy::{MAGIC, NpyArray, NpyError, NpyLayout};
 use crate::api::error::{ApiError, escape_token};
-use bytes::Bytes;
+use bytes::{Bytes, BytesMut};
 use serde_json::{Map, Value};
-use std::convert::Infallible;
-use std::future::Future;
-use std::task::{Context, Poll, Waker};
+use std::ops::Range;
 
 /// The name of the part that carries the JSON request.
 pub const REQUEST_PART: &str = "request";
+
+/// The longest header block of one part: a name, a file name and a content type fit in a
+/// fraction of it; more is not a form a client writes.
+const MAX_HEADER_BYTES: usize = 16 << 10;
 
 /// A named part: its name as sent, split at its dots, and what it holds.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -133,15 +135,6 @@ impl Parts {
         self.files.iter().find(|p| p.name == name)
     }
 
-    /// Bytes held by the NPY payloads and the files (for a memory budget).
-    pub fn held_bytes(&self) -> usize {
-        self.arrays
-            .iter()
-            .map(|p| p.array().payload().len())
-            .chain(self.files.iter().map(|f| f.bytes().len()))
-            .sum()
-    }
-
     fn check_new_name(&self, name: &str) -> Result<Vec<String>, ApiError> {
         let segments = split_name(name)?;
         if name == REQUEST_PART && self.has_request
@@ -193,9 +186,33 @@ impl Parts {
         Ok(())
     }
 
-    /// Adds one part of a multipart body: `request` is the JSON request; a part whose bytes
-    /// start with the NPY magic (or are a piece of it, or that calls itself `.npy` or
-    /// `application/x-npy`) is read as an NPY file; anything else is a file.
+    /// Sets the `request` part from its bytes.
+    ///
+    /// # Errors
+    /// 400 for a part that is not JSON, 422 for one that is not an object or comes twice.
+    fn set_request(&mut self, bytes: &[u8]) -> Result<(), ApiError> {
+        self.check_new_name(REQUEST_PART)?;
+        let value: Value = serde_json::from_slice(bytes).map_err(|e| {
+            ApiError::malformed(
+                format!("the `request` part is not well-formed JSON: {e}"),
+                None,
+            )
+        })?;
+        let Value::Object(map) = value else {
+            return Err(ApiError::invalid(
+                "",
+                "the `request` part must be a JSON object",
+            ));
+        };
+        self.request = map;
+        self.has_request = true;
+        Ok(())
+    }
+
+    /// Adds one part of a multipart body (its bytes as a buffer of their own): `request` is the
+    /// JSON request; a part whose bytes start with the NPY magic (or are a piece of it, or that
+    /// calls itself `.npy` or `application/x-npy`) is read as an NPY file; anything else is a
+    /// file.
     ///
     /// # Errors
     /// 400 for a `request` part that is not JSON; 422 for a `request` part that is not an
@@ -208,38 +225,39 @@ impl Parts {
         content_type: Option<&str>,
         bytes: Bytes,
     ) -> Result<(), ApiError> {
-        if name == REQUEST_PART {
-            self.check_new_name(name)?;
-            let value: Value = serde_json::from_slice(&bytes).map_err(|e| {
-                ApiError::malformed(
-                    format!("the `request` part is not well-formed JSON: {e}"),
-                    None,
-                )
-            })?;
-            let Value::Object(map) = value else {
-                return Err(ApiError::invalid(
-                    "",
-                    "the `request` part must be a JSON object",
-                ));
-            };
-            self.request = map;
-            self.has_request = true;
-            return Ok(());
+        match kind_of(name, filename, content_type, &bytes) {
+            Kind::Request => self.set_request(&bytes),
+            Kind::Npy => {
+                let segments = self.check_new_name(name)?;
+                let array = NpyArray::parse(bytes).map_err(|e| npy_error(name, &segments, &e))?;
+                self.arrays.push(Part::new(name, segments, array));
+                Ok(())
+            }
+            Kind::File => self.add_file(name, filename, bytes),
         }
-        let declared_npy = filename.is_some_and(|f| f.to_ascii_lowercase().ends_with(".npy"))
-            || content_type.is_some_and(|t| {
-                t.eq_ignore_ascii_case("application/x-npy")
-                    || t.eq_ignore_ascii_case("application/npy")
-            });
-        let looks_npy =
-            bytes.starts_with(MAGIC) || (!bytes.is_empty() && MAGIC.starts_with(&bytes));
-        if looks_npy || declared_npy {
-            let segments = self.check_new_name(name)?;
-            let array = NpyArray::parse(bytes).map_err(|e| npy_error(name, &segments, &e))?;
-            self.arrays.push(Part::new(name, segments, array));
-            return Ok(());
-        }
-        self.add_file(name, filename, bytes)
+    }
+}
+
+/// What a part is, from its name, its declared file name and type, and its first bytes.
+enum Kind {
+    Request,
+    Npy,
+    File,
+}
+
+fn kind_of(name: &str, filename: Option<&str>, content_type: Option<&str>, bytes: &[u8]) -> Kind {
+    if name == REQUEST_PART {
+        return Kind::Request;
+    }
+    let declared_npy = filename.is_some_and(|f| f.to_ascii_lowercase().ends_with(".npy"))
+        || content_type.is_some_and(|t| {
+            t.eq_ignore_ascii_case("application/x-npy") || t.eq_ignore_ascii_case("application/npy")
+        });
+    let looks_npy = bytes.starts_with(MAGIC) || (!bytes.is_empty() && MAGIC.starts_with(bytes));
+    if looks_npy || declared_npy {
+        Kind::Npy
+    } else {
+        Kind::File
     }
 }
 
@@ -276,16 +294,6 @@ pub fn pointer_of<S: AsRef<str>>(segments: &[S]) -> String {
     out
 }
 
-/// Polls a future once; `None` if it is not ready (it would have to wait for more input).
-fn poll_now<F: Future>(future: F) -> Option<F::Output> {
-    let mut future = std::pin::pin!(future);
-    let mut cx = Context::from_waker(Waker::noop());
-    match future.as_mut().poll(&mut cx) {
-        Poll::Ready(v) => Some(v),
-        Poll::Pending => None,
-    }
-}
-
 fn malformed(e: impl std::fmt::Display) -> ApiError {
     ApiError::malformed_multipart(format!("malformed multipart/form-data body: {e}"))
 }
@@ -294,8 +302,171 @@ fn ended_early() -> ApiError {
     malformed("the body ends before its closing boundary")
 }
 
+/// The `boundary` parameter of a `multipart/form-data` content type.
+///
+/// # Errors
+/// 415 for another media type (or one that does not parse), 400 without a boundary.
+fn boundary_of(content_type: &str) -> Result<String, ApiError> {
+    let mime: mime::Mime = content_type
+        .parse()
+        .map_err(|_| ApiError::unsupported_media_type(Some(content_type)))?;
+    if mime.type_() != mime::MULTIPART || mime.subtype() != mime::FORM_DATA {
+        return Err(ApiError::unsupported_media_type(Some(content_type)));
+    }
+    match mime.get_param(mime::BOUNDARY) {
+        Some(b) if !b.as_str().is_empty() && b.as_str().len() <= 200 => Ok(b.as_str().to_owned()),
+        _ => Err(malformed("the content type has no boundary parameter")),
+    }
+}
+
+/// One part as found in the body: its headers and where its content lies.
+struct RawPart {
+    name: Option<String>,
+    filename: Option<String>,
+    content_type: Option<String>,
+    content: Range<usize>,
+}
+
+/// The parts of `body` delimited by `boundary`, in order.
+fn split_parts(body: &[u8], boundary: &str) -> Result<Vec<RawPart>, ApiError> {
+    let mut delimiter = Vec::with_capacity(boundary.len() + 4);
+    delimiter.extend_from_slice(b"\r\n--");
+    delimiter.extend_from_slice(boundary.as_bytes());
+    let finder = memchr::memmem::Finder::new(&delimiter);
+    // The first delimiter may open the body (no CRLF before it); anything before it is a
+    // preamble, ignored (RFC 2046 §5.1.1).
+    let first = delimiter.get(2..).unwrap_or_default();
+    let mut pos = if body.starts_with(first) {
+        first.len()
+    } else {
+        finder.find(body).ok_or_else(ended_early)? + delimiter.len()
+    };
+    let mut parts = Vec::new();
+    loop {
+        let rest = body.get(pos..).unwrap_or_default();
+        if rest.starts_with(b"--") {
+            return Ok(parts); // the close delimiter; an epilogue is ignored
+        }
+        // Transport padding, then the line break that ends the delimiter line.
+        let padding = rest
+            .iter()
+            .take_while(|&&c| c == b' ' || c == b'\t')
+            .count();
+        let after = rest.get(padding..).unwrap_or_default();
+        if after.is_empty() {
+            return Err(ended_early());
+        }
+        if !after.starts_with(b"\r\n") {
+            return Err(malformed("a boundary line does not end in CRLF"));
+        }
+        let headers_start = pos + padding + 2;
+        let headers_and_rest = body.get(headers_start..).unwrap_or_default();
+        let (headers, content_start) = if headers_and_rest.starts_with(b"\r\n") {
+            (&b""[..], headers_start + 2)
+        } else {
+            let window = headers_and_rest
+                .get(..MAX_HEADER_BYTES.min(headers_and_rest.len()))
+                .unwrap_or_default();
+            let end = memchr::memmem::find(window, b"\r\n\r\n").ok_or_else(|| {
+                if window.len() < MAX_HEADER_BYTES {
+                    ended_early()
+                } else {
+                    malformed(format!(
+                        "a part's headers are longer than {MAX_HEADER_BYTES} bytes"
+                    ))
+                }
+            })?;
+            (
+                window.get(..end).unwrap_or_default(),
+                headers_start + end + 4,
+            )
+        };
+        let content_len = finder
+            .find(body.get(content_start..).unwrap_or_default())
+            .ok_or_else(ended_early)?;
+        let mut part = read_headers(headers)?;
+        part.content = content_start..content_start + content_len;
+        parts.push(part);
+        pos = content_start + content_len + delimiter.len();
+    }
+}
+
+/// The name, file name and content type of a part's header block.
+fn read_headers(block: &[u8]) -> Result<RawPart, ApiError> {
+    let mut part = RawPart {
+        name: None,
+        filename: None,
+        content_type: None,
+        content: 0..0,
+    };
+    let text =
+        std::str::from_utf8(block).map_err(|_| malformed("a part's headers are not UTF-8"))?;
+    for line in text.split("\r\n").filter(|l| !l.is_empty()) {
+        let Some((name, value)) = line.split_once(':') else {
+            return Err(malformed(format!("a header line has no colon: {line:?}")));
+        };
+        let value = value.trim();
+        if name.trim().eq_ignore_ascii_case("content-disposition") {
+            for (key, param) in parameters(value) {
+                if key.eq_ignore_ascii_case("name") {
+                    part.name = Some(param);
+                } else if key.eq_ignore_ascii_case("filename") {
+                    part.filename = Some(param);
+                }
+            }
+        } else if name.trim().eq_ignore_ascii_case("content-type") {
+            let essence = value.split(';').next().unwrap_or("").trim();
+            part.content_type = Some(essence.to_ascii_lowercase());
+        }
+    }
+    Ok(part)
+}
+
+/// The `key=value` parameters after the first `;` of a header value; quoted values are
+/// unquoted (a backslash escapes the next character).
+fn parameters(value: &str) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    let mut rest = match value.split_once(';') {
+        Some((_, r)) => r,
+        None => return out,
+    };
+    loop {
+        rest = rest.trim_start_matches([' ', '\t', ';']);
+        let Some(eq) = rest.find('=') else {
+            return out;
+        };
+        let key = rest.get(..eq).unwrap_or("").trim().to_owned();
+        rest = rest.get(eq + 1..).unwrap_or("").trim_start();
+        let mut param = String::new();
+        if let Some(quoted) = rest.strip_prefix('"') {
+            let mut chars = quoted.char_indices();
+            let mut end = quoted.len();
+            while let Some((i, c)) = chars.next() {
+                match c {
+                    '\\' => {
+                        if let Some((_, next)) = chars.next() {
+                            param.push(next);
+                        }
+                    }
+                    '"' => {
+                        end = i + 1;
+                        break;
+                    }
+                    c => param.push(c),
+                }
+            }
+            rest = quoted.get(end..).unwrap_or("");
+        } else {
+            let end = rest.find(';').unwrap_or(rest.len());
+            param.push_str(rest.get(..end).unwrap_or("").trim());
+            rest = rest.get(end..).unwrap_or("");
+        }
+        out.push((key, param));
+    }
+}
+
 /// Takes a `multipart/form-data` body apart into [`Parts`] (see [`Parts::add_part`] for how
-/// each part is read).
+/// each part is read), in place: the parts are slices of `body`.
 ///
 /// # Errors
 /// 415 when `content_type` is not `multipart/form-data`; 400 when it has no boundary, the body
@@ -304,53 +475,75 @@ fn ended_early() -> ApiError {
 /// cannot be read (truncated, wrong dtype, a shape its payload does not fill), its pointer
 /// naming the part.
 pub fn parse_multipart(body: Bytes, content_type: &str) -> Result<Parts, ApiError> {
-    let boundary = multer::parse_boundary(content_type).map_err(|e| match e {
-        multer::Error::NoMultipart | multer::Error::DecodeContentType(_) => {
-            ApiError::unsupported_media_type(Some(content_type))
-        }
-        other => malformed(other),
-    })?;
-    let stream = futures_util::stream::once(std::future::ready(Ok::<Bytes, Infallible>(body)));
-    let mut multipart = multer::Multipart::new(stream, boundary);
+    let boundary = boundary_of(content_type)?;
+    // The buffer is the request's own (one reader); a shared one is copied once.
+    let mut body = body
+        .try_into_mut()
+        .unwrap_or_else(|shared| BytesMut::from(&shared[..]));
+    let raw = split_parts(&body, &boundary)?;
     let mut parts = Parts::default();
-    loop {
-        let field = poll_now(multipart.next_field())
-            .ok_or_else(ended_early)?
-            .map_err(malformed)?;
-        let Some(mut field) = field else {
-            break;
-        };
-        let name = field.name().map(str::to_owned);
-        let filename = field.file_name().map(str::to_owned);
-        let content_type = field.content_type().map(|m| m.essence_str().to_owned());
-        let mut data: Option<Bytes> = None;
-        let mut joined: Vec<u8> = Vec::new();
-        while let Some(chunk) = poll_now(field.chunk())
-            .ok_or_else(ended_early)?
-            .map_err(malformed)?
-        {
-            // With the whole body in one buffer a part is one chunk; join only if not.
-            match data.take() {
-                None if joined.is_empty() => data = Some(chunk),
-                first => {
-                    if let Some(first) = first {
-                        joined.extend_from_slice(&first);
-                    }
-                    joined.extend_from_slice(&chunk);
-                }
-            }
-        }
-        drop(field);
-        let data = data.unwrap_or_else(|| Bytes::from(joined));
-        let Some(name) = name else {
+    let mut arrays: Vec<(String, Vec<String>, Range<usize>, NpyLayout)> = Vec::new();
+    let mut files: Vec<(RawPart, Vec<String>)> = Vec::new();
+    let mut seen: Vec<String> = Vec::new();
+    for part in raw {
+        let Some(name) = part.name.clone() else {
             return Err(ApiError::invalid(
                 "",
                 "a part has no name (Content-Disposition: form-data; name=\"…\")",
             ));
         };
-        parts.add_part(&name, filename.as_deref(), content_type.as_deref(), data)?;
+        let content = body.get_mut(part.content.clone()).unwrap_or_default();
+        match kind_of(
+            &name,
+            part.filename.as_deref(),
+            part.content_type.as_deref(),
+            content,
+        ) {
+            Kind::Request => parts.set_request(content)?,
+            Kind::Npy => {
+                let segments = new_name(&parts, &mut seen, &name)?;
+                let mut layout =
+                    NpyLayout::read(content).map_err(|e| npy_error(&name, &segments, &e))?;
+                layout.align_in_place(content);
+                arrays.push((name, segments, part.content, layout));
+            }
+            Kind::File => {
+                let segments = new_name(&parts, &mut seen, &name)?;
+                files.push((part, segments));
+            }
+        }
+    }
+    let body = body.freeze();
+    for (name, segments, range, layout) in arrays {
+        let array = layout.array(&body.slice(range));
+        parts.arrays.push(Part::new(&name, segments, array));
+    }
+    for (part, segments) in files {
+        let name = part.name.unwrap_or_default();
+        parts.files.push(Part::new(
+            &name,
+            segments,
+            FileBody {
+                filename: part.filename,
+                bytes: body.slice(part.content),
+            },
+        ));
     }
     Ok(parts)
+}
+
+/// The segments of a part's name, checked as [`Parts::check_new_name`] checks it and against the
+/// names `seen` so far in this body (the parts are added to `parts` once the body is shared).
+fn new_name(parts: &Parts, seen: &mut Vec<String>, name: &str) -> Result<Vec<String>, ApiError> {
+    let segments = parts.check_new_name(name)?;
+    if seen.iter().any(|n| n == name) {
+        return Err(ApiError::invalid(
+            pointer_of(&segments),
+            format!("part `{name}` appears more than once"),
+        ));
+    }
+    seen.push(name.to_owned());
+    Ok(segments)
 }
 
 /// Whether `key` is a top-level key of the request: in the `request` part, or the first
@@ -416,15 +609,46 @@ mod tests {
         assert!(has_key(&parts, "a"));
         assert!(has_key(&parts, "reference"));
         assert!(!has_key(&parts, "quaternions"));
-        assert_eq!(parts.held_bytes(), 32 + 6);
     }
 
     #[test]
-    fn an_npy_part_is_a_slice_of_the_parsed_buffer_not_a_copy_per_part() {
-        let q = npy(&[1.0, 2.0, 3.0], &[3]);
-        let parts = parse_multipart(body(&[("w", None, &q)]), CT).unwrap();
-        let a = parts.array("w").unwrap();
-        assert_eq!(a.iter().collect::<Vec<_>>(), vec![1.0, 2.0, 3.0]);
+    fn f8_payloads_are_aligned_native_views_of_the_body_at_every_offset() {
+        let values = [1.0, 2.0, 3.0, -4.5];
+        for dtype in [Dtype::F8Le, Dtype::F8Be] {
+            for pad in 0..8 {
+                // A name of `pad` extra letters moves the payload by `pad` bytes in the body.
+                let name = format!("w{}", "x".repeat(pad));
+                let file = write_npy(Version::V1, dtype, false, &[4], &values).unwrap();
+                let b = body(&[(&name, None, &file)]);
+                let (start, end) = (b.as_ptr() as usize, b.as_ptr() as usize + b.len());
+                let parts = parse_multipart(b, CT).unwrap();
+                let a = parts.array(&name).unwrap();
+                let block = a.block::<f64>(None).unwrap();
+                assert!(block.is_view(), "{dtype:?} pad {pad}");
+                let at = block.as_ptr() as usize;
+                assert!(at >= start && at < end, "a view of the body itself");
+                assert_eq!(block.to_vec(), values);
+            }
+        }
+    }
+
+    #[test]
+    fn headers_are_read_case_blind_with_quoted_names_padding_and_a_preamble() {
+        let raw = b"preamble\r\n--XyZ  \r\ncontent-disposition: form-data; NAME=\"a \\\"b\\\".c\"; filename=x.npy\r\nContent-Type: Application/X-NPY; q=1\r\n\r\n\x93NUMPY\r\n--XyZ\r\n\r\nno headers\r\n--XyZ--\r\nepilogue";
+        let e = parse_multipart(Bytes::from_static(raw), CT).unwrap_err();
+        assert_eq!(
+            e.status,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "{:?}",
+            e.problem
+        );
+        // The first part is read (a name with quotes) and is a truncated NPY file; the second
+        // has no name.
+        assert_eq!(e.status, StatusCode::UNPROCESSABLE_ENTITY);
+        assert_eq!(e.problem.errors[0].pointer, "/a \"b\"/c");
+        let raw = b"--XyZ\r\nContent-Disposition: form-data; name=w\r\n\r\nabc\r\n--XyZ--";
+        let parts = parse_multipart(Bytes::from_static(raw), CT).unwrap();
+        assert_eq!(&parts.file("w").unwrap().bytes()[..], b"abc");
     }
 
     #[test]
@@ -454,6 +678,8 @@ mod tests {
         let e = parse_multipart(body(&[("a.w", None, &q), ("a.w", None, b"x")]), CT).unwrap_err();
         assert_eq!(e.status, StatusCode::UNPROCESSABLE_ENTITY);
         assert_eq!(e.problem.errors[0].pointer, "/a/w");
+        assert!(e.problem.errors[0].message.contains("more than once"));
+        let e = parse_multipart(body(&[("a.w", None, &q), ("a.w", None, &q)]), CT).unwrap_err();
         assert!(e.problem.errors[0].message.contains("more than once"));
         let e = parse_multipart(
             body(&[("request", None, b"{}"), ("request", None, b"{}")]),
@@ -500,6 +726,9 @@ mod tests {
             &b""[..],
             b"--XyZ\r\nContent-Disposition: form-data; name=\"a\"\r\n\r\nabc",
             b"--XyZ\r\nContent-Disposition: form-data; name=\"a\"\r\n",
+            b"--XyZ\r\nContent-Disposition: form-data; name=\"a\"\r\nabc",
+            b"--XyZ",
+            b"--XyZ junk\r\n\r\n\r\n--XyZ--",
             b"garbage",
         ] {
             let e = parse_multipart(Bytes::copy_from_slice(raw), CT).unwrap_err();
@@ -510,9 +739,22 @@ mod tests {
                 String::from_utf8_lossy(raw)
             );
         }
+        let long = format!(
+            "--XyZ\r\nX-Long: {}\r\n\r\nabc\r\n--XyZ--",
+            "y".repeat(MAX_HEADER_BYTES)
+        );
+        let e = parse_multipart(Bytes::from(long), CT).unwrap_err();
+        assert_eq!(e.status, StatusCode::BAD_REQUEST);
+        assert!(
+            e.problem.detail.contains("headers are longer"),
+            "{}",
+            e.problem.detail
+        );
         let e = parse_multipart(body(&[]), "multipart/form-data").unwrap_err();
         assert_eq!(e.status, StatusCode::BAD_REQUEST);
         let e = parse_multipart(body(&[]), "application/json").unwrap_err();
         assert_eq!(e.status, StatusCode::UNSUPPORTED_MEDIA_TYPE);
+        let e = parse_multipart(body(&[]), "multipart/form-data; boundary=\"XyZ\"").unwrap();
+        assert!(e.arrays().is_empty());
     }
 }

@@ -21,10 +21,14 @@
 //! with a message naming the dtype.
 //!
 //! Nothing is allocated from what the header declares: the payload length is checked against
-//! the shape (with overflow-checked arithmetic) before anything else, the payload stays a
-//! [`Bytes`] slice of the buffer it came in, and elements are read from it on access (in C
-//! order whatever the file's order). NaN and infinities are read as they are.
+//! the shape (with overflow-checked arithmetic) before anything else, and the payload stays a
+//! [`Bytes`] slice of the buffer it came in. A field takes it as a [`Block`]
+//! ([`NpyArray::block`]): a view of the payload when it is native-endian `f8` in C order and
+//! aligned (the multipart parser aligns and byte-swaps `f8` payloads in the received buffer,
+//! [`NpyLayout::align_in_place`]), else one conversion loop in C order. NaN and infinities are
+//! read as they are.
 
+use crate::api::block::{Block, Element};
 use bytes::Bytes;
 use std::fmt;
 
@@ -266,14 +270,27 @@ pub struct NpyArray {
     len: usize,
 }
 
-impl NpyArray {
-    /// Parses an NPY file, keeping its payload as a slice of `file` (no copy).
+/// An NPY file's header read and checked against its payload, with where the payload lies.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NpyLayout {
+    dtype: Dtype,
+    version: Version,
+    fortran_order: bool,
+    shape: Vec<usize>,
+    len: usize,
+    /// The payload's offset in the file.
+    payload_start: usize,
+}
+
+impl NpyLayout {
+    /// Reads the header of an NPY file and checks that the payload is exactly Π shape ×
+    /// itemsize bytes.
     ///
     /// # Errors
     /// [`NpyError`] for anything but a complete version 1.0/2.0/3.0 file of one of the four
-    /// float dtypes whose payload is exactly Π shape × itemsize bytes.
-    pub fn parse(file: Bytes) -> Result<Self, NpyError> {
-        let (version, header, payload_start) = split_header(&file)?;
+    /// float dtypes whose payload has exactly that length.
+    pub fn read(file: &[u8]) -> Result<Self, NpyError> {
+        let (version, header, payload_start) = split_header(file)?;
         let header = parse_header(header, version)?;
         let itemsize = header.dtype.itemsize();
         let len = checked_len(&header.shape, itemsize)?;
@@ -282,16 +299,98 @@ impl NpyArray {
         if actual != expected {
             return Err(NpyError::PayloadLength { expected, actual });
         }
-        let strides = strides(&header.shape, itemsize, header.fortran_order);
         Ok(Self {
-            data: file.slice(payload_start..),
             dtype: header.dtype,
             version,
             fortran_order: header.fortran_order,
             shape: header.shape,
-            strides,
             len,
+            payload_start,
         })
+    }
+
+    /// The payload's offset in the file.
+    pub fn payload_start(&self) -> usize {
+        self.payload_start
+    }
+
+    /// Makes an `f8` payload native-endian `f64`s aligned for reading in place, inside the file's
+    /// own bytes: the payload moves back by the few bytes (at most 7) that put its address on a
+    /// multiple of 8, over the end of the header that was just read, and a big-endian one is
+    /// byte-swapped. `file` is the whole file, wherever it lies in memory; an `f4` payload is
+    /// left as it is (widening needs room it does not have).
+    pub fn align_in_place(&mut self, file: &mut [u8]) {
+        if self.dtype.itemsize() != 8 {
+            return;
+        }
+        let misalignment = (file.as_ptr() as usize + self.payload_start) % 8;
+        // numpy pads the header to 64 bytes; a hand-written one may be shorter than the shift.
+        if misalignment > 0 && self.payload_start >= misalignment + MAGIC.len() {
+            let start = self.payload_start;
+            file.copy_within(start.., start - misalignment);
+            self.payload_start -= misalignment;
+        }
+        let native_is_little = cfg!(target_endian = "little");
+        let little = self.dtype == Dtype::F8Le;
+        if little != native_is_little {
+            let end = self.payload_start + self.len * 8;
+            if let Some(payload) = file.get_mut(self.payload_start..end) {
+                for word in payload.chunks_exact_mut(8) {
+                    word.reverse();
+                }
+            }
+            self.dtype = if native_is_little {
+                Dtype::F8Le
+            } else {
+                Dtype::F8Be
+            };
+        }
+    }
+
+    /// The array of this layout in `file` (the bytes the layout was read from, as a shared
+    /// buffer), its payload a slice of it.
+    pub fn array(self, file: &Bytes) -> NpyArray {
+        let itemsize = self.dtype.itemsize();
+        let end = self.payload_start + self.len * itemsize;
+        let strides = strides(&self.shape, itemsize, self.fortran_order);
+        NpyArray {
+            data: file.slice(self.payload_start.min(file.len())..end.min(file.len())),
+            dtype: self.dtype,
+            version: self.version,
+            fortran_order: self.fortran_order,
+            shape: self.shape,
+            strides,
+            len: self.len,
+        }
+    }
+}
+
+/// Why an array does not fit the field it is given for.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ShapeMismatch {
+    /// The shape the field needs, `None` standing for an axis of any length.
+    pub expected: Vec<Option<usize>>,
+}
+
+impl fmt::Display for ShapeMismatch {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let dims: Vec<String> = self
+            .expected
+            .iter()
+            .map(|d| d.map_or_else(|| "N".to_owned(), |d| d.to_string()))
+            .collect();
+        ShapeDisplay(&dims).fmt(f)
+    }
+}
+
+impl NpyArray {
+    /// Parses an NPY file, keeping its payload as a slice of `file` (no copy).
+    ///
+    /// # Errors
+    /// [`NpyError`] for anything but a complete version 1.0/2.0/3.0 file of one of the four
+    /// float dtypes whose payload is exactly Π shape × itemsize bytes.
+    pub fn parse(file: Bytes) -> Result<Self, NpyError> {
+        Ok(NpyLayout::read(&file)?.array(&file))
     }
 
     /// The shape (empty for a 0-d array).
@@ -324,24 +423,23 @@ impl NpyArray {
         self.len == 0
     }
 
-    /// The payload bytes as they came.
+    /// The payload bytes.
     pub fn payload(&self) -> &Bytes {
         &self.data
     }
 
-    /// Byte step of `axis` for a C-order index.
-    pub(crate) fn stride(&self, axis: usize) -> usize {
-        self.strides.get(axis).copied().unwrap_or(0)
-    }
-
     /// The element at byte `offset` of the payload, widened to f64.
     #[inline]
-    pub(crate) fn read_at(&self, offset: usize) -> Option<f64> {
+    fn read_at(&self, offset: usize) -> f64 {
         match self.dtype {
-            Dtype::F8Le => self.bytes(offset).map(f64::from_le_bytes),
-            Dtype::F8Be => self.bytes(offset).map(f64::from_be_bytes),
-            Dtype::F4Le => self.bytes(offset).map(|b| f64::from(f32::from_le_bytes(b))),
-            Dtype::F4Be => self.bytes(offset).map(|b| f64::from(f32::from_be_bytes(b))),
+            Dtype::F8Le => self.bytes(offset).map_or(f64::NAN, f64::from_le_bytes),
+            Dtype::F8Be => self.bytes(offset).map_or(f64::NAN, f64::from_be_bytes),
+            Dtype::F4Le => self
+                .bytes(offset)
+                .map_or(f64::NAN, |b| f64::from(f32::from_le_bytes(b))),
+            Dtype::F4Be => self
+                .bytes(offset)
+                .map_or(f64::NAN, |b| f64::from(f32::from_be_bytes(b))),
         }
     }
 
@@ -354,42 +452,104 @@ impl NpyArray {
             .ok()
     }
 
-    /// The element at a multi-index (C order: the last index varies fastest), `None` when the
-    /// index has the wrong length or is out of range.
-    pub fn get(&self, index: &[usize]) -> Option<f64> {
-        if index.len() != self.shape.len() {
-            return None;
-        }
-        let mut offset = 0usize;
-        for ((&i, &n), &s) in index.iter().zip(&self.shape).zip(&self.strides) {
-            if i >= n {
-                return None;
-            }
-            offset += i * s;
-        }
-        self.read_at(offset)
-    }
-
-    /// The element at position `i` of the C-order flattening.
-    pub fn get_flat(&self, i: usize) -> Option<f64> {
-        if i >= self.len {
-            return None;
-        }
-        if !self.fortran_order {
-            return self.read_at(i * self.dtype.itemsize());
-        }
-        let mut rest = i;
-        let mut offset = 0usize;
-        for (&n, &s) in self.shape.iter().zip(&self.strides).rev() {
-            offset += (rest % n) * s;
-            rest /= n;
-        }
-        self.read_at(offset)
-    }
-
     /// Every element in C order, widened to f64.
-    pub fn iter(&self) -> impl Iterator<Item = f64> + '_ {
-        (0..self.len).map(|i| self.get_flat(i).unwrap_or(f64::NAN))
+    pub fn to_vec(&self) -> Vec<f64> {
+        let mut out = vec![0.0; self.len];
+        self.copy_c_order(0, 0, &mut out);
+        out
+    }
+
+    /// Writes the elements of the sub-array from `axis` on, starting at byte `offset`, into
+    /// `out` in C order (the last index fastest), whatever the file's order and dtype.
+    fn copy_c_order(&self, axis: usize, offset: usize, out: &mut [f64]) {
+        let shape = self.shape.get(axis..).unwrap_or_default();
+        let strides = self.strides.get(axis..).unwrap_or_default();
+        if !self.fortran_order {
+            let itemsize = self.dtype.itemsize();
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = self.read_at(offset + k * itemsize);
+            }
+            return;
+        }
+        // Fortran order: walk the C order with an odometer of indices, stepping each axis's
+        // byte stride.
+        let mut index = vec![0usize; shape.len()];
+        let mut at = offset;
+        for o in out.iter_mut() {
+            *o = self.read_at(at);
+            for d in (0..shape.len()).rev() {
+                let (Some(i), Some(&n), Some(&s)) =
+                    (index.get_mut(d), shape.get(d), strides.get(d))
+                else {
+                    break;
+                };
+                *i += 1;
+                at += s;
+                if *i < n {
+                    break;
+                }
+                at -= n * s;
+                *i = 0;
+            }
+        }
+    }
+
+    /// The array (or, with `item`, its slice `item` along the first axis: a list's problem) as
+    /// a block of `E`: a view of the payload when it is native-endian `f8` in C order and
+    /// aligned, else one conversion loop.
+    ///
+    /// # Errors
+    /// When the shape (after the item's axis) is not (N, `E::SHAPE`…).
+    pub fn block<E: Element>(&self, item: Option<usize>) -> Result<Block<E>, ShapeMismatch> {
+        let (axis, offset) = self.item_start(item);
+        let shape = self.shape.get(axis..).unwrap_or_default();
+        let fits = shape.len() == E::SHAPE.len() + 1
+            && shape.get(1..).is_some_and(|rest| rest == E::SHAPE);
+        if !fits {
+            let mut expected = vec![shape.first().copied()];
+            expected.extend(E::SHAPE.iter().map(|&d| Some(d)));
+            return Err(ShapeMismatch { expected });
+        }
+        let n = shape.first().copied().unwrap_or(0);
+        let count = n * E::SHAPE.iter().product::<usize>();
+        let native = if cfg!(target_endian = "little") {
+            Dtype::F8Le
+        } else {
+            Dtype::F8Be
+        };
+        if self.dtype == native && !self.fortran_order {
+            let bytes = self.data.slice(offset..offset + count * 8);
+            if let Some(view) = Block::view(bytes) {
+                return Ok(view);
+            }
+        }
+        let mut out = vec![E::zeroed(); n];
+        self.copy_c_order(axis, offset, bytemuck::cast_slice_mut(&mut out));
+        Ok(out.into())
+    }
+
+    /// The array (or its slice `item`) as exactly one value of shape `shape`, in C order.
+    ///
+    /// # Errors
+    /// When the shape is not `shape`.
+    pub fn exact(&self, item: Option<usize>, shape: &[usize]) -> Result<Vec<f64>, ShapeMismatch> {
+        let (axis, offset) = self.item_start(item);
+        if self.shape.get(axis..).unwrap_or_default() != shape {
+            return Err(ShapeMismatch {
+                expected: shape.iter().map(|&d| Some(d)).collect(),
+            });
+        }
+        let mut out = vec![0.0; shape.iter().product()];
+        self.copy_c_order(axis, offset, &mut out);
+        Ok(out)
+    }
+
+    /// The first axis and byte offset of the whole array, or of slice `item` of the first axis.
+    fn item_start(&self, item: Option<usize>) -> (usize, usize) {
+        match item {
+            None => (0, 0),
+            Some(i) => (1, i * self.strides.first().copied().unwrap_or(0)),
+        }
     }
 }
 
@@ -969,7 +1129,7 @@ mod tests {
         ] {
             let a = NpyArray::parse(file(h, &one)).unwrap();
             assert_eq!(a.shape(), &[1]);
-            assert_eq!(a.get(&[0]), Some(1.5));
+            assert_eq!(a.to_vec(), vec![1.5]);
         }
         let scalar = NpyArray::parse(file(
             "{'descr': '<f8', 'fortran_order': False, 'shape': (), }\n",
@@ -978,7 +1138,8 @@ mod tests {
         .unwrap();
         assert_eq!(scalar.shape(), &[] as &[usize]);
         assert_eq!(scalar.len(), 1);
-        assert_eq!(scalar.get(&[]), Some(1.5));
+        assert_eq!(scalar.to_vec(), vec![1.5]);
+        assert_eq!(scalar.exact(None, &[]), Ok(vec![1.5]));
     }
 
     #[test]
@@ -1089,7 +1250,7 @@ mod tests {
         let h = "{'descr': '<f8', 'fortran_order': True, 'shape': (0, 1000000)}";
         let a = NpyArray::parse(file(h, &[])).unwrap();
         assert!(a.is_empty());
-        assert_eq!(a.iter().count(), 0);
+        assert!(a.to_vec().is_empty());
     }
 
     #[test]
@@ -1208,13 +1369,54 @@ mod tests {
             &payload,
         ))
         .unwrap();
+        assert_eq!(a.to_vec(), vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        let rows = a.block::<[f64; 3]>(None).unwrap();
+        assert!(!rows.is_view(), "Fortran order is converted");
+        assert_eq!(&rows[..], &[[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
+        // Row 1 of the first axis, as a list's problem takes it.
         assert_eq!(
-            a.iter().collect::<Vec<_>>(),
-            vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+            a.block::<f64>(Some(1)).unwrap().to_vec(),
+            vec![4.0, 5.0, 6.0]
         );
-        assert_eq!(a.get(&[1, 0]), Some(4.0));
-        assert_eq!(a.get(&[2, 0]), None);
-        assert_eq!(a.get(&[1]), None);
+        assert_eq!(a.exact(None, &[2, 3]).unwrap(), a.to_vec());
+        assert_eq!(a.block::<[f64; 4]>(None).unwrap_err().to_string(), "(2, 4)");
+        assert_eq!(a.exact(None, &[3, 3]).unwrap_err().to_string(), "(3, 3)");
+    }
+
+    #[test]
+    fn every_layout_reads_the_same_values_and_aligned_native_f8_is_a_view() {
+        let values: Vec<f64> = (0..24).map(|i| f64::from(i) * 0.75 - 3.0).collect();
+        for version in Version::ALL {
+            for dtype in Dtype::ALL {
+                for fortran in [false, true] {
+                    let npy = write_npy(version, dtype, fortran, &[2, 3, 4], &values).unwrap();
+                    // Lay the file at every offset mod 8 of a buffer, as a multipart body does.
+                    for shift in 0..8 {
+                        let mut buf = vec![0u8; shift];
+                        buf.extend_from_slice(&npy);
+                        let file = &mut buf[shift..];
+                        let mut layout = NpyLayout::read(file).unwrap();
+                        layout.align_in_place(file);
+                        let whole = Bytes::from(buf);
+                        let a = layout.array(&whole.slice(shift..));
+                        let want: Vec<f64> = if dtype.itemsize() == 4 {
+                            values.iter().map(|&v| f64::from(v as f32)).collect()
+                        } else {
+                            values.clone()
+                        };
+                        assert_eq!(a.to_vec(), want, "{version:?} {dtype:?} {fortran}");
+                        for p in 0..2 {
+                            let b = a.block::<[f64; 4]>(Some(p)).unwrap();
+                            assert_eq!(b.as_flat(), &want[p * 12..(p + 1) * 12]);
+                            let native_f8 = dtype.itemsize() == 8 && !fortran;
+                            assert_eq!(b.is_view(), native_f8, "{dtype:?} {fortran} {shift}");
+                        }
+                        let m = a.exact(Some(1), &[3, 4]).unwrap();
+                        assert_eq!(m, &want[12..]);
+                    }
+                }
+            }
+        }
     }
 
     #[test]

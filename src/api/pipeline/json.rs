@@ -1,38 +1,25 @@
-//! The JSON decoder: typed requests read straight from the bytes (no `Value` tree), the items of
-//! a list recovered one by one when some are of the wrong shape, and errors that name the
-//! element with a JSON Pointer.
+//! The JSON decoder: typed requests read straight from the bytes (no `Value` tree) with every
+//! number correctly rounded, the items of a list recovered one by one when some are of the wrong
+//! shape, and errors that name the element with a JSON Pointer.
 //!
-//! A valid body is read once, strictly, at full speed. Only when that fails is it read again with
-//! every list item captured as its raw text and parsed on its own ([`super::list::Items`]), so that a
-//! string where a number belongs in `/problems/3`, or a number out of range (`1e999`), spoils
-//! problem 3 alone. Only when that fails too is it read a third time with path tracking, for the
-//! pointer of the error.
+//! The parser is sonic-rs: it reads every decimal to the nearest double (as `str::parse` does;
+//! serde_json's default reads about a fifth of the shortest round-trip forms one ulp off), at
+//! serde_json's speed. A valid body is read once, strictly, at full speed. Only when that fails
+//! is it read again as the request's [`Decode::Lenient`] form, whose list fields capture every
+//! item as its raw text and parse it on its own ([`super::list::Items`] with
+//! [`super::list::Lenient`]), so that a string where a number belongs in `/problems/3`, or a
+//! number out of range (`1e999`), spoils problem 3 alone. Only when that fails too is it read a
+//! third time with path tracking, for the pointer of the error.
 
 use super::super::error::{ApiError, escape_token};
 use serde::de::{DeserializeOwned, IgnoredAny, MapAccess, Visitor};
-use std::cell::Cell;
 
-thread_local! {
-    /// Whether the deserialisation running on this thread reads list items leniently (each as
-    /// raw text first). Set only by [`decode`], for one synchronous call.
-    static LENIENT_ITEMS: Cell<bool> = const { Cell::new(false) };
-}
-
-/// Whether list items are being read leniently on this thread (see [`super::list::Items`]).
-pub(super) fn lenient_items() -> bool {
-    LENIENT_ITEMS.with(Cell::get)
-}
-
-/// Runs `f` with lenient list items, restoring the previous mode after it (also on unwinding).
-fn with_lenient_items<R>(f: impl FnOnce() -> R) -> R {
-    struct Restore(bool);
-    impl Drop for Restore {
-        fn drop(&mut self) {
-            LENIENT_ITEMS.with(|c| c.set(self.0));
-        }
-    }
-    let _restore = Restore(LENIENT_ITEMS.with(|c| c.replace(true)));
-    f()
+/// A request type as the JSON decoder reads it: strictly as itself, and, when that fails, as
+/// `Lenient` — the same fields with each list reading its items one by one — which converts into
+/// it. A request without lists is its own lenient form.
+pub trait Decode: DeserializeOwned {
+    /// The form whose list fields recover each bad item as its own error.
+    type Lenient: DeserializeOwned + Into<Self>;
 }
 
 /// Reads a typed request from JSON bytes.
@@ -41,16 +28,27 @@ fn with_lenient_items<R>(f: impl FnOnce() -> R) -> R {
 /// 400 for a body that is not well-formed JSON, 422 naming the first element of the wrong shape
 /// outside the items of a list (a string or boolean where a number belongs, a missing field, an
 /// array of the wrong length, an unknown field).
-pub fn decode<T: DeserializeOwned>(body: &[u8]) -> Result<T, ApiError> {
-    match serde_json::from_slice::<T>(body) {
+pub fn decode<T: Decode>(body: &[u8]) -> Result<T, ApiError> {
+    match sonic_rs::from_slice::<T>(body) {
         Ok(v) => Ok(v),
         Err(_) => decode_after_failure(body),
     }
 }
 
+/// Reads one item of a list from its raw text: strictly, else the error with its pointer
+/// relative to the item.
+///
+/// # Errors
+/// As [`decode`].
+pub fn decode_item<T: DeserializeOwned>(raw: &[u8]) -> Result<T, ApiError> {
+    sonic_rs::from_slice::<T>(raw).map_err(|_| error_of::<T>(raw))
+}
+
 /// [`decode`] once the strict reading has failed: the lenient reading, else the precise error.
-fn decode_after_failure<T: DeserializeOwned>(body: &[u8]) -> Result<T, ApiError> {
-    with_lenient_items(|| serde_json::from_slice::<T>(body)).map_err(|_| error_of::<T>(body))
+fn decode_after_failure<T: Decode>(body: &[u8]) -> Result<T, ApiError> {
+    sonic_rs::from_slice::<T::Lenient>(body)
+        .map(Into::into)
+        .map_err(|_| error_of::<T::Lenient>(body))
 }
 
 /// Reads one of two request shapes: `M` (a list) when the body has the top-level key `key`, `O`
@@ -59,7 +57,7 @@ fn decode_after_failure<T: DeserializeOwned>(body: &[u8]) -> Result<T, ApiError>
 ///
 /// # Errors
 /// As [`decode`], for the shape the body has.
-pub fn decode_one_or_many<O: DeserializeOwned, M: DeserializeOwned>(
+pub fn decode_one_or_many<O: Decode, M: Decode>(
     body: &[u8],
     key: &str,
 ) -> Result<super::OneOrList<O, M>, ApiError> {
@@ -67,7 +65,7 @@ pub fn decode_one_or_many<O: DeserializeOwned, M: DeserializeOwned>(
     if first_key(body) == Some(key) {
         return decode(body).map(OneOrList::List);
     }
-    if let Ok(one) = serde_json::from_slice::<O>(body) {
+    if let Ok(one) = sonic_rs::from_slice::<O>(body) {
         return Ok(OneOrList::One(one));
     }
     if has_top_level_key(body, key) {
@@ -110,17 +108,16 @@ pub fn has_top_level_key(body: &[u8], key: &str) -> bool {
             Ok(found)
         }
     }
-    let mut de = serde_json::Deserializer::from_slice(body);
+    let mut de = sonic_rs::Deserializer::from_slice(body);
     serde::Deserializer::deserialize_map(&mut de, Probe(key)).unwrap_or(false)
 }
 
 /// The error of a body that `T` cannot be read from: 400 for a syntax error wherever it is, 422
 /// with the pointer of the element otherwise.
 fn error_of<T: DeserializeOwned>(body: &[u8]) -> ApiError {
-    // A number out of range (1e999) is well-formed JSON that no f64 holds: a value error.
-    if let Err(syntax) = serde_json::from_slice::<IgnoredAny>(body)
-        && !strip_position(&syntax.to_string()).contains("number out of range")
-    {
+    // sonic-rs skips a number out of range (1e999) as well-formed JSON; reading it as an f64
+    // fails at its element, a value error.
+    if let Err(syntax) = sonic_rs::from_slice::<IgnoredAny>(body) {
         return ApiError::malformed(
             format!(
                 "{} at line {}, column {}",
@@ -131,20 +128,26 @@ fn error_of<T: DeserializeOwned>(body: &[u8]) -> ApiError {
             None,
         );
     }
-    let mut de = serde_json::Deserializer::from_slice(body);
-    match with_lenient_items(|| serde_path_to_error::deserialize::<_, T>(&mut de)) {
+    let mut de = sonic_rs::Deserializer::from_slice(body);
+    match serde_path_to_error::deserialize::<_, T>(&mut de) {
         Ok(_) => ApiError::malformed("the request could not be read", None),
         Err(err) => {
             let message = strip_position(&err.inner().to_string());
-            // serde_json reports an array longer than a fixed-length one (`[f64; 3]`) as
-            // "trailing characters" inside it: in a well-formed body that is a wrong shape.
-            let message = if message == "trailing characters" {
-                "too many entries: this array has a fixed length".to_owned()
-            } else {
-                message
-            };
-            ApiError::invalid(pointer_of(err.path()), message)
+            ApiError::invalid(pointer_of(err.path()), plain_message(message))
         }
+    }
+}
+
+/// The parser's message in the words the contract uses: an array longer than a fixed-length one
+/// (`[f64; 3]`) is reported by the parser as a missing `]` inside it, which in a well-formed body
+/// is a wrong shape; a number beyond the doubles is "out of range".
+fn plain_message(message: String) -> String {
+    if message.starts_with("Expected this character to be either a ',' or a ']'") {
+        "too many entries: this array has a fixed length".to_owned()
+    } else if message.starts_with("Float number must be finite") {
+        "number out of range: beyond the largest double".to_owned()
+    } else {
+        message
     }
 }
 
@@ -172,7 +175,8 @@ pub fn pointer_of(path: &serde_path_to_error::Path) -> String {
     out
 }
 
-/// serde_json appends " at line L column C"; the pointer says where, so drop it from messages.
+/// The parser appends " at line L column C" and a snippet of the text; the pointer says where,
+/// so drop them from messages.
 fn strip_position(msg: &str) -> String {
     match msg.rfind(" at line ") {
         Some(i) => msg.get(..i).unwrap_or(msg).to_owned(),
@@ -191,6 +195,10 @@ mod tests {
         v: Vec<[f64; 3]>,
     }
 
+    impl Decode for Fixed {
+        type Lenient = Self;
+    }
+
     #[test]
     fn an_array_longer_than_its_fixed_length_is_a_422_naming_it() {
         let e = decode::<Fixed>(br#"{"v": [[1, 2, 3], [1, 2, 3, 4]]}"#).unwrap_err();
@@ -207,7 +215,7 @@ mod tests {
         let e = decode::<Fixed>(br#"{"v": [[1, 2, 3 4]]}"#).unwrap_err();
         assert_eq!(e.status, StatusCode::BAD_REQUEST);
         assert!(
-            e.problem.detail.contains("line 1, column 17"),
+            e.problem.detail.contains("line 1, column 16"),
             "{}",
             e.problem.detail
         );
@@ -215,9 +223,71 @@ mod tests {
 
     #[test]
     fn a_number_out_of_range_is_a_value_error_at_its_element() {
-        let e = decode::<Fixed>(br#"{"v": [[1, 2, 3], [1, 1e999, 3]]}"#).unwrap_err();
-        assert_eq!(e.status, StatusCode::UNPROCESSABLE_ENTITY);
-        assert_eq!(e.problem.errors[0].pointer, "/v/1/1");
+        for big in ["1e999", "1.8e308", "-2e308"] {
+            let body = format!(r#"{{"v": [[1, 2, 3], [1, {big}, 3]]}}"#);
+            let e = decode::<Fixed>(body.as_bytes()).unwrap_err();
+            assert_eq!(e.status, StatusCode::UNPROCESSABLE_ENTITY, "{big}");
+            assert_eq!(e.problem.errors[0].pointer, "/v/1/1", "{big}");
+            assert!(
+                e.problem.errors[0].message.contains("out of range"),
+                "{}",
+                e.problem.errors[0].message
+            );
+        }
+    }
+
+    /// Shortest round-trip forms (what Python's `json`, numpy's `tolist()` and JavaScript
+    /// write) of doubles of every magnitude, subnormals to the largest, read bit for bit as
+    /// `str::parse` reads them.
+    #[test]
+    fn a_million_shortest_form_doubles_of_every_magnitude_read_exactly() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(25);
+        let mut wanted = Vec::with_capacity(1 << 16);
+        let mut text = String::with_capacity(1 << 22);
+        let mut checked = 0usize;
+        while checked < 1_000_000 {
+            wanted.clear();
+            text.clear();
+            text.push_str(r#"{"v": ["#);
+            for i in 0..(1 << 16) {
+                // Uniform bits (every exponent, subnormals included), and decimal-looking
+                // values of a few digits at every scale.
+                let v = if i % 2 == 0 {
+                    f64::from_bits(rng.random::<u64>())
+                } else {
+                    let digits = rng.random_range(1..=17u32);
+                    let m = rng.random_range(0..10u64.pow(digits.min(15)));
+                    format!("{m}e{}", rng.random_range(-330..=300))
+                        .parse()
+                        .unwrap_or(0.0)
+                };
+                if !v.is_finite() {
+                    continue;
+                }
+                if !wanted.is_empty() {
+                    text.push(',');
+                }
+                // `{:?}` is Rust's shortest round-trip form, as Python's repr.
+                text.push_str(&format!("{v:?}"));
+                wanted.push(v);
+            }
+            text.push_str("]}");
+            #[derive(serde::Deserialize)]
+            struct Flat {
+                v: Vec<f64>,
+            }
+            impl Decode for Flat {
+                type Lenient = Self;
+            }
+            let got = decode::<Flat>(text.as_bytes()).expect("well-formed").v;
+            assert_eq!(got.len(), wanted.len());
+            for (g, w) in got.iter().zip(&wanted) {
+                let by_std: f64 = format!("{w:?}").parse().unwrap();
+                assert_eq!(g.to_bits(), by_std.to_bits(), "{w:?} read as {g:?}");
+            }
+            checked += wanted.len();
+        }
     }
 
     #[test]

@@ -23,51 +23,123 @@ pub enum Parsed<T> {
     Invalid(ApiError),
 }
 
-/// The items of a list field (in the OpenAPI schema a plain array: give the field
-/// `#[schema(value_type = Vec<Item>)]`). Read strictly (every item valid) on the fast path; when the JSON
-/// decoder rereads a body that failed, each item is captured as raw text and read on its own
-/// (see [`super::json`]), so that a bad item is [`Parsed::Invalid`] and the others stay valid.
-#[derive(Debug, Clone)]
-pub struct Items<T>(pub Vec<Parsed<T>>);
+/// How a list field reads its items: [`Strict`] (every item must be valid, the fast path) or
+/// [`Lenient`] (each item captured as raw text and read on its own, so that a bad item is
+/// [`Parsed::Invalid`] and the others stay valid). The JSON decoder reads a request strictly
+/// first, and its [`super::json::Decode::Lenient`] form only when that fails.
+pub trait ItemMode: Send + Sync + 'static {
+    /// Reads the items of a sequence.
+    ///
+    /// # Errors
+    /// The deserializer's: for [`Strict`] any bad item, for [`Lenient`] only a broken sequence.
+    fn read<'de, T: DeserializeOwned, A: SeqAccess<'de>>(
+        seq: A,
+    ) -> Result<Vec<Parsed<T>>, A::Error>;
+}
 
-impl<T> Items<T> {
+/// Every item must be valid (see [`ItemMode`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Strict;
+
+/// Each item is read on its own (see [`ItemMode`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Lenient;
+
+/// The hint is the exact count for in-memory decoders; bounded so that a hostile hint cannot
+/// reserve more than a few megabytes ahead of the data.
+fn capacity<'de, A: SeqAccess<'de>>(seq: &A) -> usize {
+    seq.size_hint().unwrap_or(0).min(1 << 16)
+}
+
+impl ItemMode for Strict {
+    fn read<'de, T: DeserializeOwned, A: SeqAccess<'de>>(
+        mut seq: A,
+    ) -> Result<Vec<Parsed<T>>, A::Error> {
+        let mut items = Vec::with_capacity(capacity(&seq));
+        while let Some(item) = seq.next_element::<T>()? {
+            items.push(Parsed::Valid(item));
+        }
+        Ok(items)
+    }
+}
+
+impl ItemMode for Lenient {
+    fn read<'de, T: DeserializeOwned, A: SeqAccess<'de>>(
+        mut seq: A,
+    ) -> Result<Vec<Parsed<T>>, A::Error> {
+        let mut items = Vec::with_capacity(capacity(&seq));
+        while let Some(raw) = seq.next_element::<sonic_rs::LazyValue<'de>>()? {
+            items.push(
+                match super::json::decode_item::<T>(raw.as_raw_str().as_bytes()) {
+                    Ok(item) => Parsed::Valid(item),
+                    Err(e) => Parsed::Invalid(e),
+                },
+            );
+        }
+        Ok(items)
+    }
+}
+
+/// The items of a list field, read in mode `M` (in the OpenAPI schema a plain array: give the
+/// field `#[schema(value_type = Vec<Item>)]`). A request type with list fields takes the mode as
+/// a type parameter, so that its [`super::json::Decode::Lenient`] form is the same type in
+/// [`Lenient`] mode.
+#[derive(Debug, Clone)]
+pub struct Items<T, M = Strict> {
+    items: Vec<Parsed<T>>,
+    mode: std::marker::PhantomData<M>,
+}
+
+impl<T, M> Items<T, M> {
+    /// The items given.
+    pub fn new(items: Vec<Parsed<T>>) -> Self {
+        Self {
+            items,
+            mode: std::marker::PhantomData,
+        }
+    }
+
     /// The number of items.
     pub fn len(&self) -> usize {
-        self.0.len()
+        self.items.len()
     }
 
     /// Whether there are none.
     pub fn is_empty(&self) -> bool {
-        self.0.is_empty()
+        self.items.is_empty()
+    }
+
+    /// The items as read.
+    pub fn as_slice(&self) -> &[Parsed<T>] {
+        &self.items
+    }
+
+    /// The items as read, to fill in (the binary decoder's arrays).
+    pub fn as_mut_slice(&mut self) -> &mut [Parsed<T>] {
+        &mut self.items
+    }
+
+    /// The items.
+    pub fn into_vec(self) -> Vec<Parsed<T>> {
+        self.items
+    }
+
+    /// The same items in mode `N` (a lenient reading handed on as the strict type).
+    pub fn into_mode<N>(self) -> Items<T, N> {
+        Items::new(self.items)
     }
 }
 
-impl<'de, T: DeserializeOwned> Deserialize<'de> for Items<T> {
+impl<'de, T: DeserializeOwned, M: ItemMode> Deserialize<'de> for Items<T, M> {
     fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        struct ItemsVisitor<T>(std::marker::PhantomData<T>);
-        impl<'de, T: DeserializeOwned> Visitor<'de> for ItemsVisitor<T> {
-            type Value = Items<T>;
+        struct ItemsVisitor<T, M>(std::marker::PhantomData<(T, M)>);
+        impl<'de, T: DeserializeOwned, M: ItemMode> Visitor<'de> for ItemsVisitor<T, M> {
+            type Value = Items<T, M>;
             fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
                 f.write_str("a list")
             }
-            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Items<T>, A::Error> {
-                // The hint is the exact count for in-memory decoders; bounded so that a hostile
-                // hint cannot reserve more than a few megabytes ahead of the data.
-                let cap = seq.size_hint().unwrap_or(0).min(1 << 16);
-                let mut items = Vec::with_capacity(cap);
-                if super::json::lenient_items() {
-                    while let Some(raw) = seq.next_element::<Box<serde_json::value::RawValue>>()? {
-                        items.push(match super::json::decode::<T>(raw.get().as_bytes()) {
-                            Ok(item) => Parsed::Valid(item),
-                            Err(e) => Parsed::Invalid(e),
-                        });
-                    }
-                } else {
-                    while let Some(item) = seq.next_element::<T>()? {
-                        items.push(Parsed::Valid(item));
-                    }
-                }
-                Ok(Items(items))
+            fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<Items<T, M>, A::Error> {
+                M::read(seq).map(Items::new)
             }
         }
         deserializer.deserialize_seq(ItemsVisitor(std::marker::PhantomData))
@@ -167,7 +239,7 @@ impl<T> OneOrMany<T> {
             return Ok(());
         }
         let mut total = 0usize;
-        for (i, slot) in items.0.iter().enumerate() {
+        for (i, slot) in items.as_slice().iter().enumerate() {
             if let Parsed::Valid(item) = slot {
                 total = total.saturating_add(carried(item));
                 if total > max_items {
@@ -206,7 +278,7 @@ impl<T> OneOrMany<T> {
     fn checked(self, max_items: usize, work: impl Fn(&T) -> usize) -> Result<Checked<T>, ApiError> {
         let (items, key) = match self {
             OneOrMany::One { item, at } => return Ok(Checked::One { item, at }),
-            OneOrMany::Many { items, key } => (items.0, key),
+            OneOrMany::Many { items, key } => (items.into_vec(), key),
         };
         let n = items.len();
         if n == 0 {
@@ -367,13 +439,25 @@ mod tests {
     }
 
     #[derive(Debug, Deserialize)]
-    #[serde(deny_unknown_fields)]
-    struct List {
-        items: Items<Item>,
+    #[serde(deny_unknown_fields, bound = "M: ItemMode")]
+    struct List<M: ItemMode = Strict> {
+        items: Items<Item, M>,
+    }
+
+    impl super::super::json::Decode for List {
+        type Lenient = List<Lenient>;
+    }
+
+    impl From<List<Lenient>> for List {
+        fn from(l: List<Lenient>) -> Self {
+            Self {
+                items: l.items.into_mode(),
+            }
+        }
     }
 
     fn list(body: &[u8]) -> Result<Vec<Parsed<Item>>, ApiError> {
-        super::super::json::decode::<List>(body).map(|l| l.items.0)
+        super::super::json::decode::<List>(body).map(|l| l.items.into_vec())
     }
 
     #[test]
@@ -418,7 +502,7 @@ mod tests {
     #[test]
     fn each_item_of_a_list_is_solved_in_order_and_fails_alone() {
         for n in [3, PARALLEL_THRESHOLD + 5] {
-            let items = Items(
+            let items = Items::new(
                 (0..n)
                     .map(|i| {
                         if i == 1 {
@@ -463,14 +547,14 @@ mod tests {
         .unwrap_err();
         assert_eq!(e.problem.errors[0].pointer, "/matrix/x");
         let e = OneOrMany::<f64>::Many {
-            items: Items(vec![]),
+            items: Items::new(vec![]),
             key: "frames",
         }
         .solve(10, |_| 0, halve)
         .unwrap_err();
         assert_eq!(e.problem.errors[0].pointer, "/frames");
         let e = OneOrMany::Many {
-            items: Items(vec![Parsed::Valid(1.0); 3]),
+            items: Items::new(vec![Parsed::Valid(1.0); 3]),
             key: "frames",
         }
         .solve(2, |_| 0, halve)

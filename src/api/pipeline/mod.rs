@@ -18,7 +18,10 @@ pub mod list;
 pub mod negotiate;
 pub mod parallel;
 
-pub use list::{Entry, ErrorEntry, Items, OneOrMany, OneOrManyAnswer, Parsed, Results, rebase};
+pub use list::{
+    Entry, ErrorEntry, ItemMode, Items, Lenient, OneOrMany, OneOrManyAnswer, Parsed, Results,
+    Strict, rebase,
+};
 pub use negotiate::Format;
 
 use super::binary;
@@ -30,7 +33,6 @@ use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 use body::BodyKind;
 use serde::Serialize;
-use serde::de::DeserializeOwned;
 use std::sync::Arc;
 
 /// How many items an answer carries (rotations, pairs, problems, matrices, frames, grid values):
@@ -151,8 +153,8 @@ pub enum Input<'a> {
     /// A JSON document.
     Json(&'a [u8]),
     /// A `multipart/form-data` body taken apart: the `request` JSON part, NPY arrays and files
-    /// at their dotted places (api.md "Binary arrays"), read by the overlay deserializer into
-    /// the same typed requests as JSON.
+    /// at their dotted places (api.md "Binary arrays"), written into the same typed requests as
+    /// JSON.
     Multipart(&'a binary::Parts),
 }
 
@@ -160,11 +162,17 @@ pub enum Input<'a> {
 /// (`problems.source` (P, N, 3), `frames.vectors` (P, 3, 3)).
 const LIST_KEYS: &[&str] = &["problems", "frames"];
 
+/// A typed request as the pipeline reads it: from JSON ([`json::Decode`]) or from multipart
+/// parts, whose arrays fill its [`binary::Slots`].
+pub trait TypedRequest: json::Decode + binary::Slots {}
+
+impl<T: json::Decode + binary::Slots> TypedRequest for T {}
+
 /// The typed request of any encoding: [`Input::decode`] as a function, for [`Call::run`].
 ///
 /// # Errors
 /// As [`Input::decode`].
-pub fn decode<T: DeserializeOwned>(input: Input<'_>) -> Result<T, ApiError> {
+pub fn decode<T: TypedRequest>(input: Input<'_>) -> Result<T, ApiError> {
     input.decode()
 }
 
@@ -183,7 +191,7 @@ impl Input<'_> {
     /// # Errors
     /// 400 for a malformed body; 422 naming the element of the wrong shape (items of a list
     /// excepted: they carry their own errors, see [`Items`]).
-    pub fn decode<T: DeserializeOwned>(self) -> Result<T, ApiError> {
+    pub fn decode<T: TypedRequest>(self) -> Result<T, ApiError> {
         match self {
             Input::Json(bytes) => json::decode(bytes),
             Input::Multipart(parts) => binary::decode(parts, LIST_KEYS),
@@ -195,7 +203,7 @@ impl Input<'_> {
     ///
     /// # Errors
     /// As [`Input::decode`], for the shape the request has.
-    pub fn decode_one_or_list<O: DeserializeOwned, L: DeserializeOwned>(
+    pub fn decode_one_or_list<O: TypedRequest, L: TypedRequest>(
         self,
         key: &str,
     ) -> Result<OneOrList<O, L>, ApiError> {
@@ -216,7 +224,7 @@ impl Input<'_> {
     ///
     /// # Errors
     /// As [`Input::decode`], for the shape the request has.
-    pub fn decode_one_or_many<T: DeserializeOwned, L: DeserializeOwned>(
+    pub fn decode_one_or_many<T: TypedRequest, L: TypedRequest>(
         self,
         key: &'static str,
         items: impl FnOnce(L) -> Items<T>,
@@ -424,7 +432,8 @@ impl Call {
                 BodyKind::Multipart(content_type) => {
                     let parts = binary::parse_multipart(bytes, &content_type)?;
                     decode(Input::Multipart(&parts))
-                }
+                } // The body is dropped here: what the request keeps of it is the views of its
+                  // arrays.
             },
             blocking,
         )

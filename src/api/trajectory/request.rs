@@ -7,7 +7,10 @@
 //! `/reference` as `{"text", "filename"}`. "Exactly one of arrays or text" is checked here.
 
 use crate::api::batch::{RotationBatch, parse_sequence, to_rotations};
+use crate::api::binary::{FileField, Slot, Slots};
+use crate::api::block::Block;
 use crate::api::error::ApiError;
+use crate::api::pipeline::json::Decode;
 use crate::api::pipeline::{Footprint, rebase};
 use crate::api::wire::{AngleUnit, Vec3, present_fields, wire_enum};
 use crate::geometry::euler::EulerSequence;
@@ -34,10 +37,11 @@ wire_enum!(DeltaUnit, "The unit of RPE's `delta`.");
 pub struct TrajectoryInput {
     /// Timestamps in seconds, one per pose, never decreasing. Without timestamps on both
     /// trajectories the poses pair by index.
-    pub timestamps: Option<Vec<f64>>,
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub timestamps: Option<Block<f64>>,
     /// Positions t `[x, y, z]` (the body origin in the world frame), one per pose.
     #[schema(value_type = Option<Vec<crate::api::schema::Vector3>>)]
-    pub positions: Option<Vec<Vec3>>,
+    pub positions: Option<Block<Vec3>>,
     /// Orientations R (body axes in the world frame), one per position, as a rotation batch.
     pub orientations: Option<RotationBatch>,
     /// The format of `text`. Default: `.csv` in `filename` → euroc, else by the fields of the
@@ -48,6 +52,38 @@ pub struct TrajectoryInput {
     /// The file's name (multipart file parts fill it in), used for the format's default.
     #[schema(example = "groundtruth.txt")]
     pub filename: Option<String>,
+}
+
+impl Slots for TrajectoryInput {
+    fn slot(&mut self, place: &[&str]) -> Option<Slot<'_>> {
+        match place {
+            [] => Some(Slot::File(self)),
+            ["timestamps"] => Some(Slot::Array(&mut self.timestamps)),
+            ["positions"] => Some(Slot::Array(&mut self.positions)),
+            ["orientations", rest @ ..] => self
+                .orientations
+                .get_or_insert_with(Default::default)
+                .slot(rest),
+            _ => None,
+        }
+    }
+}
+
+impl FileField for TrajectoryInput {
+    fn given(&self) -> Option<&'static str> {
+        if self.text.is_some() {
+            Some("text")
+        } else if self.filename.is_some() {
+            Some("filename")
+        } else {
+            None
+        }
+    }
+
+    fn fill(&mut self, text: String, filename: Option<String>) {
+        self.text = Some(text);
+        self.filename = filename;
+    }
 }
 
 /// The timestamp association (evo's `associate_trajectories`).
@@ -96,6 +132,24 @@ macro_rules! trajectory_requests {
         #[derive(Debug, Clone, Default, Deserialize, ToSchema)]
         #[serde(deny_unknown_fields)]
         pub struct $name { $($body)* }
+
+        impl Decode for $name {
+            type Lenient = Self;
+        }
+
+        impl Slots for $name {
+            fn slot(&mut self, place: &[&str]) -> Option<Slot<'_>> {
+                match place {
+                    ["reference", rest @ ..] => {
+                        self.reference.get_or_insert_with(Default::default).slot(rest)
+                    }
+                    ["estimate", rest @ ..] => {
+                        self.estimate.get_or_insert_with(Default::default).slot(rest)
+                    }
+                    _ => None,
+                }
+            }
+        }
 
         impl From<$name> for Common {
             fn from(r: $name) -> Self {
@@ -203,7 +257,7 @@ const BYTES_PER_VALUE: usize = 8 + 26;
 /// memchr: a byte-by-byte count was a tenth of a fr2/desk APE request).
 fn pose_bound(t: Option<&TrajectoryInput>) -> usize {
     t.map_or(0, |t| {
-        t.positions.as_ref().map_or(0, Vec::len).max(
+        t.positions.as_ref().map_or(0, |p| p.len()).max(
             t.text
                 .as_ref()
                 .map_or(0, |s| memchr::memchr_iter(b'\n', s.as_bytes()).count() + 1),
@@ -283,8 +337,9 @@ pub fn to_trajectory(
         ));
     };
     let orientations = to_rotations(&batch, &format!("{at}/orientations"), unit, max_items)?;
-    let positions = positions.into_iter().map(Vector3::from).collect();
-    Trajectory::new(t.timestamps, positions, orientations).map_err(|e| rebase(e.into(), at))
+    let positions = positions.iter().copied().map(Vector3::from).collect();
+    Trajectory::new(t.timestamps.map(Block::into_vec), positions, orientations)
+        .map_err(|e| rebase(e.into(), at))
 }
 
 /// The relations of `errors` with the names the request used (default `translation`).

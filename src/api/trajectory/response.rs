@@ -127,6 +127,16 @@ impl<T: Serialize> Serialize for ByName<T> {
     }
 }
 
+/// Series by name, each one [`crate::api::binary::Column`] (one NPZ member in one copy).
+fn columns_by_name<S: Serializer>(series: &ByName<Vec<f64>>, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_map(
+        series
+            .0
+            .iter()
+            .map(|(name, v)| (name.as_str(), crate::api::binary::Column::of(v))),
+    )
+}
+
 /// The parts of an answer both endpoints share, from the evaluation.
 pub struct AnswerParts {
     /// The stamps of the values, if any.
@@ -160,9 +170,11 @@ macro_rules! trajectory_answer {
             $(#[$count])*
             pub count: usize,
             $(#[$timestamps])*
+            #[serde(serialize_with = "crate::api::binary::as_optional_column")]
             pub timestamps: Option<Vec<f64>>,
             $(#[$errors])*
             #[schema(value_type = std::collections::BTreeMap<String, Vec<f64>>)]
+            #[serde(serialize_with = "columns_by_name")]
             pub errors: ByName<Vec<f64>>,
             /// Per relation name: the statistics of its errors.
             #[schema(value_type = std::collections::BTreeMap<String, StatisticsOut>)]

@@ -69,6 +69,18 @@ impl Member {
         }
     }
 
+    /// Writes a column's numbers from the slot of the current array indices on: the column's
+    /// own axes are this member's last ones, so its numbers are one run of slots.
+    fn put_column(&mut self, index: &[usize], values: &[f64]) {
+        if self.kind != MemberKind::Float {
+            return;
+        }
+        let slot: usize = index.iter().zip(&self.strides).map(|(i, s)| i * s).sum();
+        if let Some(dst) = self.data.get_mut(slot * 8..(slot + values.len()) * 8) {
+            dst.copy_from_slice(bytemuck::cast_slice(values));
+        }
+    }
+
     /// Writes a value at the slot of the current array indices.
     #[inline]
     fn put(&mut self, index: &[usize], leaf: Leaf<'_>) {
@@ -306,6 +318,39 @@ impl Sink for Writer<'_> {
             };
             self.deliver(left);
         }
+    }
+
+    fn column(&mut self, shape: &[usize], values: &[f64]) -> Result<(), NpzError> {
+        let mut place = Some(self.cur);
+        for &n in shape {
+            if n == 0 {
+                place = None;
+                break;
+            }
+            place = place
+                .and_then(|p| self.trie.places.get(p))
+                .and_then(|p| p.element);
+        }
+        let member = place
+            .and_then(|p| self.trie.places.get(p))
+            .and_then(|p| p.member);
+        match member {
+            Some(m) if !values.is_empty() => {
+                if let Some(member) = self.members.get_mut(m) {
+                    member.put_column(&self.index, values);
+                }
+                self.deliver(Left::Gone);
+            }
+            _ => {
+                // Not a member (empty, a ragged place, or past the size budget): the numbers
+                // stay in response.json at their place, as nested arrays (what the events of
+                // an empty array leave too).
+                let value = serde_json::to_value(super::Nested { values, shape })
+                    .map_err(|e| NpzError(e.to_string()))?;
+                self.deliver(Left::Value(Out::Leaf(value)));
+            }
+        }
+        Ok(())
     }
 
     fn leaf(&mut self, leaf: Leaf<'_>) {

@@ -44,6 +44,7 @@ mod places;
 mod walk;
 
 use super::npy::{Version, npy_header};
+use crate::api::block::Element;
 use crate::api::error::ApiError;
 use members::{Member, Writer};
 use places::Analyzer;
@@ -52,6 +53,149 @@ use serde::ser;
 use std::fmt;
 use std::io::{Cursor, Write};
 use walk::Walk;
+
+/// The tuple-struct name under which a [`Column`] presents itself to the NPZ walk.
+const COLUMN_TOKEN: &str = "$rotation_service::npz::Column";
+
+/// A numeric array of an answer (a metric's distances, converted quaternions, errors): nested
+/// JSON arrays for `serde_json`, and for the NPZ walk one event carrying the whole array, which
+/// its member takes in one copy (the walk would otherwise see every number on its own).
+#[derive(Debug, Clone, Copy)]
+pub struct Column<'a> {
+    /// The numbers in C order.
+    values: &'a [f64],
+    /// The shape: Π shape = `values.len()` (at most [`MAX_COLUMN_AXES`] axes).
+    shape: [usize; MAX_COLUMN_AXES],
+    ndim: usize,
+}
+
+/// The most axes a [`Column`] has (a list of matrices has three).
+const MAX_COLUMN_AXES: usize = 3;
+
+impl<'a> Column<'a> {
+    /// The elements of `items` as an array of shape (len, `E::SHAPE`…).
+    pub fn of<E: Element>(items: &'a [E]) -> Self {
+        let mut shape = [0; MAX_COLUMN_AXES];
+        shape[0] = items.len();
+        for (d, &n) in shape.iter_mut().skip(1).zip(E::SHAPE) {
+            *d = n;
+        }
+        Self {
+            values: bytemuck::cast_slice(items),
+            shape,
+            ndim: (1 + E::SHAPE.len()).min(MAX_COLUMN_AXES),
+        }
+    }
+
+    /// `values` as `rows` rows of `values.len() / rows` (a cross product's table).
+    pub fn rows(values: &'a [f64], rows: usize) -> Self {
+        let cols = values.len().checked_div(rows).unwrap_or(0);
+        Self {
+            values,
+            shape: [rows, cols, 0],
+            ndim: 2,
+        }
+    }
+
+    fn shape(&self) -> &[usize] {
+        self.shape.get(..self.ndim).unwrap_or_default()
+    }
+}
+
+impl Serialize for Column<'_> {
+    fn serialize<S: ser::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use ser::SerializeTupleStruct;
+        if s.is_human_readable() {
+            return Nested {
+                values: self.values,
+                shape: self.shape(),
+            }
+            .serialize(s);
+        }
+        let mut dims = [0u8; 8 * MAX_COLUMN_AXES];
+        for (chunk, &d) in dims.chunks_exact_mut(8).zip(self.shape()) {
+            chunk.copy_from_slice(&(d as u64).to_le_bytes());
+        }
+        let mut t = s.serialize_tuple_struct(COLUMN_TOKEN, 2)?;
+        t.serialize_field(&RawBytes(dims.get(..8 * self.ndim).unwrap_or_default()))?;
+        t.serialize_field(&RawBytes(bytemuck::cast_slice(self.values)))?;
+        t.end()
+    }
+}
+
+/// `items` as one [`Column`], for `#[serde(serialize_with = "as_column")]` on an answer's
+/// numeric arrays.
+///
+/// # Errors
+/// The serializer's.
+pub fn as_column<S: ser::Serializer, E: Element, V: AsRef<[E]>>(
+    items: &V,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    Column::of(items.as_ref()).serialize(s)
+}
+
+/// [`as_column`] for an optional array (give the field `skip_serializing_if = "Option::is_none"`
+/// too).
+///
+/// # Errors
+/// The serializer's.
+pub fn as_optional_column<S: ser::Serializer, E: Element, V: AsRef<[E]>>(
+    items: &Option<V>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    match items {
+        Some(v) => as_column(v, s),
+        None => s.serialize_none(),
+    }
+}
+
+/// Bytes handed to the serializer as they are.
+struct RawBytes<'a>(&'a [u8]);
+
+impl Serialize for RawBytes<'_> {
+    fn serialize<S: ser::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_bytes(self.0)
+    }
+}
+
+/// Numbers in C order as nested arrays of `shape`.
+struct Nested<'a> {
+    values: &'a [f64],
+    shape: &'a [usize],
+}
+
+// The member copies a column's `f64`s as they lie in memory: NPZ members are `<f8`.
+const _: () = assert!(
+    cfg!(target_endian = "little"),
+    "NPZ members are written little-endian"
+);
+
+impl Serialize for Nested<'_> {
+    fn serialize<S: ser::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use ser::SerializeSeq;
+        let Some((&n, inner)) = self.shape.split_first() else {
+            return self
+                .values
+                .first()
+                .copied()
+                .unwrap_or(f64::NAN)
+                .serialize(s);
+        };
+        if inner.is_empty() {
+            return self.values.serialize(s);
+        }
+        let step = inner.iter().product::<usize>().max(1);
+        let mut seq = s.serialize_seq(Some(n))?;
+        for chunk in self.values.chunks(step).take(n) {
+            seq.serialize_element(&Nested {
+                values: chunk,
+                shape: inner,
+            })?;
+        }
+        seq.end()
+    }
+}
 
 /// The answer as an NPZ archive (see the module doc for what becomes a member).
 ///
@@ -64,12 +208,10 @@ pub fn encode_npz<T: Serialize>(value: &T) -> Result<Vec<u8>, ApiError> {
 
 fn encode<T: Serialize>(value: &T) -> Result<Vec<u8>, NpzError> {
     let mut analysis = Analyzer::new();
-    value.serialize(&mut Walk {
-        sink: &mut analysis,
-    })?;
+    value.serialize(&mut Walk::new(&mut analysis))?;
     let (trie, members) = analysis.finish();
     let mut writer = Writer::new(&trie, members);
-    value.serialize(&mut Walk { sink: &mut writer })?;
+    value.serialize(&mut Walk::new(&mut writer))?;
     let (members, response) = writer.finish()?;
     let response = serde_json::to_vec(&response).map_err(|e| NpzError(e.to_string()))?;
     archive(&members, &response)
@@ -143,4 +285,7 @@ trait Sink {
     fn element(&mut self) -> Result<(), NpzError>;
     fn end_array(&mut self);
     fn leaf(&mut self, leaf: Leaf<'_>);
+    /// A whole numeric array of `shape` (Π shape = `values.len()`, C order) at this place: the
+    /// events of its nested arrays and numbers at once.
+    fn column(&mut self, shape: &[usize], values: &[f64]) -> Result<(), NpzError>;
 }

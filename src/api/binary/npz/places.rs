@@ -260,6 +260,39 @@ impl Sink for Analyzer {
         }
     }
 
+    fn column(&mut self, shape: &[usize], values: &[f64]) -> Result<(), NpzError> {
+        // As the nested arrays' events would: each level an array of its length, its element
+        // place below (not reached through an empty level), numbers at the innermost place.
+        self.events += 1 + 2 * values.len();
+        let mut place = self.cur;
+        for &n in shape {
+            let p = self
+                .trie
+                .place(place)
+                .ok_or_else(|| NpzError("bad column place".to_owned()))?;
+            p.kinds |= ARRAY;
+            match p.len {
+                None if !p.ragged => p.len = Some(n),
+                Some(m) if m != n => {
+                    p.ragged = true;
+                    p.len = None;
+                }
+                _ => {}
+            }
+            if n == 0 {
+                return Ok(());
+            }
+            place = self
+                .trie
+                .element_place(place)
+                .ok_or_else(|| NpzError("bad column place".to_owned()))?;
+        }
+        if let Some(p) = self.trie.place(place) {
+            p.kinds |= FLOAT;
+        }
+        Ok(())
+    }
+
     fn leaf(&mut self, leaf: Leaf<'_>) {
         self.events += 1;
         let kind = match leaf {

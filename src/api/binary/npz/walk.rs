@@ -8,6 +8,26 @@ use serde::ser::{self, Impossible};
 /// it (externally tagged enums, unit variants as strings, `None` as null).
 pub(super) struct Walk<'s, S> {
     pub(super) sink: &'s mut S,
+    /// Inside a [`super::Column`]: its two fields, the shape and the numbers.
+    column: ColumnState,
+}
+
+/// Where the walk is in a [`super::Column`]'s fields.
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum ColumnState {
+    Outside,
+    Shape,
+    Values(Vec<usize>),
+    Done,
+}
+
+impl<'s, S> Walk<'s, S> {
+    pub(super) fn new(sink: &'s mut S) -> Self {
+        Self {
+            sink,
+            column: ColumnState::Outside,
+        }
+    }
 }
 
 /// `serialize_<integer>` of [`Walk`]: an exact `Leaf::Int` when the value fits in i64, else
@@ -106,6 +126,34 @@ impl<'a, 's, S: Sink> ser::Serializer for &'a mut Walk<'s, S> {
         Ok(())
     }
     fn serialize_bytes(self, v: &[u8]) -> Result<(), NpzError> {
+        match std::mem::replace(&mut self.column, ColumnState::Done) {
+            ColumnState::Outside => self.column = ColumnState::Outside,
+            ColumnState::Shape => {
+                let shape = v
+                    .chunks_exact(8)
+                    .map(|d| {
+                        let d: [u8; 8] = d.try_into().unwrap_or_default();
+                        usize::try_from(u64::from_le_bytes(d)).unwrap_or(0)
+                    })
+                    .collect();
+                self.column = ColumnState::Values(shape);
+                return Ok(());
+            }
+            ColumnState::Values(shape) => {
+                // The numbers come as the bytes of an `&[f64]`, so aligned; a copy otherwise.
+                return match bytemuck::try_cast_slice::<u8, f64>(v) {
+                    Ok(values) => self.sink.column(&shape, values),
+                    Err(_) => {
+                        let values: Vec<f64> = v
+                            .chunks_exact(8)
+                            .map(|b| f64::from_le_bytes(b.try_into().unwrap_or_default()))
+                            .collect();
+                        self.sink.column(&shape, &values)
+                    }
+                };
+            }
+            ColumnState::Done => return Err(NpzError("a column has two fields".to_owned())),
+        }
         self.sink.begin_array();
         for &b in v {
             self.sink.element()?;
@@ -161,7 +209,11 @@ impl<'a, 's, S: Sink> ser::Serializer for &'a mut Walk<'s, S> {
     fn serialize_tuple(self, _len: usize) -> Result<Self, NpzError> {
         self.open_array()
     }
-    fn serialize_tuple_struct(self, _name: &'static str, _len: usize) -> Result<Self, NpzError> {
+    fn serialize_tuple_struct(self, name: &'static str, _len: usize) -> Result<Self, NpzError> {
+        if name == super::COLUMN_TOKEN && self.column == ColumnState::Outside {
+            self.column = ColumnState::Shape;
+            return Ok(self);
+        }
         self.open_array()
     }
     fn serialize_map(self, _len: Option<usize>) -> Result<Self, NpzError> {
@@ -199,8 +251,27 @@ macro_rules! array_elements {
 array_elements!(
     SerializeSeq::serialize_element,
     SerializeTuple::serialize_element,
-    SerializeTupleStruct::serialize_field,
 );
+
+impl<S: Sink> ser::SerializeTupleStruct for &mut Walk<'_, S> {
+    type Ok = ();
+    type Error = NpzError;
+    #[inline]
+    fn serialize_field<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), NpzError> {
+        if self.column == ColumnState::Outside {
+            self.sink.element()?;
+        }
+        value.serialize(&mut **self)
+    }
+    fn end(self) -> Result<(), NpzError> {
+        if self.column == ColumnState::Outside {
+            self.sink.end_array();
+        } else {
+            self.column = ColumnState::Outside;
+        }
+        Ok(())
+    }
+}
 
 impl<S: Sink> ser::SerializeMap for &mut Walk<'_, S> {
     type Ok = ();
