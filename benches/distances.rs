@@ -128,6 +128,53 @@ fn rigid_pair(rng: &mut ChaCha8Rng, n: usize) -> (Points, Points) {
     (source, target)
 }
 
+/// The geodesic kernel as it was before the normalisation was folded into the chords (the
+/// previous `distance::chords` and the same `from_chords`), compiled for AVX2 + FMA as the
+/// service's kernels are, for the side-by-side row.
+mod previous {
+    use rotation_service::geometry::fastmath::atan2_nonneg;
+
+    #[inline(always)]
+    fn chords(q1: &[f64; 4], q2: &[f64; 4]) -> (f64, f64) {
+        let [w1, x1, y1, z1] = *q1;
+        let [w2, x2, y2, z2] = *q2;
+        let sigma = (w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2).signum();
+        let [w2, x2, y2, z2] = [w2, x2, y2, z2].map(|c| sigma * c);
+        let (dw, dx, dy, dz) = (w1 - w2, x1 - x2, y1 - y2, z1 - z2);
+        let (sw, sx, sy, sz) = (w1 + w2, x1 + x2, y1 + y2, z1 + z2);
+        (
+            dw * dw + dx * dx + dy * dy + dz * dz,
+            sw * sw + sx * sx + sy * sy + sz * sz,
+        )
+    }
+
+    #[inline(always)]
+    fn generic(a: &[[f64; 4]], b: &[[f64; 4]], out: &mut [f64]) {
+        for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
+            let (d2, s2) = chords(x, y);
+            // [Huynh09 eq 34] as the kernel had it: Φ6 = 4 atan2(d, s).
+            *o = 4.0 * atan2_nonneg(d2.sqrt(), s2.sqrt());
+        }
+    }
+
+    pub fn geodesic_into(a: &[[f64; 4]], b: &[[f64; 4]], out: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            #[target_feature(enable = "avx2,fma")]
+            fn avx2(a: &[[f64; 4]], b: &[[f64; 4]], out: &mut [f64]) {
+                generic(a, b, out)
+            }
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: the CPU has AVX2 and FMA, the only requirement of `avx2`.
+                return unsafe { avx2(a, b, out) };
+            }
+        }
+        generic(a, b, out)
+    }
+}
+
 fn quat_metric<M: Measurement + 'static>(
     c: &mut Criterion<M>,
     id: &str,
@@ -138,7 +185,13 @@ fn quat_metric<M: Measurement + 'static>(
     let mut out = vec![0.0_f64; a.len()];
     c.bench_function(id, |bench| {
         bench.iter(|| {
-            metric_into(metric, Side::Each(a), Side::Each(b), 1.0, &mut out);
+            metric_into(
+                metric,
+                Side::Each(UnitQuat::components(a)),
+                Side::Each(UnitQuat::components(b)),
+                1.0,
+                &mut out,
+            );
             black_box(&mut out);
         })
     });
@@ -156,6 +209,23 @@ fn kernels<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
         Metric::Geodesic,
         &a,
         &b,
+    );
+    // The chords as they were before the normalisation was folded into them (inputs taken as
+    // unit quaternions, 1e-4 relative off at 1e-12 rad against a random reference): the cost of
+    // the folding, side by side.
+    let mut out = vec![0.0_f64; a.len()];
+    c.bench_function(
+        &format!("{prefix}kernel_geodesic_unit_chords_1e6"),
+        |bench| {
+            bench.iter(|| {
+                previous::geodesic_into(
+                    UnitQuat::components(&a),
+                    UnitQuat::components(&b),
+                    &mut out,
+                );
+                black_box(&mut out);
+            })
+        },
     );
     quat_metric(
         c,
@@ -212,7 +282,11 @@ fn kernels<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
     let mut outs = vec![vec![0.0_f64; a.len()]; 6];
     c.bench_function(&format!("{prefix}kernel_all_1e6"), |bench| {
         bench.iter(|| {
-            chords_into(Side::Each(&a), Side::Each(&b), &mut chords);
+            chords_into(
+                Side::Each(UnitQuat::components(&a)),
+                Side::Each(UnitQuat::components(&b)),
+                &mut chords,
+            );
             for (m, o) in quat_metrics.iter().zip(outs.iter_mut()) {
                 metric_from_chords_into(*m, &chords, 1.0, o);
             }

@@ -6,11 +6,13 @@ use super::block::Block;
 use super::error::{ApiError, FieldError, MAX_REPORTED_ERRORS};
 use super::pipeline::parallel::PARALLEL_THRESHOLD;
 use super::wire::{AngleUnit, Mat3, Quat4, Vec3, matrix, present_fields};
+use crate::geometry::distance::{KERNEL_MAX, KERNEL_MIN, into_kernel_range};
 use crate::geometry::euler::EulerSequence;
 use crate::geometry::rotation::{DEFAULT_MATRIX_TOLERANCE, RotationError, UnitQuat};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::Deserialize;
+use std::borrow::Cow;
 use utoipa::ToSchema;
 
 /// A batch of rotations: exactly one of `quaternions`, `matrices`, `rotation_vectors`,
@@ -128,18 +130,89 @@ fn convert_all<T: Sync>(
     Err(ApiError::invalid_many(errors))
 }
 
-/// Converts a batch into unit quaternions. `at` is the pointer of the batch object (e.g. `/a`),
-/// `unit` the unit of its angles, `max_items` the per-request limit.
+/// The quaternions of a batch as the distance kernels take them ([`distance::chords`]): scalar
+/// first, of any length, their largest component in the kernels' range. A `quaternions` batch
+/// is checked (finite, non-zero) and used as it is, without normalising it (the kernels fold
+/// the normalisation into the chords, exactly); a scalar-last one, or one with a component
+/// beyond the range, is copied once; other representations are converted into unit
+/// quaternions. Errors as [`to_rotations`].
 ///
 /// # Errors
-/// 422 naming the batch when it has no key or several, is empty or too long; naming each bad
-/// element otherwise (zero quaternion, non-rotation matrix, zero axis, bad sequence).
-pub fn to_rotations(
-    batch: &RotationBatch,
+/// As [`to_rotations`].
+pub fn to_components<'b>(
+    batch: &'b RotationBatch,
     at: &str,
     unit: AngleUnit,
     max_items: usize,
-) -> Result<Vec<UnitQuat>, ApiError> {
+) -> Result<Cow<'b, [Quat4]>, ApiError> {
+    let Some(q) = &batch.quaternions else {
+        let rotations = to_rotations(batch, at, unit, max_items)?;
+        return Ok(Cow::Owned(UnitQuat::components(&rotations).to_vec()));
+    };
+    check_batch(batch, at, max_items)?;
+    let pointer = format!("{at}/quaternions");
+    let fits = all_checked(q, &pointer, |q| {
+        if q.iter().any(|c| !c.is_finite()) {
+            Err(RotationError::NonFinite)
+        } else if q.iter().all(|&c| c == 0.0) {
+            Err(RotationError::ZeroQuaternion)
+        } else {
+            let max = q.iter().fold(0.0_f64, |m, c| m.max(c.abs()));
+            Ok((KERNEL_MIN..=KERNEL_MAX).contains(&max))
+        }
+    })?;
+    if fits && !batch.scalar_last {
+        return Ok(Cow::Borrowed(q));
+    }
+    let order = |q: &Quat4| {
+        if batch.scalar_last {
+            [q[3], q[0], q[1], q[2]]
+        } else {
+            *q
+        }
+    };
+    Ok(Cow::Owned(
+        q.iter().map(|q| into_kernel_range(order(q))).collect(),
+    ))
+}
+
+/// Whether every element passes `check` (the element's `Ok` says whether it needs no copy),
+/// in parallel for long batches; the first errors with their pointers otherwise.
+fn all_checked<T: Sync>(
+    items: &[T],
+    pointer: &str,
+    check: impl Fn(&T) -> Result<bool, RotationError> + Sync,
+) -> Result<bool, ApiError> {
+    let all = if items.len() >= PARALLEL_THRESHOLD {
+        items
+            .par_iter()
+            .map(&check)
+            .try_reduce(|| true, |a, b| Ok(a && b))
+    } else {
+        items
+            .iter()
+            .map(&check)
+            .try_fold(true, |a, b| b.map(|b| a && b))
+    };
+    all.map_err(|_| {
+        let errors: Vec<FieldError> = items
+            .iter()
+            .enumerate()
+            .filter_map(|(i, item)| {
+                check(item).err().map(|e| FieldError {
+                    pointer: format!("{pointer}/{i}"),
+                    message: e.to_string(),
+                })
+            })
+            .take(MAX_REPORTED_ERRORS)
+            .collect();
+        ApiError::invalid_many(errors)
+    })
+}
+
+/// The checks of a batch as a whole: exactly one representation, not empty, not too long, a
+/// tolerance only with matrices; the pointer of its array.
+fn check_batch(batch: &RotationBatch, at: &str, max_items: usize) -> Result<String, ApiError> {
     let present =
         present_fields!(batch; quaternions, matrices, rotation_vectors, axis_angles, euler);
     let key = match present.as_slice() {
@@ -180,6 +253,22 @@ pub fn to_rotations(
             "tolerance applies to matrices only",
         ));
     }
+    Ok(pointer)
+}
+
+/// Converts a batch into unit quaternions. `at` is the pointer of the batch object (e.g. `/a`),
+/// `unit` the unit of its angles, `max_items` the per-request limit.
+///
+/// # Errors
+/// 422 naming the batch when it has no key or several, is empty or too long; naming each bad
+/// element otherwise (zero quaternion, non-rotation matrix, zero axis, bad sequence).
+pub fn to_rotations(
+    batch: &RotationBatch,
+    at: &str,
+    unit: AngleUnit,
+    max_items: usize,
+) -> Result<Vec<UnitQuat>, ApiError> {
+    let pointer = check_batch(batch, at, max_items)?;
     if let Some(q) = &batch.quaternions {
         return if batch.scalar_last {
             convert_all(q, &pointer, |q| UnitQuat::from_xyzw(*q))

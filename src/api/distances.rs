@@ -1,14 +1,14 @@
 //! `POST /v1/distances` and `GET /v1/distances/metrics`: Huynh's six metrics over rotation
 //! batches, elementwise (with broadcasting) or cross, with summaries.
 
-use super::batch::{RotationBatch, parse_sequence, to_rotations};
+use super::batch::{RotationBatch, parse_sequence, to_components};
 use super::binary::{Column, Slot, Slots};
 use super::error::ApiError;
 use super::operation::post_operations;
 use super::pipeline::json::Decode;
 use super::pipeline::parallel::{fill_chunked, map_chunked};
 use super::pipeline::{Call, Counted, DATA, Footprint, decode};
-use super::wire::AngleUnit;
+use super::wire::{AngleUnit, Quat4};
 use crate::geometry::distance::{Metric, Side, chords_into, metric_from_chords_into, metric_into};
 use crate::geometry::euler::{EulerSequence, euler_distances_into};
 use crate::geometry::rotation::UnitQuat;
@@ -295,8 +295,8 @@ pub fn compute_distances(
         None
     };
     let unit = AngleUnit::degrees(req.degrees);
-    let qa = to_rotations(&req.a, "/a", unit, max_items)?;
-    let qb = to_rotations(&req.b, "/b", unit, max_items)?;
+    let qa = to_components(&req.a, "/a", unit, max_items)?;
+    let qb = to_components(&req.b, "/b", unit, max_items)?;
     let (la, lb) = (qa.len(), qb.len());
     let (count, pair) = match req.pairing {
         Pairing::Elementwise => {
@@ -339,7 +339,7 @@ pub fn compute_distances(
         .filter(|m| *m != Metric::Euler)
         .collect();
     let mut values: Vec<(Metric, Vec<f64>)> = Vec::with_capacity(metrics.len());
-    let (qa, qb) = (qa.as_slice(), qb.as_slice());
+    let (qa, qb): (&[Quat4], &[Quat4]) = (&qa, &qb);
     match quat_metrics.as_slice() {
         [] => {}
         [m] => {
@@ -363,7 +363,15 @@ pub fn compute_distances(
         }
     }
     if let Some(seq) = sequence {
-        let angles = |q: &[UnitQuat]| map_chunked(q, |q, out| seq.angles_into(q, out));
+        let angles = |q: &[Quat4]| {
+            map_chunked(q, |q, out| {
+                let unit: Vec<UnitQuat> = q
+                    .iter()
+                    .map(|c| UnitQuat::from_wxyz(*c).unwrap_or(UnitQuat::IDENTITY))
+                    .collect();
+                seq.angles_into(&unit, out);
+            })
+        };
         let (ea, eb) = (angles(qa), angles(qb));
         let s = scale(Metric::Euler);
         let v = fill_chunked(count, |k0, out: &mut [f64]| {

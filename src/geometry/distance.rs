@@ -3,23 +3,26 @@
 //!
 //! Φ2–Φ6 are all functions of one number, the half-angle h ∈ [0, π/2] of the relative rotation
 //! q₁* q₂ (Φ3 itself, [Huynh09 eq 19]), by the functional relations of §4.2. The kernels compute
-//! them from the two chords of a pair, σ = sign(q₁·q₂):
+//! h from the quaternions as given (any non-zero length, not normalised first), as the pair
+//! (sin, cos) = n₁n₂ (sin h, cos h) of [`sine_cosine`], σ = sign(q₁·q₂), d = q₁ − σq₂:
 //!
 //! ```text
-//! d = ‖q₁ − σq₂‖ = 2 sin(h/2),   s = ‖q₁ + σq₂‖ = 2 cos(h/2)     (d² + s² = 4)
-//! Φ2 = d                     = min ‖q₁ ∓ q₂‖                [Huynh09 eq 18, eq 31]
-//! Φ3 = h  = 2 atan2(d, s)    = arccos|q₁·q₂|                [Huynh09 eq 19]
-//! Φ4 = d²/2 = 2 sin²(h/2)    = 1 − |q₁·q₂|                  [Huynh09 eq 20, eq 32]
-//! Φ5 = √2 d s = 2√2 sin h    = ‖I − R₁R₂ᵀ‖_F                [Huynh09 eq 21, eqs 27, 33]
-//! Φ6 = 2h = 4 atan2(d, s)    = ‖log(R₁R₂ᵀ)‖                 [Huynh09 eq 23, eq 34]
+//! n₁n₂ cos h = |q₁·q₂|,   n₁n₂ sin h = ‖q₁ ∧ d‖                  (n = ‖q‖)
+//! Φ2 = 2 sin(h/2) = √(2(1 − cos h))  = min ‖q̂₁ ∓ q̂₂‖             [Huynh09 eq 18, eq 31]
+//! Φ3 = h  = atan2(sin, cos)          = arccos|q̂₁·q̂₂|            [Huynh09 eq 19]
+//! Φ4 = 1 − cos h = sin²h/(1 + cos h) = 1 − |q̂₁·q̂₂|              [Huynh09 eq 20, eq 32]
+//! Φ5 = 2√2 sin h                     = ‖I − R₁R₂ᵀ‖_F             [Huynh09 eq 21, eqs 27, 33]
+//! Φ6 = 2h = 2 atan2(sin, cos)        = ‖log(R₁R₂ᵀ)‖              [Huynh09 eq 23, eq 34]
 //! ```
 //!
 //! This avoids the cancellation of `1 − |q₁·q₂|` and of `acos` near 1: Φ4 of two rotations
 //! 1e-12 rad apart is 1.25e-25, exact, where the direct formula gives 0. The components of
-//! q₁ − σq₂ are exact differences for nearby rotations (Sterbenz), and a unit-length error of the
-//! inputs enters d only at second order, so the tiny-angle values keep full relative accuracy.
-//! Only Φ3 and Φ6 need a transcendental, the branch-free [`fastmath::atan2_nonneg`], and the batch
-//! kernels ([`metric_into`], [`chords_into`]) are compiled for AVX2 where the CPU has it.
+//! d are exact differences for nearby quaternions (Sterbenz) and the wedge is formed from them,
+//! and no input is divided by its float norm (which moves every component by up to an ulp, a
+//! 1e-4 part of a 5e-13 difference): the tiny-angle values keep full relative accuracy against
+//! any reference, for unit inputs and for inputs of one common length. Only Φ3 and Φ6 need a
+//! transcendental, the branch-free [`fastmath::atan2_nonneg`], and the batch kernels
+//! ([`metric_into`], [`chords_into`]) are compiled for AVX2 where the CPU has it.
 
 use super::euler::euler_distance;
 use super::fastmath::{self, multiversion};
@@ -179,22 +182,29 @@ impl Metric {
         }
     }
 
-    /// The value of Φ2–Φ6 from the squared chords d² = ‖q₁ − σq₂‖², s² = ‖q₁ + σq₂‖² of a pair
-    /// (see the module documentation). Φ1 gives NaN here: use [`euler_distance`].
+    /// The value of Φ2–Φ6 from (n₁n₂ sin h, n₁n₂ cos h) of a pair ([`sine_cosine`]; any common
+    /// positive factor drops out), by the relations of the module documentation. Φ1 gives NaN
+    /// here: use [`euler_distance`].
     #[inline(always)]
-    pub fn from_chords(self, d2: f64, s2: f64) -> f64 {
+    pub fn from_sine_cosine(self, sin: f64, cos: f64) -> f64 {
+        // r = n₁n₂, and 1 − cos h = sin²h / (1 + cos h), without cancellation.
+        let r = || (sin * sin + cos * cos).sqrt();
+        let one_minus_cos = || {
+            let r = r();
+            sin * sin / (r * (r + cos))
+        };
         match self {
             Metric::Euler => f64::NAN,
-            // [Huynh09 eq 18]
-            Metric::QuaternionDifference => d2.sqrt(),
-            // [Huynh09 eq 19]: h = 2 atan2(d, s)
-            Metric::QuaternionAngle => 2.0 * fastmath::atan2_nonneg(d2.sqrt(), s2.sqrt()),
-            // [Huynh09 eq 32]: 1 − cos h = 2 sin²(h/2) = d²/2
-            Metric::QuaternionInner => 0.5 * d2,
-            // [Huynh09 eq 33]: 2√2 sin h = 2√2 · 2 sin(h/2) cos(h/2) = √2 d s
-            Metric::Frobenius => SQRT_2 * (d2 * s2).sqrt(),
-            // [Huynh09 eq 34]: 2h
-            Metric::Geodesic => 4.0 * fastmath::atan2_nonneg(d2.sqrt(), s2.sqrt()),
+            // [Huynh09 eqs 18, 31]: d = 2 sin(h/2) = √(2(1 − cos h))
+            Metric::QuaternionDifference => (2.0 * one_minus_cos()).sqrt(),
+            // [Huynh09 eq 19]
+            Metric::QuaternionAngle => fastmath::atan2_nonneg(sin, cos),
+            // [Huynh09 eqs 20, 32]: 1 − |q₁·q₂| = 1 − cos h
+            Metric::QuaternionInner => one_minus_cos(),
+            // [Huynh09 eqs 21, 33]: 2√2 sin h
+            Metric::Frobenius => 2.0 * SQRT_2 * (sin / r()),
+            // [Huynh09 eqs 23, 34]: 2h
+            Metric::Geodesic => 2.0 * fastmath::atan2_nonneg(sin, cos),
         }
     }
 
@@ -310,28 +320,94 @@ impl Metric {
     }
 }
 
-/// The squared chords (d², s²) = (‖q₁ − σq₂‖², ‖q₁ + σq₂‖²) of a pair, σ = sign(q₁·q₂), so that
-/// d ≤ s [Huynh09 eq 18].
+/// The squared chords (d², s²) = (‖q̂₁ − σq̂₂‖², ‖q̂₁ + σq̂₂‖²) of the normalised pair q̂ = q/‖q‖,
+/// σ = sign(q₁·q₂), so that d ≤ s and d² + s² = 4 [Huynh09 eq 18], from quaternions of any
+/// non-zero length (from [`sine_cosine`], which the kernels use directly).
 #[inline(always)]
-pub fn chords(q1: &UnitQuat, q2: &UnitQuat) -> (f64, f64) {
-    let [w1, x1, y1, z1] = q1.wxyz();
-    let [w2, x2, y2, z2] = q2.wxyz();
-    let sigma = (w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2).signum();
-    let [w2, x2, y2, z2] = [w2, x2, y2, z2].map(|c| sigma * c);
-    let (dw, dx, dy, dz) = (w1 - w2, x1 - x2, y1 - y2, z1 - z2);
-    let (sw, sx, sy, sz) = (w1 + w2, x1 + x2, y1 + y2, z1 + z2);
-    (
-        dw * dw + dx * dx + dy * dy + dz * dz,
-        sw * sw + sx * sx + sy * sy + sz * sz,
-    )
+pub fn chords(q1: &[f64; 4], q2: &[f64; 4]) -> (f64, f64) {
+    let (sin, cos) = sine_cosine(q1, q2);
+    let r = (sin * sin + cos * cos).sqrt();
+    // [Huynh09 eq 31]: d² = 2(1 − cos h) = 2 sin²h / (1 + cos h), without cancellation.
+    let d2 = 2.0 * sin * sin / (r * (r + cos));
+    (d2, 2.0 * (r + cos) / r)
+}
+
+/// (n₁n₂ sin h, n₁n₂ cos h) for the half-angle h ∈ [0, π/2] of the relative rotation q̂₁* q̂₂
+/// (Φ3, [Huynh09 eq 19]), n = ‖q‖, from quaternions of any non-zero length (scalar first, or
+/// both in one order: h does not depend on it) whose largest component lies in
+/// [[`KERNEL_MIN`], [`KERNEL_MAX`]]. Every metric follows from this pair
+/// ([`Metric::from_sine_cosine`]); the common factor n₁n₂ drops out.
+///
+/// h is the angle between q₁ and σq₂ (σ = sign(q₁·q₂)) in R⁴, so
+///
+/// ```text
+/// n₁n₂ cos h = |q₁·q₂|,   n₁n₂ sin h = ‖q₁ ∧ q₂‖ = ‖q₁ ∧ d‖,   d = q₁ − σq₂
+/// ```
+///
+/// The components q₁ᵢdⱼ − q₁ⱼdᵢ of the wedge are formed from the exact differences d of nearby
+/// quaternions of one scale (Sterbenz), so two rotations 1e-12 rad apart keep h to a few ulps
+/// whatever the reference and whatever the inputs' common length: no input is divided by its
+/// float norm, which would move every component by up to an ulp — a 1e-4 part of their 5e-13
+/// difference — and no cosine near 1 is inverted. (Inputs of different lengths lose what their
+/// radial difference carries: for q₁ = 2q₂ the exact d = q₂ is radial, and its wedge with q₁ is
+/// rounded at ε‖q₂‖².)
+#[inline(always)]
+pub fn sine_cosine(q1: &[f64; 4], q2: &[f64; 4]) -> (f64, f64) {
+    let [w1, x1, y1, z1] = *q1;
+    let [w2, x2, y2, z2] = *q2;
+    let dot = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2;
+    let sigma = dot.signum();
+    let (dw, dx, dy, dz) = (
+        w1 - sigma * w2,
+        x1 - sigma * x2,
+        y1 - sigma * y2,
+        z1 - sigma * z2,
+    );
+    let (a, b, c) = (w1 * dx - x1 * dw, w1 * dy - y1 * dw, w1 * dz - z1 * dw);
+    let (e, f, g) = (x1 * dy - y1 * dx, x1 * dz - z1 * dx, y1 * dz - z1 * dy);
+    let wedge = (a * a + b * b + c * c + e * e + f * f + g * g).sqrt();
+    (wedge, dot.abs())
+}
+
+/// `q` scaled by a power of two (exactly) so that its largest component lies in [1, 2), when it
+/// lies outside [[`KERNEL_MIN`], [`KERNEL_MAX`]]; as it is otherwise (the same rotation either
+/// way).
+pub fn into_kernel_range(q: [f64; 4]) -> [f64; 4] {
+    let max = q.iter().fold(0.0_f64, |m, c| m.max(c.abs()));
+    if !(max.is_finite() && max > 0.0) || (KERNEL_MIN..=KERNEL_MAX).contains(&max) {
+        return q;
+    }
+    // Subnormals first: 2⁶⁰⁰ is exact and makes every non-zero component normal.
+    let (q, max) = if max < f64::MIN_POSITIVE {
+        let up = power_of_two(600);
+        (q.map(|c| c * up), max * up)
+    } else {
+        (q, max)
+    };
+    let exponent = ((max.to_bits() >> 52) & 0x7ff) as i32 - 1023;
+    let factor = power_of_two(-exponent);
+    q.map(|c| c * factor)
+}
+
+/// The smallest largest component of a quaternion that [`sine_cosine`] takes as it is, 2⁻¹²⁰:
+/// below it (or above [`KERNEL_MAX`]) the squares of its pair, which carry the fourth power of
+/// the inputs' scale, would leave the normal doubles. [`into_kernel_range`] brings any finite non-zero
+/// quaternion into the range.
+pub const KERNEL_MIN: f64 = f64::from_bits((1023 - 120) << 52);
+/// The largest, 2¹²⁰ (see [`KERNEL_MIN`]).
+pub const KERNEL_MAX: f64 = f64::from_bits((1023 + 120) << 52);
+
+/// 2ᵏ for |k| ≤ 1022, exactly.
+fn power_of_two(k: i32) -> f64 {
+    f64::from_bits(((1023 + k.clamp(-1022, 1023)) as u64) << 52)
 }
 
 /// The half-angle h ∈ [0, π/2] of the relative rotation q₁* q₂: Φ3 [Huynh09 eq 19], computed as
 /// 2 atan2(d, s) of the chords.
 #[inline]
 pub fn relative_half_angle(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
-    let (d2, s2) = chords(q1, q2);
-    Metric::QuaternionAngle.from_chords(d2, s2)
+    let (sin, cos) = sine_cosine(q1.wxyz_ref(), q2.wxyz_ref());
+    Metric::QuaternionAngle.from_sine_cosine(sin, cos)
 }
 
 /// One side of a batch of pairs: a slice walked along the output, or one item repeated
@@ -384,7 +460,7 @@ macro_rules! for_quaternion_metric {
         match $metric {
             Metric::Euler => $out.fill(f64::NAN),
             $(Metric::$variant => {
-                // A constant, not a local: the metric's `match` in `from_chords` is then folded
+                // A constant, not a local: the metric's `match` in `from_sine_cosine` is then folded
                 // at compile time and each loop vectorises (a local captured by the closure was
                 // not always folded: 3× slower Φ3/Φ6 kernels).
                 #[allow(non_upper_case_globals)]
@@ -398,14 +474,14 @@ macro_rules! for_quaternion_metric {
 #[inline(always)]
 fn metric_into_generic(
     metric: Metric,
-    a: Side<'_, UnitQuat>,
-    b: Side<'_, UnitQuat>,
+    a: Side<'_, [f64; 4]>,
+    b: Side<'_, [f64; 4]>,
     scale: f64,
     out: &mut [f64],
 ) {
     for_quaternion_metric!(metric, out, |m| pairs_map(a, b, out, |x, y| {
-        let (d2, s2) = chords(x, y);
-        m.from_chords(d2, s2) * scale
+        let (sin, cos) = sine_cosine(x, y);
+        m.from_sine_cosine(sin, cos) * scale
     }));
 }
 
@@ -414,24 +490,25 @@ multiversion! {
     /// [`super::euler::EulerSequence::angles_into`] and [`super::euler::euler_distances_into`]).
     pub fn metric_into(
         metric: Metric,
-        a: Side<'_, UnitQuat>,
-        b: Side<'_, UnitQuat>,
+        a: Side<'_, [f64; 4]>,
+        b: Side<'_, [f64; 4]>,
         scale: f64,
         out: &mut [f64],
     ) => metric_into_generic
 }
 
 #[inline(always)]
-fn chords_into_generic(a: Side<'_, UnitQuat>, b: Side<'_, UnitQuat>, out: &mut [[f64; 2]]) {
+fn chords_into_generic(a: Side<'_, [f64; 4]>, b: Side<'_, [f64; 4]>, out: &mut [[f64; 2]]) {
     pairs_map(a, b, out, |x, y| {
-        let (d2, s2) = chords(x, y);
-        [d2, s2]
+        let (sin, cos) = sine_cosine(x, y);
+        [sin, cos]
     });
 }
 
 multiversion! {
-    /// `out[k] = [d², s²]`, the squared chords of (a_k, b_k), for several metrics of one batch.
-    pub fn chords_into(a: Side<'_, UnitQuat>, b: Side<'_, UnitQuat>, out: &mut [[f64; 2]])
+    /// `out[k] = [n₁n₂ sin h, n₁n₂ cos h]` of (a_k, b_k) ([`sine_cosine`]), for several metrics
+    /// of one batch ([`metric_from_chords_into`]).
+    pub fn chords_into(a: Side<'_, [f64; 4]>, b: Side<'_, [f64; 4]>, out: &mut [[f64; 2]])
         => chords_into_generic
 }
 
@@ -445,8 +522,8 @@ fn metric_from_chords_into_generic(
     for_quaternion_metric!(
         metric,
         out,
-        |m| for (o, [d2, s2]) in out.iter_mut().zip(chords) {
-            *o = m.from_chords(*d2, *s2) * scale;
+        |m| for (o, [sin, cos]) in out.iter_mut().zip(chords) {
+            *o = m.from_sine_cosine(*sin, *cos) * scale;
         }
     );
 }
@@ -459,8 +536,8 @@ multiversion! {
 
 /// Φ2 [Huynh09 eq 18].
 pub fn quaternion_difference(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
-    let (d2, s2) = chords(q1, q2);
-    Metric::QuaternionDifference.from_chords(d2, s2)
+    let (sin, cos) = sine_cosine(q1.wxyz_ref(), q2.wxyz_ref());
+    Metric::QuaternionDifference.from_sine_cosine(sin, cos)
 }
 
 /// Φ3 [Huynh09 eq 19] (radians).
@@ -470,20 +547,20 @@ pub fn quaternion_angle(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
 
 /// Φ4 [Huynh09 eq 20].
 pub fn quaternion_inner(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
-    let (d2, s2) = chords(q1, q2);
-    Metric::QuaternionInner.from_chords(d2, s2)
+    let (sin, cos) = sine_cosine(q1.wxyz_ref(), q2.wxyz_ref());
+    Metric::QuaternionInner.from_sine_cosine(sin, cos)
 }
 
 /// Φ5 [Huynh09 eq 21].
 pub fn frobenius_distance(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
-    let (d2, s2) = chords(q1, q2);
-    Metric::Frobenius.from_chords(d2, s2)
+    let (sin, cos) = sine_cosine(q1.wxyz_ref(), q2.wxyz_ref());
+    Metric::Frobenius.from_sine_cosine(sin, cos)
 }
 
 /// Φ6 [Huynh09 eq 23] (radians).
 pub fn geodesic_distance(q1: &UnitQuat, q2: &UnitQuat) -> f64 {
-    let (d2, s2) = chords(q1, q2);
-    Metric::Geodesic.from_chords(d2, s2)
+    let (sin, cos) = sine_cosine(q1.wxyz_ref(), q2.wxyz_ref());
+    Metric::Geodesic.from_sine_cosine(sin, cos)
 }
 
 /// Φ1 of two rotations through their Euler angles in the canonical domain of `sequence`
@@ -519,8 +596,8 @@ mod tests {
             let mut out = [0.0];
             metric_into(
                 m,
-                Side::Each(std::slice::from_ref(q1)),
-                Side::Each(std::slice::from_ref(q2)),
+                Side::Each(std::slice::from_ref(q1.wxyz_ref())),
+                Side::Each(std::slice::from_ref(q2.wxyz_ref())),
                 1.0,
                 &mut out,
             );
@@ -531,12 +608,17 @@ mod tests {
     #[test]
     fn batch_kernels_equal_the_per_pair_functions_bit_for_bit_for_every_pairing() {
         let mut rng = ChaCha8Rng::seed_from_u64(61);
+        // Quaternions of any length, as requests give them.
+        let raw = |rng: &mut ChaCha8Rng| {
+            let scale = 10f64.powf(rng.random_range(-3.0..3.0));
+            random_quat(rng).wxyz().map(|c| c * scale)
+        };
         for n in [1, 2, 3, 5, 8, 13, 64, 1001] {
-            let a: Vec<UnitQuat> = (0..n).map(|_| random_quat(&mut rng)).collect();
-            let b: Vec<UnitQuat> = (0..n).map(|_| random_quat(&mut rng)).collect();
-            let per_pair = |m: Metric, x: &UnitQuat, y: &UnitQuat| {
-                let (d2, s2) = chords(x, y);
-                m.from_chords(d2, s2) * 3.0
+            let a: Vec<[f64; 4]> = (0..n).map(|_| raw(&mut rng)).collect();
+            let b: Vec<[f64; 4]> = (0..n).map(|_| raw(&mut rng)).collect();
+            let per_pair = |m: Metric, x: &[f64; 4], y: &[f64; 4]| {
+                let (sin, cos) = sine_cosine(x, y);
+                m.from_sine_cosine(sin, cos) * 3.0
             };
             let mut chords_out = vec![[0.0; 2]; n];
             chords_into(Side::Each(&a), Side::Each(&b), &mut chords_out);
@@ -566,11 +648,12 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(62);
         for _ in 0..20_000 {
             let (q1, q2) = (random_quat(&mut rng), random_quat(&mut rng));
-            let (d2, s2) = chords(&q1, &q2);
+            let (sin, cos) = sine_cosine(q1.wxyz_ref(), q2.wxyz_ref());
+            let (d2, s2) = chords(q1.wxyz_ref(), q2.wxyz_ref());
             assert!((d2 + s2 - 4.0).abs() < 1e-14);
             let h = relative_half_angle(&q1, &q2);
             for m in QUAT_METRICS {
-                let (got, want) = (m.from_chords(d2, s2), m.from_half_angle(h));
+                let (got, want) = (m.from_sine_cosine(sin, cos), m.from_half_angle(h));
                 assert!(
                     (got - want).abs() <= 2e-15 * want.max(1.0),
                     "{m:?}: {got} vs {want}"
@@ -609,6 +692,131 @@ mod tests {
                 assert!(ok, "{label} {name}: {value} vs {e} (err {err:e})");
             }
         }
+    }
+
+    /// Pairs 1e-12 to 1e-6 rad apart against random references, as float quaternions of unit
+    /// or one common length (tests/data/tiny_angles.json: mpmath 1.4.1 at 60 digits, each input
+    /// normalised exactly, scripts/gen_tiny_angle_reference.py), through the batch kernels as
+    /// the service calls them, scalar first and (the components in another order) scalar last.
+    #[test]
+    fn tiny_angles_against_random_references_are_exact_to_1e_9_in_every_metric() {
+        let r: serde_json::Value =
+            serde_json::from_str(include_str!("../../tests/data/tiny_angles.json")).unwrap();
+        let quat =
+            |v: &serde_json::Value| -> [f64; 4] { std::array::from_fn(|i| v[i].as_f64().unwrap()) };
+        let mut worst = [0.0_f64; 5];
+        let mut worst_independent = 0.0_f64;
+        for c in r["cases"].as_array().unwrap() {
+            let (q1, q2) = (quat(&c["q1"]), quat(&c["q2"]));
+            let last = |q: [f64; 4]| [q[1], q[2], q[3], q[0]];
+            for (i, m) in QUAT_METRICS.iter().enumerate() {
+                let want = c["expected"][m.name()].as_f64().unwrap();
+                for (a, b) in [(q1, q2), (last(q1), last(q2))] {
+                    let (a, b) = (into_kernel_range(a), into_kernel_range(b));
+                    let mut out = [0.0];
+                    metric_into(*m, Side::Each(&[a]), Side::Each(&[b]), 1.0, &mut out);
+                    let rel = ((out[0] - want) / want).abs();
+                    if c["scales"] == "independent" {
+                        worst_independent = worst_independent.max(rel);
+                    } else {
+                        worst[i] = worst[i].max(rel);
+                        assert!(rel <= 1e-9, "{m:?} {c}: {} vs {want} ({rel:e})", out[0]);
+                    }
+                }
+            }
+        }
+        // Printed for the README's accuracy table (`cargo test -- --nocapture`).
+        println!(
+            "relative error, unit or common scale: {worst:?}; independent scales: \
+             {worst_independent:e}"
+        );
+        assert!(worst.iter().all(|w| *w < 1e-13), "{worst:?}");
+    }
+
+    #[test]
+    fn the_chords_of_any_pair_satisfy_d2_plus_s2_equals_4_to_the_last_bits() {
+        let mut rng = ChaCha8Rng::seed_from_u64(27);
+        let ulp4 = 4.0 * f64::EPSILON;
+        for _ in 0..200_000 {
+            let scale = 10f64.powf(rng.random_range(-3.0..3.0));
+            let q1 = random_quat(&mut rng).wxyz().map(|c| c * scale);
+            let q2 = if rng.random_bool(0.5) {
+                random_quat(&mut rng).wxyz()
+            } else {
+                let turn = 10f64.powf(rng.random_range(-12.0..0.0));
+                let r = UnitQuat::from_rotation_vector(&Vector3::new(turn, 0.0, -turn)).unwrap();
+                UnitQuat::from_unit_components(q1)
+                    .compose(&r)
+                    .wxyz()
+                    .map(|c| -c * scale)
+            };
+            let (d2, s2) = chords(&q1, &q2);
+            assert!(d2 <= s2, "{q1:?} {q2:?}");
+            assert!(
+                (d2 + s2 - 4.0).abs() <= 2.0 * ulp4,
+                "{q1:?} {q2:?}: {}",
+                d2 + s2 - 4.0
+            );
+        }
+    }
+
+    #[test]
+    fn inputs_beyond_the_kernel_range_are_scaled_exactly_and_keep_their_distances() {
+        let mut rng = ChaCha8Rng::seed_from_u64(28);
+        for _ in 0..2000 {
+            let (a, b) = (random_quat(&mut rng).wxyz(), random_quat(&mut rng).wxyz());
+            let mut want = [0.0];
+            metric_into(
+                Metric::Geodesic,
+                Side::Each(&[a]),
+                Side::Each(&[b]),
+                1.0,
+                &mut want,
+            );
+            for e in [-900, -700, -300, 300, 700, 900] {
+                let f = |q: [f64; 4]| q.map(|c| c * 2f64.powi(e / 2) * 2f64.powi(e - e / 2));
+                let (sa, sb) = (into_kernel_range(f(a)), into_kernel_range(f(b)));
+                for q in [sa, sb] {
+                    let max = q.iter().fold(0.0_f64, |m, c| m.max(c.abs()));
+                    assert!((KERNEL_MIN..=KERNEL_MAX).contains(&max), "{e}: {q:?}");
+                }
+                let mut got = [0.0];
+                metric_into(
+                    Metric::Geodesic,
+                    Side::Each(&[sa]),
+                    Side::Each(&[sb]),
+                    1.0,
+                    &mut got,
+                );
+                assert!(
+                    (got[0] - want[0]).abs() <= 1e-12,
+                    "2^{e}: {} vs {}",
+                    got[0],
+                    want[0]
+                );
+            }
+        }
+        // Subnormal and huge quaternions of exact rotations.
+        let tiny = f64::from_bits(1); // 5e-324
+        let identity = into_kernel_range([tiny, 0.0, 0.0, 0.0]);
+        let half_turn = into_kernel_range([0.0, f64::MAX, f64::MAX, 0.0]);
+        let mut out = [0.0];
+        metric_into(
+            Metric::Geodesic,
+            Side::Each(&[identity]),
+            Side::Each(&[[1.0, 0.0, 0.0, 0.0]]),
+            1.0,
+            &mut out,
+        );
+        assert_eq!(out[0], 0.0);
+        metric_into(
+            Metric::Geodesic,
+            Side::Each(&[identity]),
+            Side::Each(&[half_turn]),
+            1.0,
+            &mut out,
+        );
+        assert!((out[0] - PI).abs() < 1e-15, "{}", out[0]);
     }
 
     #[test]

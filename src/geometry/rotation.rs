@@ -76,7 +76,13 @@ impl std::error::Error for RotationError {}
 ///
 /// q and −q are the same rotation; [`UnitQuat::canonical`] picks one of them.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(transparent)]
 pub struct UnitQuat([f64; 4]);
+
+// SAFETY: `UnitQuat` is `repr(transparent)` over `[f64; 4]`, which has no padding and no
+// uninitialised bytes; only the direction UnitQuat → [f64; 4] is allowed (`NoUninit`, not
+// `AnyBitPattern`), so no unit quaternion is made from arbitrary bits.
+unsafe impl bytemuck::NoUninit for UnitQuat {}
 
 /// Euclidean norm of a slice, scaled against overflow and underflow (may still be +inf when the
 /// norm itself exceeds f64::MAX).
@@ -141,6 +147,12 @@ impl UnitQuat {
     /// The components `[w, x, y, z]` (sign as stored).
     pub fn wxyz(&self) -> [f64; 4] {
         self.0
+    }
+
+    /// The components `[w, x, y, z]` of every quaternion of `qs`, in place (for the kernels
+    /// that take quaternions of any length).
+    pub fn components(qs: &[UnitQuat]) -> &[[f64; 4]] {
+        bytemuck::cast_slice(qs)
     }
 
     /// The components `[w, x, y, z]` in place (for loads from where they are stored).

@@ -69,7 +69,13 @@ pub fn spread(
                         *d = euler_distance(angles, &sequence.angles(q));
                     }
                 }
-                _ => metric_into(*metric, Side::One(center), Side::Each(block), 1.0, d),
+                _ => metric_into(
+                    *metric,
+                    Side::One(center.wxyz_ref()),
+                    Side::Each(UnitQuat::components(block)),
+                    1.0,
+                    d,
+                ),
             }
             for (&d, &wi) in d.iter().zip(ws.iter()) {
                 *sum += wi * d;

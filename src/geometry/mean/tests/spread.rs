@@ -57,7 +57,7 @@ fn the_spread_has_the_bits_of_the_pair_by_pair_sums() {
     // The distances come a block at a time from the batch kernels of `distance`, which do one
     // pair's operations: the spread is, bit for bit, the sums of the one-pair functions taken
     // rotation by rotation (sets of one block, of exactly one, and of several).
-    use crate::geometry::distance::chords;
+    use crate::geometry::distance::sine_cosine;
     use crate::geometry::euler::euler_distance;
     let mut rng = rng(18);
     let seq: EulerSequence = "ZYX".parse().unwrap();
@@ -83,8 +83,8 @@ fn the_spread_has_the_bits_of_the_pair_by_pair_sums() {
                     let d = match metric {
                         Metric::Euler => euler_distance(&seq.angles(&center), &seq.angles(q)),
                         _ => {
-                            let (d2, s2) = chords(&center, q);
-                            metric.from_chords(d2, s2)
+                            let (sin, cos) = sine_cosine(center.wxyz_ref(), q.wxyz_ref());
+                            metric.from_sine_cosine(sin, cos)
                         }
                     };
                     total += wi;
