@@ -7,10 +7,13 @@ Starts its own fresh server on 127.0.0.1 (so that its peak RSS is this section's
 side by side in this one run:
 
 1. a 1e6-pair geodesic request as two NPY parts with an NPZ answer (timed from the first byte
-   sent to the last byte received, plus the client's np.load of the answer), against the
-   serde_json parse floor of the same pairs as JSON (examples/parse_floor.rs, run just before each
-   request) and against accurate numpy computing the same distances on the client
-   (4·atan2(‖q1 − σq2‖, ‖q1 + σq2‖), one thread); the server's peak RSS against the body;
+   sent to the last byte received, plus the client's np.load of the answer), against the wire
+   floor (the same body posted to examples/wire_floor.rs, which only reads it into one buffer of
+   Content-Length bytes and answers as many bytes as the service's answer has), against the
+   exact JSON parse floor of the same pairs as JSON (sonic-rs, examples/parse_floor.rs, beside
+   serde_json) and against accurate numpy computing the same distances on the client
+   (4·atan2(‖q1 − σq2‖, ‖q1 + σq2‖), one thread), the three run just before each request; the
+   server's peak RSS against the body;
 2. a 1e5 × 10-point fit batch as (P, N, 3) parts against its JSON form, both through the service;
 3. 1e5 essential matrices as a (P, 3, 3) part against their JSON form.
 
@@ -76,6 +79,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--server-bin", required=True)
     ap.add_argument("--parse-floor", required=True)
+    ap.add_argument("--wire-floor", required=True, help="examples/wire_floor binary")
     ap.add_argument("--out", required=True)
     ap.add_argument("--reps", type=int, default=4)
     ap.add_argument("--pairs", type=int, default=1_000_000)
@@ -91,6 +95,9 @@ def main():
         stderr=open(os.path.join(args.out, "server_binary.log"), "w"),
     )
     PID = server.pid
+    wire_port = free_port()
+    wire = subprocess.Popen([args.wire_floor, f"127.0.0.1:{wire_port}"], stdout=subprocess.PIPE)
+    wire.stdout.readline()  # "listening"
     try:
         for _ in range(100):
             try:
@@ -98,13 +105,15 @@ def main():
                 break
             except OSError:
                 time.sleep(0.1)
-        run(args, port)
+        run(args, port, wire_port)
     finally:
         server.terminate()
         server.wait(timeout=30)
+        wire.terminate()
+        wire.wait(timeout=30)
 
 
-def run(args, port):
+def run(args, port, wire_port):
     reps, n = args.reps, args.pairs
     rng = np.random.default_rng(20090103)
     qa = kernels.random_quats(rng, n)
@@ -125,15 +134,23 @@ def run(args, port):
     with open(json_path, "w") as f:
         json.dump({"a": {"quaternions": qa.tolist()}, "b": {"quaternions": qb.tolist()},
                    "metrics": ["geodesic"]}, f)
-    floor = lambda: e2e.parse_floor(args.parse_floor, "distances", json_path, 1)  # noqa: E731
-    seconds, data, cpu, floors = best(port, "/v1/distances", body, ctype, reps, "application/x-npz", floor)
+    answer_bytes = {"x-answer-bytes": str(len(data))}
+
+    def floors_now():
+        _, _, wire_s = common.post(wire_port, "/", body, ctype, extra_headers=answer_bytes)
+        return e2e.parse_floor(args.parse_floor, "distances", json_path, 1), wire_s
+
+    seconds, data, cpu, floors = best(port, "/v1/distances", body, ctype, reps, "application/x-npz",
+                                      floors_now)
     t0 = time.perf_counter()
     got = np.load(io.BytesIO(data))["distances.geodesic"]
     load_s = time.perf_counter() - t0
     with kernels.threadpool_limits(limits=1):
         numpy_s, ref = kernels.best_of(lambda: kernels.np_geodesic(qa, qb), reps)
     emit(name="npy_geodesic_1e6", seconds=seconds, client_npz_load_s=load_s, server_cpu_s=cpu,
-         parse_floor_s=min(f["best_s"] for f in floors), numpy_s=numpy_s, body_bytes=len(body),
+         parse_floor_s=min(f["best_s"] for f, _ in floors),
+         serde_json_floor_s=min(f["serde_json_best_s"] for f, _ in floors),
+         wire_floor_s=min(w for _, w in floors), numpy_s=numpy_s, body_bytes=len(body),
          response_bytes=len(data), max_abs_diff=float(np.max(np.abs(got - ref))), n=n)
     os.remove(json_path)
     del body, data, qa, qb

@@ -25,11 +25,12 @@ def emit(**fields):
         _log.flush()
 
 
-def post(port, path, body, content_type="application/json", accept=None, timeout=600, host="127.0.0.1"):
+def post(port, path, body, content_type="application/json", accept=None, timeout=600, host="127.0.0.1",
+         extra_headers=None):
     """One request on a fresh connection: (status, response bytes, seconds first byte → last byte)."""
     conn = http.client.HTTPConnection(host, port, timeout=timeout)
     conn.connect()
-    headers = {"Content-Type": content_type}
+    headers = {"Content-Type": content_type, **(extra_headers or {})}
     if accept:
         headers["Accept"] = accept
     t0 = time.perf_counter()

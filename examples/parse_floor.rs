@@ -8,12 +8,14 @@
 //! ```
 //!
 //! Prints one JSON line: `{"kind", "path", "bytes", "reps", "best_s", "median_s", "best_cpu_s",
-//! "type"}` (`best_cpu_s`: the parsing thread's CPU time, which other tenants of a shared machine
-//! barely move).
+//! "serde_json_best_s", "serde_json_best_cpu_s", "type"}` (`best_cpu_s`: the parsing thread's CPU
+//! time, which other tenants of a shared machine barely move).
 //!
-//! Each kind parses with `serde_json::from_slice` into the type the handler reads on its fast
-//! path (the strict reading of `api::pipeline::json::decode`, which every valid request
-//! takes), with the server's allocator and its options.
+//! Each kind parses into the type the handler reads on its fast path (the strict reading of
+//! `api::pipeline::json::decode`, which every valid request takes), with the server's allocator
+//! and its options, by the two exact parsers: sonic-rs (`best_s`, the service's, the fastest
+//! exact typed parse here) and serde_json with `float_roundtrip` (`serde_json_best_s`), the
+//! reps of the two alternated.
 
 use rotation_service::api::distances::DistancesRequest;
 use rotation_service::api::essential::EssentialRequest;
@@ -31,23 +33,38 @@ fn thread_cpu_s() -> f64 {
     cpu_time::ThreadTime::try_now().map_or(f64::NAN, |t| t.as_duration().as_secs_f64())
 }
 
-/// (wall seconds, thread CPU seconds) of each of `reps` parses.
-fn time_parse<T: for<'de> Deserialize<'de>>(body: &[u8], reps: usize) -> Vec<(f64, f64)> {
+/// (wall seconds, thread CPU seconds) of one parse by `parse`.
+fn time_one<T>(body: &[u8], parse: impl Fn(&[u8]) -> Result<T, String>) -> (f64, f64) {
+    let cpu = thread_cpu_s();
+    let start = Instant::now();
+    let parsed = parse(body).unwrap_or_else(|e| {
+        eprintln!("parse_floor: the body does not parse: {e}");
+        std::process::exit(2)
+    });
+    let seconds = start.elapsed().as_secs_f64();
+    let cpu = thread_cpu_s() - cpu;
+    // Freeing the arrays is not part of parsing.
+    drop(black_box(parsed));
+    (seconds, cpu)
+}
+
+/// The times of `reps` parses by sonic-rs and by serde_json, alternated.
+fn time_parse<T: for<'de> Deserialize<'de>>(
+    body: &[u8],
+    reps: usize,
+) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
     (0..reps)
         .map(|_| {
-            let cpu = thread_cpu_s();
-            let start = Instant::now();
-            let parsed: T = serde_json::from_slice(body).unwrap_or_else(|e| {
-                eprintln!("parse_floor: the body does not parse: {e}");
-                std::process::exit(2)
-            });
-            let seconds = start.elapsed().as_secs_f64();
-            let cpu = thread_cpu_s() - cpu;
-            // Freeing the arrays is not part of parsing.
-            drop(black_box(parsed));
-            (seconds, cpu)
+            (
+                time_one(body, |b| {
+                    sonic_rs::from_slice::<T>(b).map_err(|e| e.to_string())
+                }),
+                time_one(body, |b| {
+                    serde_json::from_slice::<T>(b).map_err(|e| e.to_string())
+                }),
+            )
         })
-        .collect()
+        .unzip()
 }
 
 fn main() {
@@ -64,7 +81,7 @@ fn main() {
         eprintln!("parse_floor: cannot read {path}: {e}");
         std::process::exit(2)
     });
-    let (mut times, type_name) = match kind {
+    let (times, type_name) = match kind {
         "distances" => (
             time_parse::<DistancesRequest>(&body, reps),
             "rotation_service::api::distances::DistancesRequest",
@@ -82,7 +99,16 @@ fn main() {
             std::process::exit(2)
         }
     };
+    let (mut times, serde_times) = times;
     let best_cpu = times.iter().map(|t| t.1).fold(f64::INFINITY, f64::min);
+    let serde_best = serde_times
+        .iter()
+        .map(|t| t.0)
+        .fold(f64::INFINITY, f64::min);
+    let serde_best_cpu = serde_times
+        .iter()
+        .map(|t| t.1)
+        .fold(f64::INFINITY, f64::min);
     times.sort_by(|a, b| a.0.total_cmp(&b.0));
     let line = serde_json::json!({
         "kind": kind,
@@ -92,6 +118,8 @@ fn main() {
         "best_s": times[0].0,
         "median_s": times[times.len() / 2].0,
         "best_cpu_s": if best_cpu.is_finite() { Some(best_cpu) } else { None },
+        "serde_json_best_s": serde_best,
+        "serde_json_best_cpu_s": if serde_best_cpu.is_finite() { Some(serde_best_cpu) } else { None },
         "type": type_name,
     });
     println!("{line}");

@@ -151,17 +151,27 @@ pub fn to_components<'b>(
     };
     check_batch(batch, at, max_items)?;
     let pointer = format!("{at}/quaternions");
-    let fits = all_checked(q, &pointer, |q| {
-        if q.iter().any(|c| !c.is_finite()) {
-            Err(RotationError::NonFinite)
-        } else if q.iter().all(|&c| c == 0.0) {
-            Err(RotationError::ZeroQuaternion)
-        } else {
-            let max = q.iter().fold(0.0_f64, |m, c| m.max(c.abs()));
-            Ok((KERNEL_MIN..=KERNEL_MAX).contains(&max))
-        }
-    })?;
-    if fits && !batch.scalar_last {
+    let flags = quaternion_flags(q);
+    if flags & (NON_FINITE | ZERO) != 0 {
+        let errors: Vec<FieldError> = q
+            .iter()
+            .enumerate()
+            .filter_map(|(i, q)| {
+                let e = match quaternion_flags(std::slice::from_ref(q)) {
+                    f if f & NON_FINITE != 0 => RotationError::NonFinite,
+                    f if f & ZERO != 0 => RotationError::ZeroQuaternion,
+                    _ => return None,
+                };
+                Some(FieldError {
+                    pointer: format!("{pointer}/{i}"),
+                    message: e.to_string(),
+                })
+            })
+            .take(MAX_REPORTED_ERRORS)
+            .collect();
+        return Err(ApiError::invalid_many(errors));
+    }
+    if flags & OUT_OF_RANGE == 0 && !batch.scalar_last {
         return Ok(Cow::Borrowed(q));
     }
     let order = |q: &Quat4| {
@@ -176,38 +186,40 @@ pub fn to_components<'b>(
     ))
 }
 
-/// Whether every element passes `check` (the element's `Ok` says whether it needs no copy),
-/// in parallel for long batches; the first errors with their pointers otherwise.
-fn all_checked<T: Sync>(
-    items: &[T],
-    pointer: &str,
-    check: impl Fn(&T) -> Result<bool, RotationError> + Sync,
-) -> Result<bool, ApiError> {
-    let all = if items.len() >= PARALLEL_THRESHOLD {
-        items
-            .par_iter()
-            .map(&check)
-            .try_reduce(|| true, |a, b| Ok(a && b))
+/// [`quaternion_flags`]: a component is NaN or infinite.
+const NON_FINITE: u8 = 1;
+/// [`quaternion_flags`]: every component is zero.
+const ZERO: u8 = 2;
+/// [`quaternion_flags`]: the largest component lies outside the kernels' range.
+const OUT_OF_RANGE: u8 = 4;
+
+/// The union of what is wrong or unusual with the quaternions of `q` (bits [`NON_FINITE`],
+/// [`ZERO`], [`OUT_OF_RANGE`]): one pass without branches, in parallel for long batches (it
+/// reads every quaternion once, as the kernel does after it).
+fn quaternion_flags(q: &[Quat4]) -> u8 {
+    if q.len() >= PARALLEL_THRESHOLD {
+        q.par_chunks(1 << 14)
+            .map(flags_of_chunk)
+            .reduce(|| 0, |a, b| a | b)
     } else {
-        items
-            .iter()
-            .map(&check)
-            .try_fold(true, |a, b| b.map(|b| a && b))
-    };
-    all.map_err(|_| {
-        let errors: Vec<FieldError> = items
-            .iter()
-            .enumerate()
-            .filter_map(|(i, item)| {
-                check(item).err().map(|e| FieldError {
-                    pointer: format!("{pointer}/{i}"),
-                    message: e.to_string(),
-                })
-            })
-            .take(MAX_REPORTED_ERRORS)
-            .collect();
-        ApiError::invalid_many(errors)
-    })
+        flags_of_chunk(q)
+    }
+}
+
+/// [`quaternion_flags`] of one run, in one loop that vectorises (no branch, no call).
+#[inline]
+fn flags_of_chunk(q: &[Quat4]) -> u8 {
+    let (mut non_finite, mut zero, mut out_of_range) = (false, false, false);
+    for q in q {
+        let max = q[0].abs().max(q[1].abs()).max(q[2].abs()).max(q[3].abs());
+        // `|` and `&`, not `||`: no branch per component.
+        non_finite |= !(q[0].is_finite() & q[1].is_finite() & q[2].is_finite() & q[3].is_finite());
+        zero |= max == 0.0;
+        out_of_range |= !((max >= KERNEL_MIN) & (max <= KERNEL_MAX));
+    }
+    u8::from(non_finite) * NON_FINITE
+        | u8::from(zero) * ZERO
+        | u8::from(out_of_range) * OUT_OF_RANGE
 }
 
 /// The checks of a batch as a whole: exactly one representation, not empty, not too long, a

@@ -132,6 +132,7 @@ pub struct FrameResult {
     /// V[R] of eq 64: the covariance of the small rotation Δl with R′ = R + Δl × R (eq 49),
     /// row-major, in rad² whatever `degrees` says.
     #[schema(value_type = super::schema::Matrix3)]
+    #[serde(serialize_with = "crate::api::binary::as_fixed")]
     pub covariance: Mat3,
     /// √tr V[R]: the root-mean-square angle of the error rotation (radians, or degrees with
     /// `"degrees": true`).
@@ -139,14 +140,17 @@ pub struct FrameResult {
     /// Unit eigenvector of the largest eigenvalue of V[R], the most likely axis of the error
     /// rotation; its largest-magnitude component is positive.
     #[schema(value_type = super::schema::Vector3)]
+    #[serde(serialize_with = "crate::api::binary::as_fixed")]
     pub principal_axis: Vec3,
     /// √λmax of V[R]: the rms error angle about `principal_axis` (radians, or degrees).
     pub principal_rms: f64,
     /// W₁, W₂, W₃ as used (given or eq 54), normalised to sum 1.
     #[schema(value_type = Vec<f64>, min_items = 3, max_items = 3)]
+    #[serde(serialize_with = "crate::api::binary::as_fixed")]
     pub weights: Vec3,
     /// The angle between each mᵢ and rᵢ (radians, or degrees).
     #[schema(value_type = Vec<f64>, min_items = 3, max_items = 3)]
+    #[serde(serialize_with = "crate::api::binary::as_fixed")]
     pub discrepancies: Vec3,
 }
 

@@ -114,6 +114,7 @@ impl Footprint for EssentialRequest {
 pub struct Motion {
     /// h, the second camera's position in the first camera's frame (unit length).
     #[schema(value_type = super::schema::Vector3)]
+    #[serde(serialize_with = "crate::api::binary::as_fixed")]
     pub translation: Vec3,
     /// R, the second camera's orientation in the first camera's frame.
     pub rotation: Rotation,
@@ -133,6 +134,7 @@ impl From<&crate::geometry::essential::Motion> for Motion {
 pub struct Selected {
     /// h of the chosen candidate (unit length).
     #[schema(value_type = super::schema::Vector3)]
+    #[serde(serialize_with = "crate::api::binary::as_fixed")]
     pub translation: Vec3,
     /// R of the chosen candidate.
     pub rotation: Rotation,
@@ -149,6 +151,7 @@ pub struct EssentialResult {
     pub decomposable: bool,
     /// Singular values of G (after normalisation), descending.
     #[schema(value_type = Vec<f64>, min_items = 3, max_items = 3)]
+    #[serde(serialize_with = "crate::api::binary::as_fixed")]
     pub singular_values: [f64; 3],
     /// ‖G − h × R‖_F (after normalisation), the same for both solutions.
     pub residual: f64,

@@ -203,7 +203,10 @@ pub struct FitResult {
     pub rotation: Rotation,
     /// t = m̄ − s R m̄′ from the weighted centroids ([0, 0, 0] with `translation: false`).
     /// Point problems only.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "crate::api::binary::as_optional_fixed"
+    )]
     #[schema(value_type = Option<super::schema::Vector3>)]
     pub translation: Option<Vec3>,
     /// s (1 unless `scale` was asked). Point problems only.
@@ -214,6 +217,7 @@ pub struct FitResult {
     pub rmsd: Option<f64>,
     /// Singular values σ₁ ≥ σ₂ ≥ σ₃ ≥ 0 of K built with the weights as given (eqs 3, 12).
     #[schema(value_type = Vec<f64>, min_items = 3, max_items = 3)]
+    #[serde(serialize_with = "crate::api::binary::as_fixed")]
     pub singular_values: [f64; 3],
     /// Numerical rank of K (σᵢ > 1e-10·σ₁ and above round-off).
     pub rank: usize,
@@ -243,8 +247,9 @@ pub struct FitResult {
     pub rms_angle: Option<Option<f64>>,
 }
 
-fn vectors(points: &[Vec3]) -> Vec<Vector3<f64>> {
-    points.iter().map(|p| Vector3::from(*p)).collect()
+/// The points as nalgebra vectors, in place (`[f64; 3]` and `Vector3<f64>` have one layout).
+fn vectors(points: &[Vec3]) -> &[Vector3<f64>] {
+    bytemuck::cast_slice(points)
 }
 
 fn format_axis(n: &Vector3<f64>) -> String {
@@ -408,8 +413,8 @@ pub fn solve_problem(problem: &FitProblem, max_items: usize) -> Result<FitResult
         (None, None) => None,
     };
     let fit = fit_points(&PointProblem {
-        source: &source_points,
-        target: &target_points,
+        source: source_points,
+        target: target_points,
         weights: problem.weights.as_deref(),
         translation: problem.translation.unwrap_or(true),
         scale: problem.scale.unwrap_or(false),

@@ -60,10 +60,12 @@ pub(crate) use present_fields;
 pub struct Rotation {
     /// Row-major rotation matrix (det = +1).
     #[schema(value_type = super::schema::Matrix3)]
+    #[serde(serialize_with = "crate::api::binary::as_fixed")]
     pub matrix: Mat3,
     /// The same rotation as a canonical quaternion `[w, x, y, z]` (w ≥ 0; when w = 0 the first
     /// non-zero of x, y, z positive).
     #[schema(value_type = super::schema::Quaternion)]
+    #[serde(serialize_with = "crate::api::binary::as_fixed")]
     pub quaternion: Quat4,
 }
 

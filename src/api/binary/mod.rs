@@ -21,4 +21,4 @@ pub mod npz;
 pub use decode::{ArrayField, FileField, ListField, Slot, Slots, decode};
 pub use multipart::{ArrayPart, FilePart, Parts, has_key, parse_multipart};
 pub use npy::{Dtype, NpyArray, NpyError, Version};
-pub use npz::{Column, as_column, as_optional_column, encode_npz};
+pub use npz::{Column, as_column, as_fixed, as_optional_column, as_optional_fixed, encode_npz};

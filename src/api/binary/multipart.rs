@@ -2,8 +2,9 @@
 //! buffer into [`Parts`]: the `request` JSON part, NPY parts by their dotted names, and other
 //! parts as files (api.md "Binary arrays — NPY in multipart/form-data").
 //!
-//! One pass: the delimiter `\r\n--boundary` is searched with `memchr`'s `memmem` (SIMD) and each
-//! part's headers are read where they lie. Nothing is copied: every part is a [`Bytes`] slice of
+//! One pass: the delimiter `\r\n--boundary` is searched with `memchr`'s `memmem` (SIMD), except
+//! over an NPY file followed by the delimiter where its header says it ends (its payload is
+//! not scanned), and each part's headers are read where they lie. Nothing is copied: every part is a [`Bytes`] slice of
 //! the body. An NPY part's `f8` payload is aligned and made native-endian in place before the
 //! buffer is shared ([`NpyLayout::align_in_place`]), so that the fields it fills can view it.
 
@@ -381,9 +382,22 @@ fn split_parts(body: &[u8], boundary: &str) -> Result<Vec<RawPart>, ApiError> {
                 headers_start + end + 4,
             )
         };
-        let content_len = finder
-            .find(body.get(content_start..).unwrap_or_default())
-            .ok_or_else(ended_early)?;
+        // An NPY file says how long it is: where the delimiter follows it, the part ends there,
+        // and its payload needs no scan. Anything else is scanned for the delimiter.
+        let content = body.get(content_start..).unwrap_or_default();
+        let declared = content
+            .starts_with(MAGIC)
+            .then(|| NpyLayout::file_len(content))
+            .flatten()
+            .filter(|&n| {
+                content
+                    .get(n..)
+                    .is_some_and(|rest| rest.starts_with(&delimiter))
+            });
+        let content_len = match declared {
+            Some(n) => n,
+            None => finder.find(content).ok_or_else(ended_early)?,
+        };
         let mut part = read_headers(headers)?;
         part.content = content_start..content_start + content_len;
         parts.push(part);
@@ -649,6 +663,35 @@ mod tests {
         let raw = b"--XyZ\r\nContent-Disposition: form-data; name=w\r\n\r\nabc\r\n--XyZ--";
         let parts = parse_multipart(Bytes::from_static(raw), CT).unwrap();
         assert_eq!(&parts.file("w").unwrap().bytes()[..], b"abc");
+    }
+
+    #[test]
+    fn an_npy_part_ends_where_its_header_says_even_with_the_delimiter_in_its_payload() {
+        // A payload whose bytes happen to hold "\r\n--XyZ": a scan would cut the file there.
+        let mut payload = Vec::new();
+        payload.extend_from_slice(b"\r\n--XyZ");
+        payload.resize(64, b'!');
+        let values: Vec<f64> = payload
+            .chunks(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+            .collect();
+        let file = npy(&values, &[8]);
+        let parts = parse_multipart(body(&[("w", None, &file), ("v", None, &file)]), CT).unwrap();
+        for name in ["w", "v"] {
+            let got = parts.array(name).unwrap().to_vec();
+            assert_eq!(got.len(), 8);
+            assert!(
+                got.iter()
+                    .zip(&values)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+        }
+        // A file that claims more than is there is scanned, and found truncated.
+        let mut short = npy(&[1.0; 8], &[8]);
+        short.truncate(short.len() - 8);
+        let e = parse_multipart(body(&[("w", None, &short)]), CT).unwrap_err();
+        assert_eq!(e.problem.errors[0].pointer, "/w");
+        assert!(e.problem.errors[0].message.contains("truncated"), "{e:?}");
     }
 
     #[test]

@@ -309,6 +309,16 @@ impl NpyLayout {
         })
     }
 
+    /// The length of the NPY file that starts `bytes` (which may go on past it), as its header
+    /// declares it: `None` when the header cannot be read or the length does not fit.
+    pub fn file_len(bytes: &[u8]) -> Option<usize> {
+        let (version, header, payload_start) = split_header(bytes).ok()?;
+        let header = parse_header(header, version).ok()?;
+        let itemsize = header.dtype.itemsize();
+        let len = checked_len(&header.shape, itemsize).ok()?;
+        payload_start.checked_add(len.checked_mul(itemsize)?)
+    }
+
     /// The payload's offset in the file.
     pub fn payload_start(&self) -> usize {
         self.payload_start

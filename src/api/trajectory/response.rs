@@ -81,6 +81,7 @@ pub struct AlignmentOut {
     pub rotation: Rotation,
     /// t.
     #[schema(value_type = crate::api::schema::Vector3)]
+    #[serde(serialize_with = "crate::api::binary::as_fixed")]
     pub translation: Vec3,
     /// s (1 for `se3` and `origin`).
     pub scale: f64,

@@ -87,6 +87,19 @@ impl<'a> Column<'a> {
         }
     }
 
+    /// One element, as an array of shape `E::SHAPE` (a matrix of an answer, its quaternion).
+    pub fn one<E: Element>(item: &'a E) -> Self {
+        let mut shape = [0; MAX_COLUMN_AXES];
+        for (d, &n) in shape.iter_mut().zip(E::SHAPE) {
+            *d = n;
+        }
+        Self {
+            values: bytemuck::cast_slice(std::slice::from_ref(item)),
+            shape,
+            ndim: E::SHAPE.len().min(MAX_COLUMN_AXES),
+        }
+    }
+
     /// `values` as `rows` rows of `values.len() / rows` (a cross product's table).
     pub fn rows(values: &'a [f64], rows: usize) -> Self {
         let cols = values.len().checked_div(rows).unwrap_or(0);
@@ -146,6 +159,31 @@ pub fn as_optional_column<S: ser::Serializer, E: Element, V: AsRef<[E]>>(
 ) -> Result<S::Ok, S::Error> {
     match items {
         Some(v) => as_column(v, s),
+        None => s.serialize_none(),
+    }
+}
+
+/// A fixed-size array of an answer (a matrix, a quaternion, a vector) as one [`Column`]
+/// ([`Column::one`]), for `#[serde(serialize_with = "as_fixed")]`: in a list of results, its
+/// member is filled one element at a time instead of one number at a time.
+///
+/// # Errors
+/// The serializer's.
+pub fn as_fixed<S: ser::Serializer, E: Element>(item: &E, s: S) -> Result<S::Ok, S::Error> {
+    Column::one(item).serialize(s)
+}
+
+/// [`as_fixed`] for an optional array (give the field `skip_serializing_if = "Option::is_none"`
+/// too).
+///
+/// # Errors
+/// The serializer's.
+pub fn as_optional_fixed<S: ser::Serializer, E: Element>(
+    item: &Option<E>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    match item {
+        Some(v) => as_fixed(v, s),
         None => s.serialize_none(),
     }
 }

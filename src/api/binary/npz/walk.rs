@@ -107,6 +107,11 @@ impl<'a, 's, S: Sink> ser::Serializer for &'a mut Walk<'s, S> {
         serialize_u128: u128,
     );
 
+    /// Not human-readable: a [`super::Column`] hands over its numbers at once.
+    fn is_human_readable(&self) -> bool {
+        false
+    }
+
     fn serialize_bool(self, v: bool) -> Result<(), NpzError> {
         self.sink.leaf(Leaf::Bool(v));
         Ok(())
