@@ -48,11 +48,11 @@ fn time_one<T>(body: &[u8], parse: impl Fn(&[u8]) -> Result<T, String>) -> (f64,
     (seconds, cpu)
 }
 
+/// (wall seconds, thread CPU seconds) of each parse.
+type Times = Vec<(f64, f64)>;
+
 /// The times of `reps` parses by sonic-rs and by serde_json, alternated.
-fn time_parse<T: for<'de> Deserialize<'de>>(
-    body: &[u8],
-    reps: usize,
-) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+fn time_parse<T: for<'de> Deserialize<'de>>(body: &[u8], reps: usize) -> (Times, Times) {
     (0..reps)
         .map(|_| {
             (

@@ -6,7 +6,6 @@ use super::block::Block;
 use super::error::{ApiError, FieldError, MAX_REPORTED_ERRORS};
 use super::pipeline::parallel::PARALLEL_THRESHOLD;
 use super::wire::{AngleUnit, Mat3, Quat4, Vec3, matrix, present_fields};
-use crate::geometry::distance::{KERNEL_MAX, KERNEL_MIN, into_kernel_range};
 use crate::geometry::euler::EulerSequence;
 use crate::geometry::rotation::{DEFAULT_MATRIX_TOLERANCE, RotationError, UnitQuat};
 use nalgebra::Vector3;
@@ -130,12 +129,11 @@ fn convert_all<T: Sync>(
     Err(ApiError::invalid_many(errors))
 }
 
-/// The quaternions of a batch as the distance kernels take them ([`distance::chords`]): scalar
-/// first, of any length, their largest component in the kernels' range. A `quaternions` batch
-/// is checked (finite, non-zero) and used as it is, without normalising it (the kernels fold
-/// the normalisation into the chords, exactly); a scalar-last one, or one with a component
-/// beyond the range, is copied once; other representations are converted into unit
-/// quaternions. Errors as [`to_rotations`].
+/// The quaternions of a batch as the distance kernels take them ([`crate::geometry::distance::sine_cosine`]):
+/// scalar first, of any non-zero finite length. A `quaternions` batch is checked and used as it
+/// is, without normalising it (the kernels fold the normalisation into their differences,
+/// exactly); a scalar-last one is reordered into a copy; other representations are converted
+/// into unit quaternions. Errors as [`to_rotations`].
 ///
 /// # Errors
 /// As [`to_rotations`].
@@ -150,19 +148,27 @@ pub fn to_components<'b>(
         return Ok(Cow::Owned(UnitQuat::components(&rotations).to_vec()));
     };
     check_batch(batch, at, max_items)?;
-    let pointer = format!("{at}/quaternions");
-    let flags = quaternion_flags(q);
-    if flags & (NON_FINITE | ZERO) != 0 {
+    let check = |q: &Quat4| -> Result<(), RotationError> {
+        if !q.iter().all(|c| c.is_finite()) {
+            Err(RotationError::NonFinite)
+        } else if q.iter().all(|&c| c == 0.0) {
+            Err(RotationError::ZeroQuaternion)
+        } else {
+            Ok(())
+        }
+    };
+    let fine = if q.len() >= PARALLEL_THRESHOLD {
+        q.par_iter().try_for_each(check).is_ok()
+    } else {
+        q.iter().try_for_each(check).is_ok()
+    };
+    if !fine {
+        let pointer = format!("{at}/quaternions");
         let errors: Vec<FieldError> = q
             .iter()
             .enumerate()
             .filter_map(|(i, q)| {
-                let e = match quaternion_flags(std::slice::from_ref(q)) {
-                    f if f & NON_FINITE != 0 => RotationError::NonFinite,
-                    f if f & ZERO != 0 => RotationError::ZeroQuaternion,
-                    _ => return None,
-                };
-                Some(FieldError {
+                check(q).err().map(|e| FieldError {
                     pointer: format!("{pointer}/{i}"),
                     message: e.to_string(),
                 })
@@ -171,55 +177,33 @@ pub fn to_components<'b>(
             .collect();
         return Err(ApiError::invalid_many(errors));
     }
-    if flags & OUT_OF_RANGE == 0 && !batch.scalar_last {
-        return Ok(Cow::Borrowed(q));
-    }
-    let order = |q: &Quat4| {
-        if batch.scalar_last {
-            [q[3], q[0], q[1], q[2]]
-        } else {
-            *q
-        }
-    };
-    Ok(Cow::Owned(
-        q.iter().map(|q| into_kernel_range(order(q))).collect(),
-    ))
-}
-
-/// [`quaternion_flags`]: a component is NaN or infinite.
-const NON_FINITE: u8 = 1;
-/// [`quaternion_flags`]: every component is zero.
-const ZERO: u8 = 2;
-/// [`quaternion_flags`]: the largest component lies outside the kernels' range.
-const OUT_OF_RANGE: u8 = 4;
-
-/// The union of what is wrong or unusual with the quaternions of `q` (bits [`NON_FINITE`],
-/// [`ZERO`], [`OUT_OF_RANGE`]): one pass without branches, in parallel for long batches (it
-/// reads every quaternion once, as the kernel does after it).
-fn quaternion_flags(q: &[Quat4]) -> u8 {
-    if q.len() >= PARALLEL_THRESHOLD {
-        q.par_chunks(1 << 14)
-            .map(flags_of_chunk)
-            .reduce(|| 0, |a, b| a | b)
+    Ok(if batch.scalar_last {
+        Cow::Owned(q.iter().map(|q| [q[3], q[0], q[1], q[2]]).collect())
     } else {
-        flags_of_chunk(q)
-    }
+        Cow::Borrowed(q)
+    })
 }
 
-/// [`quaternion_flags`] of one run, in one loop that vectorises (no branch, no call).
-#[inline]
-fn flags_of_chunk(q: &[Quat4]) -> u8 {
-    let (mut non_finite, mut zero, mut out_of_range) = (false, false, false);
-    for q in q {
-        let max = q[0].abs().max(q[1].abs()).max(q[2].abs()).max(q[3].abs());
-        // `|` and `&`, not `||`: no branch per component.
-        non_finite |= !(q[0].is_finite() & q[1].is_finite() & q[2].is_finite() & q[3].is_finite());
-        zero |= max == 0.0;
-        out_of_range |= !((max >= KERNEL_MIN) & (max <= KERNEL_MAX));
+/// The quaternions of a batch as they are, not checked (but for the checks of the batch as a
+/// whole), when it is a `quaternions` batch scalar first: for the kernels that say whether they
+/// could take every pair as it is ([`crate::geometry::distance::metric_into`]) and a caller that falls back to
+/// [`to_components`] and the robust kernels when not. Any other batch is [`to_components`]'s.
+///
+/// # Errors
+/// As [`to_components`], but for the elements of a quaternion batch.
+pub fn unchecked_components<'b>(
+    batch: &'b RotationBatch,
+    at: &str,
+    unit: AngleUnit,
+    max_items: usize,
+) -> Result<Cow<'b, [Quat4]>, ApiError> {
+    match &batch.quaternions {
+        Some(q) if !batch.scalar_last => {
+            check_batch(batch, at, max_items)?;
+            Ok(Cow::Borrowed(q))
+        }
+        _ => to_components(batch, at, unit, max_items),
     }
-    u8::from(non_finite) * NON_FINITE
-        | u8::from(zero) * ZERO
-        | u8::from(out_of_range) * OUT_OF_RANGE
 }
 
 /// The checks of a batch as a whole: exactly one representation, not empty, not too long, a

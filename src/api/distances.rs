@@ -1,7 +1,7 @@
 //! `POST /v1/distances` and `GET /v1/distances/metrics`: Huynh's six metrics over rotation
 //! batches, elementwise (with broadcasting) or cross, with summaries.
 
-use super::batch::{RotationBatch, parse_sequence, to_components};
+use super::batch::{RotationBatch, parse_sequence, to_components, unchecked_components};
 use super::binary::{Column, Slot, Slots};
 use super::error::ApiError;
 use super::operation::post_operations;
@@ -9,12 +9,16 @@ use super::pipeline::json::Decode;
 use super::pipeline::parallel::{fill_chunked, map_chunked};
 use super::pipeline::{Call, Counted, DATA, Footprint, decode};
 use super::wire::{AngleUnit, Quat4};
-use crate::geometry::distance::{Metric, Side, chords_into, metric_from_chords_into, metric_into};
+use crate::geometry::distance::{
+    Metric, Side, chords_into, chords_into_robust, metric_from_chords_into, metric_into,
+    metric_into_robust,
+};
 use crate::geometry::euler::{EulerSequence, euler_distances_into};
 use crate::geometry::rotation::UnitQuat;
 use axum::Json;
 use axum::response::Response;
 use serde::{Deserialize, Serialize, Serializer};
+use std::sync::atomic::{AtomicBool, Ordering};
 use utoipa::ToSchema;
 
 /// Metrics by name: one name, or a list; `"all"` alone or in the list means all six.
@@ -295,8 +299,16 @@ pub fn compute_distances(
         None
     };
     let unit = AngleUnit::degrees(req.degrees);
-    let qa = to_components(&req.a, "/a", unit, max_items)?;
-    let qb = to_components(&req.b, "/b", unit, max_items)?;
+    // Without Φ1, a quaternion batch goes to the kernels unchecked: they check it as they read
+    // it, and only a batch found bad or out of range is checked (its errors named) and read
+    // again.
+    let components = if sequence.is_none() {
+        unchecked_components
+    } else {
+        to_components
+    };
+    let qa = components(&req.a, "/a", unit, max_items)?;
+    let qb = components(&req.b, "/b", unit, max_items)?;
     let (la, lb) = (qa.len(), qb.len());
     let (count, pair) = match req.pairing {
         Pairing::Elementwise => {
@@ -332,36 +344,31 @@ pub fn compute_distances(
         PairIndex::Cross(lb) => Some(lb),
         _ => None,
     };
-    let scale = |m: Metric| if m.is_angle() { unit.per_radian() } else { 1.0 };
     let quat_metrics: Vec<Metric> = metrics
         .iter()
         .copied()
         .filter(|m| *m != Metric::Euler)
         .collect();
-    let mut values: Vec<(Metric, Vec<f64>)> = Vec::with_capacity(metrics.len());
+    let kernels = Kernels {
+        metrics: &quat_metrics,
+        pair,
+        count,
+        unit,
+    };
+    let (mut values, fine) = kernels.values(&qa, &qb, false);
+    let (qa, qb) = if fine {
+        (qa, qb)
+    } else {
+        // Some pair was not one the fast kernel takes: the batches are checked (their errors
+        // named) and every pair computed by the robust kernels.
+        let (qa, qb) = (
+            to_components(&req.a, "/a", unit, max_items)?,
+            to_components(&req.b, "/b", unit, max_items)?,
+        );
+        values = kernels.values(&qa, &qb, true).0;
+        (qa, qb)
+    };
     let (qa, qb): (&[Quat4], &[Quat4]) = (&qa, &qb);
-    match quat_metrics.as_slice() {
-        [] => {}
-        [m] => {
-            let (m, s) = (*m, scale(*m));
-            let v = fill_chunked(count, |k0, out: &mut [f64]| {
-                pair.segments(qa, qb, k0, out, |a, b, out| metric_into(m, a, b, s, out));
-            });
-            values.push((m, v));
-        }
-        many => {
-            let c = fill_chunked(count, |k0, out: &mut [[f64; 2]]| {
-                pair.segments(qa, qb, k0, out, chords_into);
-            });
-            for &m in many {
-                let s = scale(m);
-                let v = map_chunked(&c, |c, out: &mut [f64]| {
-                    metric_from_chords_into(m, c, s, out)
-                });
-                values.push((m, v));
-            }
-        }
-    }
     if let Some(seq) = sequence {
         let angles = |q: &[Quat4]| {
             map_chunked(q, |q, out| {
@@ -373,7 +380,7 @@ pub fn compute_distances(
             })
         };
         let (ea, eb) = (angles(qa), angles(qb));
-        let s = scale(Metric::Euler);
+        let s = unit.per_radian();
         let v = fill_chunked(count, |k0, out: &mut [f64]| {
             pair.segments(&ea, &eb, k0, out, |a, b, out| {
                 euler_distances_into(a, b, s, out)
@@ -397,6 +404,66 @@ pub fn compute_distances(
         ),
         summary,
     })
+}
+
+/// The quaternion metrics of a request, over all its pairs.
+struct Kernels<'m> {
+    metrics: &'m [Metric],
+    pair: PairIndex,
+    count: usize,
+    unit: AngleUnit,
+}
+
+impl Kernels<'_> {
+    /// Each metric's values (one kernel pass for one metric; one pass for the sine–cosine pairs
+    /// and one per metric from them for several), by the fast kernels (and whether they took
+    /// every pair) or by the robust ones.
+    fn values(&self, qa: &[Quat4], qb: &[Quat4], robust: bool) -> (Vec<(Metric, Vec<f64>)>, bool) {
+        let (pair, unit) = (self.pair, self.unit);
+        let scale = |m: Metric| if m.is_angle() { unit.per_radian() } else { 1.0 };
+        let not_fine = AtomicBool::new(false);
+        let note = |fine: bool| {
+            if !fine {
+                not_fine.store(true, Ordering::Relaxed);
+            }
+        };
+        let mut values = Vec::with_capacity(self.metrics.len());
+        match self.metrics {
+            [] => {}
+            [m] => {
+                let (m, s) = (*m, scale(*m));
+                let v = fill_chunked(self.count, |k0, out: &mut [f64]| {
+                    pair.segments(qa, qb, k0, out, |a, b, out| {
+                        if robust {
+                            metric_into_robust(m, a, b, s, out);
+                        } else {
+                            note(metric_into(m, a, b, s, out));
+                        }
+                    });
+                });
+                values.push((m, v));
+            }
+            many => {
+                let c = fill_chunked(self.count, |k0, out: &mut [[f64; 2]]| {
+                    pair.segments(qa, qb, k0, out, |a, b, out| {
+                        if robust {
+                            chords_into_robust(a, b, out);
+                        } else {
+                            note(chords_into(a, b, out));
+                        }
+                    });
+                });
+                for &m in many {
+                    let s = scale(m);
+                    let v = map_chunked(&c, |c, out: &mut [f64]| {
+                        metric_from_chords_into(m, c, s, out)
+                    });
+                    values.push((m, v));
+                }
+            }
+        }
+        (values, !not_fine.into_inner())
+    }
 }
 
 /// How output index k maps to an (a, b) pair.

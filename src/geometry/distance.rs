@@ -334,9 +334,10 @@ pub fn chords(q1: &[f64; 4], q2: &[f64; 4]) -> (f64, f64) {
 
 /// (n₁n₂ sin h, n₁n₂ cos h) for the half-angle h ∈ [0, π/2] of the relative rotation q̂₁* q̂₂
 /// (Φ3, [Huynh09 eq 19]), n = ‖q‖, from quaternions of any non-zero length (scalar first, or
-/// both in one order: h does not depend on it) whose largest component lies in
-/// [[`KERNEL_MIN`], [`KERNEL_MAX`]]. Every metric follows from this pair
-/// ([`Metric::from_sine_cosine`]); the common factor n₁n₂ drops out.
+/// both in one order: h does not depend on it) that the fast kernels take as they are (of one
+/// scale, neither tiny nor huge: [`fast_pair`]; [`sine_cosine_robust`] takes any pair). Every
+/// metric follows from this pair ([`Metric::from_sine_cosine`]); the common factor n₁n₂ drops
+/// out.
 ///
 /// h is the angle between q₁ and σq₂ (σ = sign(q₁·q₂)) in R⁴, so
 ///
@@ -369,33 +370,38 @@ pub fn sine_cosine(q1: &[f64; 4], q2: &[f64; 4]) -> (f64, f64) {
     (wedge, dot.abs())
 }
 
-/// `q` scaled by a power of two (exactly) so that its largest component lies in [1, 2), when it
-/// lies outside [[`KERNEL_MIN`], [`KERNEL_MAX`]]; as it is otherwise (the same rotation either
-/// way).
-pub fn into_kernel_range(q: [f64; 4]) -> [f64; 4] {
-    let max = q.iter().fold(0.0_f64, |m, c| m.max(c.abs()));
-    if !(max.is_finite() && max > 0.0) || (KERNEL_MIN..=KERNEL_MAX).contains(&max) {
-        return q;
-    }
-    // Subnormals first: 2⁶⁰⁰ is exact and makes every non-zero component normal.
-    let (q, max) = if max < f64::MIN_POSITIVE {
-        let up = power_of_two(600);
-        (q.map(|c| c * up), max * up)
-    } else {
-        (q, max)
-    };
-    let exponent = ((max.to_bits() >> 52) & 0x7ff) as i32 - 1023;
-    let factor = power_of_two(-exponent);
-    q.map(|c| c * factor)
+/// [`sine_cosine`] for any two finite non-zero quaternions, scaled exactly by powers of two
+/// first: q₂ to q₁'s scale when their largest components differ by more than a factor of four
+/// (else a pair of nearly equal quaternions would lose its exact differences), then both to a
+/// largest component of q₁ in [1, 2). The kernels' slow path, for the rare pairs that the fast
+/// one cannot take as they are ([`metric_into`] says when).
+pub fn sine_cosine_robust(q1: &[f64; 4], q2: &[f64; 4]) -> (f64, f64) {
+    let (e1, e2) = (max_exponent(q1), max_exponent(q2));
+    let k2 = if (e1 - e2).abs() >= 2 { e1 - e2 } else { 0 };
+    let q1 = scaled(q1, -e1);
+    let q2 = scaled(q2, k2 - e1);
+    sine_cosine(&q1, &q2)
 }
 
-/// The smallest largest component of a quaternion that [`sine_cosine`] takes as it is, 2⁻¹²⁰:
-/// below it (or above [`KERNEL_MAX`]) the squares of its pair, which carry the fourth power of
-/// the inputs' scale, would leave the normal doubles. [`into_kernel_range`] brings any finite non-zero
-/// quaternion into the range.
-pub const KERNEL_MIN: f64 = f64::from_bits((1023 - 120) << 52);
-/// The largest, 2¹²⁰ (see [`KERNEL_MIN`]).
-pub const KERNEL_MAX: f64 = f64::from_bits((1023 + 120) << 52);
+/// The binary exponent of the largest component (subnormals included: their exponent as if
+/// normalised); 0 for a zero or non-finite quaternion.
+fn max_exponent(q: &[f64; 4]) -> i32 {
+    let max = q.iter().fold(0.0_f64, |m, c| m.max(c.abs()));
+    if !(max.is_finite() && max > 0.0) {
+        return 0;
+    }
+    if max < f64::MIN_POSITIVE {
+        return max_exponent(&q.map(|c| c * power_of_two(600))) - 600;
+    }
+    ((max.to_bits() >> 52) & 0x7ff) as i32 - 1023
+}
+
+/// `q` times 2ᵏ, exactly (but for components that fall into the subnormals), for any k a pair
+/// of finite quaternions asks for.
+fn scaled(q: &[f64; 4], k: i32) -> [f64; 4] {
+    let (a, b) = (k / 2, k - k / 2);
+    q.map(|c| c * power_of_two(a) * power_of_two(b))
+}
 
 /// 2ᵏ for |k| ≤ 1022, exactly.
 fn power_of_two(k: i32) -> f64 {
@@ -419,6 +425,66 @@ pub enum Side<'a, T> {
     /// Every output uses this item.
     One(&'a T),
 }
+
+/// [`pairs_map`] over quaternion pairs, and whether every pair was one the fast kernels take as
+/// it is ([`fast_pair`]); a mask in a local, so that the loop still vectorises.
+#[inline(always)]
+fn quat_pairs_map<R: Copy, F: Fn(&[f64; 4], &[f64; 4]) -> R>(
+    a: Side<'_, [f64; 4]>,
+    b: Side<'_, [f64; 4]>,
+    out: &mut [R],
+    f: F,
+) -> bool {
+    let mut bad = 0u64;
+    let mut each = |o: &mut R, x: &[f64; 4], y: &[f64; 4]| {
+        *o = f(x, y);
+        bad |= u64::from(!fast_pair(x, y));
+    };
+    match (a, b) {
+        (Side::Each(a), Side::Each(b)) => {
+            for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
+                each(o, x, y);
+            }
+        }
+        (Side::One(x), Side::Each(b)) => {
+            for (o, y) in out.iter_mut().zip(b) {
+                each(o, x, y);
+            }
+        }
+        (Side::Each(a), Side::One(y)) => {
+            for (o, x) in out.iter_mut().zip(a) {
+                each(o, x, y);
+            }
+        }
+        (Side::One(x), Side::One(y)) => {
+            if let Some((first, rest)) = out.split_first_mut() {
+                each(first, x, y);
+                let v = *first;
+                rest.fill(v);
+            }
+        }
+    }
+    bad == 0
+}
+
+/// Whether [`sine_cosine`] takes the pair as it is: both squared norms within
+/// [`SQUARED_NORMS`] (so that every product and square it forms is a normal double, also sin²h
+/// down to h = 2⁻⁴⁰ rad; zero, NaN and infinite inputs fail), and within a factor of sixteen of
+/// each other (quaternions of one scale: the differences q₁ − σq₂ carry the angle).
+#[inline(always)]
+fn fast_pair(q1: &[f64; 4], q2: &[f64; 4]) -> bool {
+    let a2 = q1[0] * q1[0] + q1[1] * q1[1] + q1[2] * q1[2] + q1[3] * q1[3];
+    let b2 = q2[0] * q2[0] + q2[1] * q2[1] + q2[2] * q2[2] + q2[3] * q2[3];
+    let (lo, hi) = SQUARED_NORMS;
+    (a2 >= lo) & (a2 <= hi) & (b2 >= lo) & (b2 <= hi) & (a2 <= 16.0 * b2) & (b2 <= 16.0 * a2)
+}
+
+/// The squared norms [`fast_pair`] lets through, 2⁻⁴⁰⁰ to 2⁴⁰⁰ (quaternions whose largest
+/// components lie between about 1e-60 and 1e60).
+const SQUARED_NORMS: (f64, f64) = (
+    f64::from_bits((1023 - 400) << 52),
+    f64::from_bits((1023 + 400) << 52),
+);
 
 /// `out[k] = f(a_k, b_k)` for every k of `out` (a slice side shorter than `out` leaves the rest
 /// untouched; callers pass equal lengths).
@@ -478,38 +544,67 @@ fn metric_into_generic(
     b: Side<'_, [f64; 4]>,
     scale: f64,
     out: &mut [f64],
-) {
-    for_quaternion_metric!(metric, out, |m| pairs_map(a, b, out, |x, y| {
+) -> bool {
+    let mut fine = true;
+    for_quaternion_metric!(metric, out, |m| fine = quat_pairs_map(a, b, out, |x, y| {
         let (sin, cos) = sine_cosine(x, y);
         m.from_sine_cosine(sin, cos) * scale
     }));
+    fine
 }
 
 multiversion! {
-    /// `out[k] = scale · metric(a_k, b_k)` for Φ2–Φ6 (Φ1 fills NaN: see
-    /// [`super::euler::EulerSequence::angles_into`] and [`super::euler::euler_distances_into`]).
+    /// `out[k] = scale · metric(a_k, b_k)` for Φ2–Φ6 (Φ1 fills NaN and reads nothing: see
+    /// [`super::euler::EulerSequence::angles_into`] and [`super::euler::euler_distances_into`]),
+    /// and whether every pair was one the fast kernel takes as it is (else the values of some
+    /// pairs are meaningless: zero, NaN or infinite inputs, or inputs of very different or
+    /// extreme lengths; [`metric_into_robust`] gives every finite non-zero pair its value).
     pub fn metric_into(
         metric: Metric,
         a: Side<'_, [f64; 4]>,
         b: Side<'_, [f64; 4]>,
         scale: f64,
         out: &mut [f64],
-    ) => metric_into_generic
+    ) -> bool => metric_into_generic
 }
 
 #[inline(always)]
-fn chords_into_generic(a: Side<'_, [f64; 4]>, b: Side<'_, [f64; 4]>, out: &mut [[f64; 2]]) {
-    pairs_map(a, b, out, |x, y| {
+fn chords_into_generic(a: Side<'_, [f64; 4]>, b: Side<'_, [f64; 4]>, out: &mut [[f64; 2]]) -> bool {
+    quat_pairs_map(a, b, out, |x, y| {
         let (sin, cos) = sine_cosine(x, y);
         [sin, cos]
-    });
+    })
 }
 
 multiversion! {
     /// `out[k] = [n₁n₂ sin h, n₁n₂ cos h]` of (a_k, b_k) ([`sine_cosine`]), for several metrics
-    /// of one batch ([`metric_from_chords_into`]).
+    /// of one batch ([`metric_from_chords_into`]), and whether every pair was one the fast
+    /// kernel takes as it is (as [`metric_into`]).
     pub fn chords_into(a: Side<'_, [f64; 4]>, b: Side<'_, [f64; 4]>, out: &mut [[f64; 2]])
-        => chords_into_generic
+        -> bool => chords_into_generic
+}
+
+/// [`metric_into`] for any pairs of finite non-zero quaternions, by [`sine_cosine_robust`]: the
+/// slow path for a batch the fast kernel did not take.
+pub fn metric_into_robust(
+    metric: Metric,
+    a: Side<'_, [f64; 4]>,
+    b: Side<'_, [f64; 4]>,
+    scale: f64,
+    out: &mut [f64],
+) {
+    pairs_map(a, b, out, |x, y| {
+        let (sin, cos) = sine_cosine_robust(x, y);
+        metric.from_sine_cosine(sin, cos) * scale
+    });
+}
+
+/// [`chords_into`] for any pairs of finite non-zero quaternions, by [`sine_cosine_robust`].
+pub fn chords_into_robust(a: Side<'_, [f64; 4]>, b: Side<'_, [f64; 4]>, out: &mut [[f64; 2]]) {
+    pairs_map(a, b, out, |x, y| {
+        let (sin, cos) = sine_cosine_robust(x, y);
+        [sin, cos]
+    });
 }
 
 #[inline(always)]
@@ -712,9 +807,10 @@ mod tests {
             for (i, m) in QUAT_METRICS.iter().enumerate() {
                 let want = c["expected"][m.name()].as_f64().unwrap();
                 for (a, b) in [(q1, q2), (last(q1), last(q2))] {
-                    let (a, b) = (into_kernel_range(a), into_kernel_range(b));
                     let mut out = [0.0];
-                    metric_into(*m, Side::Each(&[a]), Side::Each(&[b]), 1.0, &mut out);
+                    if !metric_into(*m, Side::Each(&[a]), Side::Each(&[b]), 1.0, &mut out) {
+                        metric_into_robust(*m, Side::Each(&[a]), Side::Each(&[b]), 1.0, &mut out);
+                    }
                     let rel = ((out[0] - want) / want).abs();
                     if c["scales"] == "independent" {
                         worst_independent = worst_independent.max(rel);
@@ -761,62 +857,75 @@ mod tests {
     }
 
     #[test]
-    fn inputs_beyond_the_kernel_range_are_scaled_exactly_and_keep_their_distances() {
+    fn pairs_the_fast_kernel_does_not_take_are_said_and_the_robust_one_takes_them() {
         let mut rng = ChaCha8Rng::seed_from_u64(28);
-        for _ in 0..2000 {
-            let (a, b) = (random_quat(&mut rng).wxyz(), random_quat(&mut rng).wxyz());
-            let mut want = [0.0];
-            metric_into(
-                Metric::Geodesic,
-                Side::Each(&[a]),
-                Side::Each(&[b]),
-                1.0,
-                &mut want,
-            );
-            for e in [-900, -700, -300, 300, 700, 900] {
-                let f = |q: [f64; 4]| q.map(|c| c * 2f64.powi(e / 2) * 2f64.powi(e - e / 2));
-                let (sa, sb) = (into_kernel_range(f(a)), into_kernel_range(f(b)));
-                for q in [sa, sb] {
-                    let max = q.iter().fold(0.0_f64, |m, c| m.max(c.abs()));
-                    assert!((KERNEL_MIN..=KERNEL_MAX).contains(&max), "{e}: {q:?}");
-                }
-                let mut got = [0.0];
+        let geodesic = |a: [f64; 4], b: [f64; 4], robust: bool| {
+            let mut out = [0.0];
+            let fast = if robust {
+                metric_into_robust(
+                    Metric::Geodesic,
+                    Side::Each(&[a]),
+                    Side::Each(&[b]),
+                    1.0,
+                    &mut out,
+                );
+                true
+            } else {
                 metric_into(
                     Metric::Geodesic,
-                    Side::Each(&[sa]),
-                    Side::Each(&[sb]),
+                    Side::Each(&[a]),
+                    Side::Each(&[b]),
                     1.0,
-                    &mut got,
-                );
+                    &mut out,
+                )
+            };
+            (out[0], fast)
+        };
+        for _ in 0..2000 {
+            let (a, b) = (random_quat(&mut rng).wxyz(), random_quat(&mut rng).wxyz());
+            let (want, fast) = geodesic(a, b, false);
+            assert!(fast);
+            // Scaled together, and apart (the fast kernel says it did not take those).
+            for (ea, eb) in [
+                (-1000, -1000),
+                (-900, -900),
+                (-300, -300),
+                (300, 300),
+                (900, 1000),
+                (0, 40),
+                (-40, 0),
+                (-1000, 1000),
+            ] {
+                let f =
+                    |q: [f64; 4], e: i32| q.map(|c| c * 2f64.powi(e / 2) * 2f64.powi(e - e / 2));
+                let (sa, sb) = (f(a, ea), f(b, eb));
+                let (got, _) = geodesic(sa, sb, true);
                 assert!(
-                    (got[0] - want[0]).abs() <= 1e-12,
-                    "2^{e}: {} vs {}",
-                    got[0],
-                    want[0]
+                    (got - want).abs() <= 1e-12,
+                    "2^{ea}, 2^{eb}: {got} vs {want}"
                 );
+                let (_, fast) = geodesic(sa, sb, false);
+                let one_scale = ea == eb && (-100..=100).contains(&ea);
+                assert_eq!(fast, one_scale, "2^{ea}, 2^{eb}");
             }
+        }
+        // Zero, NaN and infinite inputs are never taken.
+        for bad in [
+            [0.0; 4],
+            [f64::NAN, 0.0, 0.0, 1.0],
+            [f64::INFINITY, 0.0, 0.0, 0.0],
+        ] {
+            assert!(!geodesic(bad, [1.0, 0.0, 0.0, 0.0], false).1, "{bad:?}");
+            assert!(!geodesic([1.0, 0.0, 0.0, 0.0], bad, false).1, "{bad:?}");
         }
         // Subnormal and huge quaternions of exact rotations.
         let tiny = f64::from_bits(1); // 5e-324
-        let identity = into_kernel_range([tiny, 0.0, 0.0, 0.0]);
-        let half_turn = into_kernel_range([0.0, f64::MAX, f64::MAX, 0.0]);
-        let mut out = [0.0];
-        metric_into(
-            Metric::Geodesic,
-            Side::Each(&[identity]),
-            Side::Each(&[[1.0, 0.0, 0.0, 0.0]]),
-            1.0,
-            &mut out,
+        assert_eq!(
+            geodesic([tiny, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], true).0,
+            0.0
         );
-        assert_eq!(out[0], 0.0);
-        metric_into(
-            Metric::Geodesic,
-            Side::Each(&[identity]),
-            Side::Each(&[half_turn]),
-            1.0,
-            &mut out,
-        );
-        assert!((out[0] - PI).abs() < 1e-15, "{}", out[0]);
+        let (half_turn, _) = geodesic([tiny, 0.0, 0.0, 0.0], [0.0, f64::MAX, f64::MAX, 0.0], true);
+        assert!((half_turn - PI).abs() < 1e-15, "{half_turn}");
     }
 
     #[test]

@@ -388,3 +388,140 @@ async fn a_large_batch_is_computed_and_health_stays_responsive() {
         assert!((x - t).abs() < 1e-12, "{i}");
     }
 }
+
+/// Pairs 1e-12 to 1e-6 rad apart against random references (tests/data/tiny_angles.json,
+/// mpmath 1.4.1 at 60 digits from the float inputs normalised exactly), through HTTP as JSON
+/// (read correctly rounded) and as NPY parts (the exact bits), scalar first and scalar last:
+/// every quaternion metric within 1e-9 relative.
+#[tokio::test]
+async fn tiny_angles_against_random_references_are_exact_through_json_and_npy() {
+    use crate::helpers::Part;
+    use rotation_service::api::binary::npy::{Dtype, Version, write_npy};
+    let app = spawn_app().await;
+    let r: Value = serde_json::from_str(include_str!("../data/tiny_angles.json")).unwrap();
+    let cases: Vec<&Value> = r["cases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["scales"] != "independent")
+        .collect();
+    let quats = |key: &str, last: bool| -> Vec<[f64; 4]> {
+        cases
+            .iter()
+            .map(|c| {
+                let q: [f64; 4] = std::array::from_fn(|i| c[key][i].as_f64().unwrap());
+                if last { [q[1], q[2], q[3], q[0]] } else { q }
+            })
+            .collect()
+    };
+    let metrics = [
+        "quaternion_difference",
+        "quaternion_angle",
+        "quaternion_inner",
+        "frobenius",
+        "geodesic",
+    ];
+    let check = |v: &Value, how: &str| {
+        for m in metrics {
+            let got = f64s(&v["distances"][m]);
+            for (c, g) in cases.iter().zip(&got) {
+                let want = c["expected"][m].as_f64().unwrap();
+                let rel = ((g - want) / want).abs();
+                assert!(rel <= 1e-9, "{how} {m}: {g} vs {want} ({rel:e}) for {c}");
+            }
+        }
+    };
+    for last in [false, true] {
+        let (a, b) = (quats("q1", last), quats("q2", last));
+        let resp = app
+            .post_json(
+                "/v1/distances",
+                &json!({"a": {"quaternions": a, "scalar_last": last},
+                        "b": {"quaternions": b, "scalar_last": last}, "metrics": metrics}),
+            )
+            .await;
+        assert_eq!(resp.status, 200, "{}", resp.short());
+        check(&resp.json(), &format!("JSON, scalar last {last}"));
+        let npy = |q: &[[f64; 4]]| {
+            let flat: Vec<f64> = q.iter().flatten().copied().collect();
+            write_npy(Version::V1, Dtype::F8Le, false, &[q.len(), 4], &flat).unwrap()
+        };
+        let parts = vec![
+            Part::request(
+                &json!({"a": {"scalar_last": last}, "b": {"scalar_last": last}, "metrics": metrics}),
+            ),
+            Part::npy("a.quaternions", npy(&a)),
+            Part::npy("b.quaternions", npy(&b)),
+        ];
+        let resp = app.post_multipart("/v1/distances", &parts, None).await;
+        assert_eq!(resp.status, 200, "{}", resp.short());
+        check(&resp.json(), &format!("NPY, scalar last {last}"));
+    }
+}
+
+/// Quaternions from the smallest subnormals to the largest doubles are the rotations they
+/// stand for (scaled exactly into the kernels' range); a NaN, an infinity or a zero is still a
+/// 422 naming it, whichever of the kernels' paths read it.
+#[tokio::test]
+async fn quaternions_of_any_magnitude_give_their_distances_and_bad_ones_their_pointer() {
+    use crate::helpers::Part;
+    use rotation_service::api::binary::npy::{Dtype, Version, write_npy};
+    let app = spawn_app().await;
+    let unit = [0.5, -0.5, 0.5, 0.5];
+    let turned = [0.0, 1.0, 0.0, 0.0];
+    let want = {
+        let resp = app
+            .post_json(
+                "/v1/distances",
+                &json!({"a": {"quaternions": [unit]}, "b": {"quaternions": [turned]}, "metrics": "all", "euler_sequence": "ZYX"}),
+            )
+            .await;
+        resp.json()["distances"].clone()
+    };
+    for scale in [5e-324 / 0.5, 1e-300, 1e-30, 1e30, 1e300, 1.7e308] {
+        let a: Vec<f64> = unit.iter().map(|c| c * scale).collect();
+        let b: Vec<f64> = turned.iter().map(|c| c * scale.sqrt()).collect();
+        for metrics in [json!("geodesic"), json!("all")] {
+            let resp = app
+                .post_json(
+                    "/v1/distances",
+                    &json!({"a": {"quaternions": [a]}, "b": {"quaternions": [b]}, "metrics": metrics, "euler_sequence": "ZYX"}),
+                )
+                .await;
+            assert_eq!(resp.status, 200, "{scale}: {}", resp.short());
+            let got = &resp.json()["distances"];
+            for (m, v) in got.as_object().unwrap() {
+                let (g, w) = (f64s(v)[0], f64s(&want[m])[0]);
+                assert!(
+                    (g - w).abs() <= 1e-15 * w.max(1.0),
+                    "{scale} {m}: {g} vs {w}"
+                );
+            }
+        }
+    }
+    let mut q = [1.0, 0.0, 0.0, 0.0].repeat(40);
+    for (i, bad) in [(7, f64::NAN), (19, f64::INFINITY)] {
+        q[i * 4 + 1] = bad;
+    }
+    q[30 * 4..31 * 4].fill(0.0);
+    let file = write_npy(Version::V1, Dtype::F8Le, false, &[40, 4], &q).unwrap();
+    for metrics in [json!("geodesic"), json!(["geodesic", "phi4"])] {
+        let parts = vec![
+            Part::request(&json!({"b": {"quaternions": [[1, 0, 0, 0]]}, "metrics": metrics})),
+            Part::npy("a.quaternions", file.clone()),
+        ];
+        let resp = app.post_multipart("/v1/distances", &parts, None).await;
+        let v = crate::helpers::problem_of(&resp, 422);
+        let pointers: Vec<&str> = v["errors"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| e["pointer"].as_str().unwrap())
+            .collect();
+        assert_eq!(
+            pointers,
+            ["/a/quaternions/7", "/a/quaternions/19", "/a/quaternions/30"],
+            "{v}"
+        );
+    }
+}

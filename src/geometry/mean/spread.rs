@@ -69,13 +69,16 @@ pub fn spread(
                         *d = euler_distance(angles, &sequence.angles(q));
                     }
                 }
-                _ => metric_into(
-                    *metric,
-                    Side::One(center.wxyz_ref()),
-                    Side::Each(UnitQuat::components(block)),
-                    1.0,
-                    d,
-                ),
+                _ => {
+                    // Unit quaternions: nothing for the flags to find.
+                    let _ = metric_into(
+                        *metric,
+                        Side::One(center.wxyz_ref()),
+                        Side::Each(UnitQuat::components(block)),
+                        1.0,
+                        d,
+                    );
+                }
             }
             for (&d, &wi) in d.iter().zip(ws.iter()) {
                 *sum += wi * d;

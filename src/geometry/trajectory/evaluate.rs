@@ -257,13 +257,16 @@ fn rotation_errors(
         // Checked by `check_options`: Euler always comes with a sequence.
         (Metric::Euler, None) => out.fill(f64::NAN),
         // [Huynh09 eqs 18–23] from the chords of (a, b).
-        (m, _) => metric_into(
-            m,
-            Side::Each(UnitQuat::components(a)),
-            Side::Each(UnitQuat::components(b)),
-            1.0,
-            &mut out,
-        ),
+        (m, _) => {
+            // Unit quaternions: nothing for the flags to find.
+            let _ = metric_into(
+                m,
+                Side::Each(UnitQuat::components(a)),
+                Side::Each(UnitQuat::components(b)),
+                1.0,
+                &mut out,
+            );
+        }
     }
     out
 }
