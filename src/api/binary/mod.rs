@@ -13,6 +13,7 @@
 //!
 //! [`npy`] is the NPY reader and header writer both directions share.
 
+pub mod align;
 pub mod decode;
 pub mod multipart;
 pub mod npy;

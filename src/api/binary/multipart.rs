@@ -307,7 +307,7 @@ fn ended_early() -> ApiError {
 ///
 /// # Errors
 /// 415 for another media type (or one that does not parse), 400 without a boundary.
-fn boundary_of(content_type: &str) -> Result<String, ApiError> {
+pub fn boundary_of(content_type: &str) -> Result<String, ApiError> {
     let mime: mime::Mime = content_type
         .parse()
         .map_err(|_| ApiError::unsupported_media_type(Some(content_type)))?;

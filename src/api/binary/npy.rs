@@ -290,15 +290,24 @@ impl NpyLayout {
     /// [`NpyError`] for anything but a complete version 1.0/2.0/3.0 file of one of the four
     /// float dtypes whose payload has exactly that length.
     pub fn read(file: &[u8]) -> Result<Self, NpyError> {
-        let (version, header, payload_start) = split_header(file)?;
-        let header = parse_header(header, version)?;
-        let itemsize = header.dtype.itemsize();
-        let len = checked_len(&header.shape, itemsize)?;
-        let expected = len.saturating_mul(itemsize); // checked_len proved it fits
-        let actual = file.len().saturating_sub(payload_start);
+        let layout = Self::read_header(file)?;
+        let expected = layout.len.saturating_mul(layout.itemsize()); // checked_len: it fits
+        let actual = file.len().saturating_sub(layout.payload_start);
         if actual != expected {
             return Err(NpyError::PayloadLength { expected, actual });
         }
+        Ok(layout)
+    }
+
+    /// Reads the header of an NPY file that starts `bytes` (which may end before its payload
+    /// does, or go on past it).
+    ///
+    /// # Errors
+    /// As [`NpyLayout::read`], but for the payload's length.
+    pub fn read_header(bytes: &[u8]) -> Result<Self, NpyError> {
+        let (version, header, payload_start) = split_header(bytes)?;
+        let header = parse_header(header, version)?;
+        let len = checked_len(&header.shape, header.dtype.itemsize())?;
         Ok(Self {
             dtype: header.dtype,
             version,
@@ -309,14 +318,28 @@ impl NpyLayout {
         })
     }
 
+    /// Bytes per element.
+    pub fn itemsize(&self) -> usize {
+        self.dtype.itemsize()
+    }
+
+    /// The header-length field (little-endian, after the magic and the version) of this file's
+    /// header made `extra` bytes longer: `None` when it would not fit the field.
+    pub fn lengthened_header(&self, extra: usize) -> Option<Vec<u8>> {
+        let len = self.payload_start - self.version.preamble_len() + extra;
+        match self.version {
+            Version::V1 => u16::try_from(len).ok().map(|l| l.to_le_bytes().to_vec()),
+            Version::V2 | Version::V3 => u32::try_from(len).ok().map(|l| l.to_le_bytes().to_vec()),
+        }
+    }
+
     /// The length of the NPY file that starts `bytes` (which may go on past it), as its header
     /// declares it: `None` when the header cannot be read or the length does not fit.
     pub fn file_len(bytes: &[u8]) -> Option<usize> {
-        let (version, header, payload_start) = split_header(bytes).ok()?;
-        let header = parse_header(header, version).ok()?;
-        let itemsize = header.dtype.itemsize();
-        let len = checked_len(&header.shape, itemsize).ok()?;
-        payload_start.checked_add(len.checked_mul(itemsize)?)
+        let layout = Self::read_header(bytes).ok()?;
+        layout
+            .payload_start
+            .checked_add(layout.len.checked_mul(layout.itemsize())?)
     }
 
     /// The payload's offset in the file.

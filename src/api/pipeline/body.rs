@@ -1,6 +1,7 @@
 //! The request body: its declared media type, and its bytes read into one buffer under the body
 //! limit.
 
+use super::super::binary::align::Aligner;
 use super::super::budget::{MemoryBudget, Reservation};
 use super::super::error::ApiError;
 use super::super::settings::Settings;
@@ -97,22 +98,36 @@ impl Reading {
     /// 413 past the body limit (counted as the bytes arrive), 408 when the whole body has not
     /// arrived within the body-read timeout, 400 when the connection fails, 503/413 when the
     /// budget cannot grow with the body.
-    pub async fn read(&mut self, body: Body) -> Result<Bytes, ApiError> {
+    ///
+    /// With an [`Aligner`] (a multipart body), every frame is copied into the buffer and the
+    /// aligner pads each NPY header as it arrives, so that `f8` payloads lie at aligned
+    /// addresses of the buffer.
+    pub async fn read(&mut self, body: Body, aligner: Option<Aligner>) -> Result<Bytes, ApiError> {
         let timeout = self.timeout;
-        match tokio::time::timeout(timeout, self.read_frames(body)).await {
+        match tokio::time::timeout(timeout, self.read_frames(body, aligner)).await {
             Ok(read) => read,
             Err(_) => Err(ApiError::request_timeout(timeout)),
         }
     }
 
-    async fn read_frames(&mut self, mut body: Body) -> Result<Bytes, ApiError> {
+    async fn read_frames(
+        &mut self,
+        mut body: Body,
+        mut aligner: Option<Aligner>,
+    ) -> Result<Bytes, ApiError> {
         use http_body_util::BodyExt;
         let limit = self.limit;
         let capacity = self
             .declared
-            .map_or(0, |n| usize::try_from(n).unwrap_or(limit).min(limit));
+            .map_or(0, |n| usize::try_from(n).unwrap_or(limit).min(limit))
+            .saturating_add(if aligner.is_some() {
+                Aligner::slack(ALIGNED_PARTS)
+            } else {
+                0
+            });
         let mut first: Option<Bytes> = None;
         let mut buf: Vec<u8> = Vec::new();
+        let mut received = 0usize;
         while let Some(frame) = body.frame().await {
             let frame = frame.map_err(|e| {
                 ApiError::malformed(format!("could not read the request body: {e}"), None)
@@ -120,29 +135,37 @@ impl Reading {
             let Ok(data) = frame.into_data() else {
                 continue; // trailers
             };
-            let so_far = first.as_ref().map_or(0, Bytes::len) + buf.len();
-            let after = so_far + data.len();
-            if after > limit {
+            received += data.len();
+            if received > limit {
                 return Err(ApiError::too_large(limit));
             }
             self.reservation
-                .grow_to(scaled(after, self.per_byte))
+                .grow_to(scaled(received, self.per_byte))
                 .await
                 .map_err(|e| ApiError::over_budget(&e))?;
-            if first.is_none() && buf.is_empty() {
+            if aligner.is_none() && first.is_none() && buf.is_empty() {
                 first = Some(data);
                 continue;
             }
-            if let Some(head) = first.take() {
-                buf.reserve_exact(capacity.max(head.len() + data.len()));
-                buf.extend_from_slice(&head);
-            }
+            let after = buf.len() + first.as_ref().map_or(0, Bytes::len) + data.len();
             if buf.capacity() < after {
-                // Grow geometrically, but never past the body limit.
-                let target = buf.capacity().saturating_mul(2).clamp(after, limit);
+                // The declared length at once; else grow geometrically, but never past the
+                // body limit (and the aligner's slack).
+                let ceiling = capacity.max(limit);
+                let target = buf
+                    .capacity()
+                    .saturating_mul(2)
+                    .max(capacity)
+                    .clamp(after, ceiling.max(after));
                 buf.reserve_exact(target - buf.len());
             }
+            if let Some(head) = first.take() {
+                buf.extend_from_slice(&head);
+            }
             buf.extend_from_slice(&data);
+            if let Some(aligner) = aligner.as_mut() {
+                aligner.advance(&mut buf);
+            }
         }
         Ok(match first {
             Some(head) => head,
@@ -179,6 +202,10 @@ pub fn drain_in_background(body: Body, settings: &Settings) {
         let _ = tokio::time::timeout(timeout, drain).await;
     });
 }
+
+/// The NPY parts of a multipart body whose headers the buffer has room to pad (a body with more
+/// has its payloads aligned by the parser).
+const ALIGNED_PARTS: usize = 64;
 
 /// The reservation of a request whose length is not declared yet (it grows with the body).
 const MIN_RESERVATION: usize = 4096;
@@ -276,7 +303,7 @@ mod tests {
         };
         let budget = MemoryBudget::new(1 << 30, std::time::Duration::ZERO);
         let mut reading = Reading::start(headers, &settings, &budget, 2.0).await?;
-        let bytes = reading.read(Body::from(body)).await?;
+        let bytes = reading.read(Body::from(body), None).await?;
         assert!(reading.into_reservation().bytes() >= 2 * bytes.len());
         Ok(bytes)
     }
@@ -306,7 +333,7 @@ mod tests {
         let mut reading = Reading::start(&HeaderMap::new(), &settings, &budget, 2.0)
             .await
             .unwrap();
-        let e = reading.read(body).await.unwrap_err();
+        let e = reading.read(body, None).await.unwrap_err();
         assert_eq!(e.status, StatusCode::PAYLOAD_TOO_LARGE, "{:?}", e.problem);
         assert!(
             e.problem.detail.contains("memory budget of 1048576 bytes"),

@@ -423,7 +423,13 @@ impl Call {
                 return Err(e);
             }
         };
-        let bytes = reading.read(body).await?;
+        let aligner = match &kind {
+            BodyKind::Multipart(content_type) => binary::multipart::boundary_of(content_type)
+                .ok()
+                .map(|b| binary::align::Aligner::new(&b)),
+            BodyKind::Json => None,
+        };
+        let bytes = reading.read(body, aligner).await?;
         let mut reservation = reading.into_reservation();
         let blocking = profile.always_blocking || bytes.len() >= settings.blocking_threshold;
         let request = run_job(

@@ -122,30 +122,41 @@ enum Left {
     Value(Out),
 }
 
-/// The rest of the answer, in the answer's own key order.
+/// The rest of the answer, in the answer's own key order; an object's keys are the places of
+/// the trie they lead to (no string is copied per entry of a list).
 #[derive(Debug)]
 pub(super) enum Out {
     Leaf(Value),
-    Object(Vec<(String, Out)>),
+    Object(Vec<(usize, Out)>),
     Array(Vec<Out>),
 }
 
-impl Serialize for Out {
+/// An [`Out`] with the trie that names its keys, for `serde_json`.
+pub(super) struct Named<'a> {
+    pub(super) out: &'a Out,
+    pub(super) trie: &'a Trie,
+}
+
+impl Serialize for Named<'_> {
     fn serialize<S: ser::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         use ser::{SerializeMap, SerializeSeq};
-        match self {
+        let at = |out| Named {
+            out,
+            trie: self.trie,
+        };
+        match self.out {
             Out::Leaf(v) => v.serialize(s),
             Out::Object(entries) => {
                 let mut m = s.serialize_map(Some(entries.len()))?;
-                for (k, v) in entries {
-                    m.serialize_entry(k, v)?;
+                for (place, v) in entries {
+                    m.serialize_entry(self.trie.key_of(*place), &at(v))?;
                 }
                 m.end()
             }
             Out::Array(items) => {
                 let mut q = s.serialize_seq(Some(items.len()))?;
                 for v in items {
-                    q.serialize_element(v)?;
+                    q.serialize_element(&at(v))?;
                 }
                 q.end()
             }
@@ -155,8 +166,9 @@ impl Serialize for Out {
 
 enum Built {
     Object {
-        map: Vec<(String, Out)>,
-        key: Option<String>,
+        map: Vec<(usize, Out)>,
+        /// The place of the key just given.
+        key: Option<usize>,
         dropped: bool,
     },
     Array {
@@ -244,15 +256,15 @@ impl Sink for Writer<'_> {
         });
     }
 
-    fn key(&mut self, key: &str) -> Result<(), NpzError> {
+    fn key(&mut self, key: &str, stable: bool) -> Result<(), NpzError> {
         if let Some(Frame::Object { place, hint }) = self.nav.last_mut() {
             // Lookups only: a place the first pass did not see means the value changed.
-            self.cur = lookup_key(self.trie, *place, key, hint).ok_or_else(|| {
+            self.cur = lookup_key(self.trie, *place, key, stable, hint).ok_or_else(|| {
                 NpzError("the answer changed between its two serialisations".to_owned())
             })?;
         }
         if let Some(Built::Object { key: k, .. }) = self.built.last_mut() {
-            *k = Some(key.to_owned());
+            *k = Some(self.cur);
         }
         Ok(())
     }

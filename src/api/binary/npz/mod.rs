@@ -251,7 +251,11 @@ fn encode<T: Serialize>(value: &T) -> Result<Vec<u8>, NpzError> {
     let mut writer = Writer::new(&trie, members);
     value.serialize(&mut Walk::new(&mut writer))?;
     let (members, response) = writer.finish()?;
-    let response = serde_json::to_vec(&response).map_err(|e| NpzError(e.to_string()))?;
+    let response = serde_json::to_vec(&members::Named {
+        out: &response,
+        trie: &trie,
+    })
+    .map_err(|e| NpzError(e.to_string()))?;
     archive(&members, &response)
 }
 
@@ -317,7 +321,9 @@ enum Leaf<'a> {
 /// The JSON form of a value as events.
 trait Sink {
     fn begin_object(&mut self);
-    fn key(&mut self, key: &str) -> Result<(), NpzError>;
+    /// A key of the current object; `stable` when it is a `&'static str` (a field or variant
+    /// name), whose address identifies it.
+    fn key(&mut self, key: &str, stable: bool) -> Result<(), NpzError>;
     fn end_object(&mut self);
     fn begin_array(&mut self);
     fn element(&mut self) -> Result<(), NpzError>;

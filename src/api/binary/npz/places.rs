@@ -21,6 +21,9 @@ pub(super) struct Place {
     /// The key leading here; `None` for an array's element place.
     key: Option<String>,
     keys: Vec<(String, usize)>,
+    /// The address and length of the key as the answer last gave it at each of `keys` (a
+    /// `&'static str` of a derived `Serialize` is the same each time: compared before the text).
+    key_addrs: Vec<(usize, usize)>,
     /// Position in `keys` of each key (for lookups that miss the hint).
     index: HashMap<String, usize>,
     pub(super) element: Option<usize>,
@@ -43,13 +46,27 @@ impl Trie {
         }
     }
 
+    /// The key that leads to place `i` (`""` for the root or an array's element).
+    pub(super) fn key_of(&self, i: usize) -> &str {
+        self.places
+            .get(i)
+            .and_then(|p| p.key.as_deref())
+            .unwrap_or("")
+    }
+
     fn place(&mut self, i: usize) -> Option<&mut Place> {
         self.places.get_mut(i)
     }
 
     /// The place of `key` under `object`, created if new; `hint` as in [`lookup_key`].
-    fn key_place(&mut self, object: usize, key: &str, hint: &mut usize) -> Option<usize> {
-        if let Some(id) = lookup_key(self, object, key, hint) {
+    fn key_place(
+        &mut self,
+        object: usize,
+        key: &str,
+        stable: bool,
+        hint: &mut usize,
+    ) -> Option<usize> {
+        if let Some(id) = lookup_key(self, object, key, stable, hint) {
             return Some(id);
         }
         let id = self.places.len();
@@ -61,6 +78,12 @@ impl Trie {
         let place = self.places.get_mut(object)?;
         place.index.insert(key.to_owned(), place.keys.len());
         place.keys.push((key.to_owned(), id));
+        // Only a stable key's address identifies it (a map key is a temporary string).
+        place.key_addrs.push(if stable {
+            (key.as_ptr() as usize, key.len())
+        } else {
+            (0, usize::MAX)
+        });
         *hint = place.keys.len();
         Some(id)
     }
@@ -210,12 +233,12 @@ impl Sink for Analyzer {
         });
     }
 
-    fn key(&mut self, key: &str) -> Result<(), NpzError> {
+    fn key(&mut self, key: &str, stable: bool) -> Result<(), NpzError> {
         self.events += 1;
         if let Some(Frame::Object { place, hint }) = self.stack.last_mut() {
             self.cur = self
                 .trie
-                .key_place(*place, key, hint)
+                .key_place(*place, key, stable, hint)
                 .ok_or_else(|| NpzError("bad key place".to_owned()))?;
         }
         Ok(())
@@ -308,11 +331,18 @@ impl Sink for Analyzer {
 }
 
 /// The place of `key` under `object`. `hint` is the position among its keys to try first,
-/// moved past the key found: the objects of a list repeat their keys in one order.
-pub(super) fn lookup_key(trie: &Trie, object: usize, key: &str, hint: &mut usize) -> Option<usize> {
+/// moved past the key found: the objects of a list repeat their keys in one order. A `stable`
+/// key is matched there by its address, without comparing the text.
+pub(super) fn lookup_key(
+    trie: &Trie,
+    object: usize,
+    key: &str,
+    stable: bool,
+    hint: &mut usize,
+) -> Option<usize> {
     let place = trie.places.get(object)?;
-    if let Some((k, id)) = place.keys.get(*hint)
-        && k == key
+    if let (Some((k, id)), Some(&addr)) = (place.keys.get(*hint), place.key_addrs.get(*hint))
+        && ((stable && addr == (key.as_ptr() as usize, key.len())) || k == key)
     {
         *hint += 1;
         return Some(*id);

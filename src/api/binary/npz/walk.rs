@@ -61,7 +61,7 @@ impl<'s, S: Sink> Walk<'s, S> {
         open: fn(&mut S),
     ) -> Result<Variant<'a, 's, S>, NpzError> {
         self.sink.begin_object();
-        self.sink.key(variant)?;
+        self.sink.key(variant, true)?;
         open(self.sink);
         Ok(Variant { walk: self })
     }
@@ -203,7 +203,7 @@ impl<'a, 's, S: Sink> ser::Serializer for &'a mut Walk<'s, S> {
         value: &T,
     ) -> Result<(), NpzError> {
         self.sink.begin_object();
-        self.sink.key(variant)?;
+        self.sink.key(variant, true)?;
         value.serialize(&mut *self)?;
         self.sink.end_object();
         Ok(())
@@ -283,7 +283,7 @@ impl<S: Sink> ser::SerializeMap for &mut Walk<'_, S> {
     type Error = NpzError;
     fn serialize_key<T: ?Sized + Serialize>(&mut self, key: &T) -> Result<(), NpzError> {
         let key = key.serialize(KeyString)?;
-        self.sink.key(&key)
+        self.sink.key(&key, false)
     }
     fn serialize_value<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), NpzError> {
         value.serialize(&mut **self)
@@ -301,7 +301,7 @@ impl<S: Sink> ser::SerializeStruct for &mut Walk<'_, S> {
         key: &'static str,
         value: &T,
     ) -> Result<(), NpzError> {
-        self.sink.key(key)?;
+        self.sink.key(key, true)?;
         value.serialize(&mut **self)
     }
     fn end(self) -> Result<(), NpzError> {
