@@ -125,18 +125,37 @@ def npy_large(url, n, reps, scipy_row):
          response_bytes=response_bytes, n=n)
 
 
-def npy_loop(url, sets, size, reps, scipy_row):
+def npy_loop(url, sets, size, reps, scipy_row, rounds=7):
+    """The list as one (sets, size, 4) part with an NPZ answer, side by side with the scipy loop:
+    `rounds` rounds each of one scipy loop (one thread) and the best of `reps` requests, so that
+    both sides of a round see the same moment of a noisy machine; the median of the rounds'
+    ratios is the row's."""
+    from scipy.spatial.transform import Rotation
+
     q = means_scipy.random_quaternions(sets * size).reshape(sets, size, 4)
     ctype, body = common.multipart([
         ("request", b'{"problems": {}}'),
         ("problems.rotations.quaternions", common.npy(wxyz(q))),
     ])
-    seconds, answer, response_bytes = time_request(url, body, reps, ctype, NPZ)
+    rotations = [Rotation.from_quat(block) for block in q]
+    ratios, best_service, best_scipy, answer, response_bytes = [], float("inf"), float("inf"), None, 0
+    with means_scipy._one_thread():
+        for _ in range(rounds):
+            t0 = time.perf_counter()
+            [r.mean() for r in rotations]
+            scipy_s = time.perf_counter() - t0
+            seconds, first, response_bytes = time_request(url, body, reps, ctype, NPZ)
+            answer = answer or first
+            ratios.append(scipy_s / seconds)
+            best_service, best_scipy = min(best_service, seconds), min(best_scipy, scipy_s)
     means = answer["results.mean.quaternion"]
     if means.shape != (sets, 4):
         raise RuntimeError(f"results.mean.quaternion has shape {means.shape}")
-    emit(name="npy_mean_loop_1e4x10", seconds=seconds, scipy_s=scipy_row["seconds"],
-         ratio_service_over_scipy=seconds / scipy_row["seconds"],
+    ratios.sort()
+    emit(name="npy_mean_loop_1e4x10", seconds=best_service, scipy_s=best_scipy,
+         ratio_service_over_scipy=best_service / best_scipy,
+         median_round_ratio_scipy_over_service=ratios[len(ratios) // 2],
+         round_ratios=ratios, rounds=rounds,
          max_abs_diff=diff(means[0], scipy_row["mean"]), body_bytes=len(body),
          response_bytes=response_bytes, n=sets * size, sets=sets, size=size)
 

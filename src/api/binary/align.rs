@@ -255,7 +255,10 @@ mod tests {
                         for m in magics {
                             let layout = NpyLayout::read_header(&buf[m..]).unwrap();
                             let at = start + m + layout.payload_start();
-                            assert!(dtype.itemsize() != 8 || at % 8 == 0, "{pad} {frame}");
+                            assert!(
+                                dtype.itemsize() != 8 || at.is_multiple_of(8),
+                                "{pad} {frame}"
+                            );
                         }
                         let parsed = parse_multipart(Bytes::from(buf), CT).unwrap();
                         for p in parsed.arrays() {

@@ -89,10 +89,10 @@ impl Reading {
     /// Reads `body` into one contiguous buffer as it arrives, growing the reservation when the
     /// body outgrows it (no `Content-Length`, or a decompressed body).
     ///
-    /// axum's `Bytes` extractor keeps every frame of a large body and copies them into one
-    /// buffer after the last has arrived; this copies each frame into a buffer sized from
-    /// `Content-Length` while the rest of the body is still on the wire, and frees the frame. A
-    /// body of one frame (every small request) is kept as it came, without a copy.
+    /// A declared body is copied frame by frame into one buffer of `Content-Length` bytes while
+    /// the rest of it is still on the wire (a body of one frame, every small request, is kept as
+    /// it came); a body of unknown length is kept as its frames and copied once into a buffer
+    /// of their total when it ends (never more than the body limit before its 413).
     ///
     /// # Errors
     /// 413 past the body limit (counted as the bytes arrive), 408 when the whole body has not
@@ -125,9 +125,16 @@ impl Reading {
             } else {
                 0
             });
-        let mut first: Option<Bytes> = None;
+        // Without a declared length (a chunked or a decompressed body) the frames are kept as
+        // they come and copied once into a buffer of their total at the end: a growing buffer
+        // would leave every smaller one it outgrew resident (the allocator keeps freed pages),
+        // about twice the body limit for a gzip bomb before its 413.
+        let mut frames: Vec<Bytes> = Vec::new();
         let mut buf: Vec<u8> = Vec::new();
         let mut received = 0usize;
+        if self.declared.is_none() {
+            aligner = None;
+        }
         while let Some(frame) = body.frame().await {
             let frame = frame.map_err(|e| {
                 ApiError::malformed(format!("could not read the request body: {e}"), None)
@@ -143,23 +150,16 @@ impl Reading {
                 .grow_to(scaled(received, self.per_byte))
                 .await
                 .map_err(|e| ApiError::over_budget(&e))?;
-            if aligner.is_none() && first.is_none() && buf.is_empty() {
-                first = Some(data);
+            if self.declared.is_none() || (aligner.is_none() && frames.is_empty() && buf.is_empty())
+            {
+                // The first frame of a declared body is kept as it came (a small body is one).
+                frames.push(data);
                 continue;
             }
-            let after = buf.len() + first.as_ref().map_or(0, Bytes::len) + data.len();
-            if buf.capacity() < after {
-                // The declared length at once; else grow geometrically, but never past the
-                // body limit (and the aligner's slack).
-                let ceiling = capacity.max(limit);
-                let target = buf
-                    .capacity()
-                    .saturating_mul(2)
-                    .max(capacity)
-                    .clamp(after, ceiling.max(after));
-                buf.reserve_exact(target - buf.len());
+            if buf.capacity() == 0 {
+                buf.reserve_exact(capacity.max(received));
             }
-            if let Some(head) = first.take() {
+            for head in frames.drain(..) {
                 buf.extend_from_slice(&head);
             }
             buf.extend_from_slice(&data);
@@ -167,10 +167,17 @@ impl Reading {
                 aligner.advance(&mut buf);
             }
         }
-        Ok(match first {
-            Some(head) => head,
-            None => Bytes::from(buf),
-        })
+        if buf.is_empty() && frames.len() == 1 {
+            return Ok(frames.pop().unwrap_or_default());
+        }
+        if !frames.is_empty() {
+            let total: usize = frames.iter().map(Bytes::len).sum();
+            buf.reserve_exact(total);
+            for f in frames.drain(..) {
+                buf.extend_from_slice(&f);
+            }
+        }
+        Ok(Bytes::from(buf))
     }
 
     /// The reservation, to be held until the answer has been sent.

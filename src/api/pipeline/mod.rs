@@ -276,10 +276,12 @@ pub const DATA: Profile = Profile {
     memory_per_body_byte: 2.0,
 };
 
-/// Bytes held per byte of a multipart body at its peak: the body (whose NPY payloads the
-/// decoder reads in place), the decoded arrays (up to twice the payload for `<f4`) and the
-/// answer.
-const MULTIPART_PER_BODY_BYTE: f64 = 3.5;
+/// Bytes held per byte of a multipart body at its peak: the body (whose `f8` payloads the
+/// request's arrays view in place) and the arrays converted from `<f4` or Fortran-order parts
+/// (twice the payload for `<f4`); the answer is the request's [`Footprint`]. Measured by
+/// `bench/memory_factors.py`: 1.15 for the 1e6-pair geodesic request, 3.4 with all six metrics
+/// and an NPZ answer, 3.5 for 1e5 fit problems (both with their answers' footprints beside).
+const MULTIPART_PER_BODY_BYTE: f64 = 3.0;
 
 /// Working memory of a typed request that does not grow with its body (a cross product of two
 /// short batches, a fine grid), reserved from the memory budget before it is solved.
