@@ -12,6 +12,7 @@
 //! | [`contour`] | iso-error grids of Φ6 and their contour lines | Huynh 2009 §5.1 |
 //! | [`mean`] | chordal and geodesic means and medians, uniqueness, spread | Markley 2007, Hartley 2013 |
 //! | [`trajectory`] | poses, association, alignment, APE/RPE, TUM/KITTI/EuRoC text | evo 1.38, Umeyama 1991, Kanatani 1994 §II |
+//! | [`relative_pose`] | two-view pose errors, AUC and accuracy at thresholds, poses of essential matrices | glue-factory, Kanatani 1994 §IV |
 //! | [`linalg`] | 3×3 SVD, symmetric eigensolver, power-of-two scaling, covariance check | Hestenes 1958, Rutishauser 1966 |
 //! | [`location`] | where in its input a geometry error lies | — |
 
@@ -43,6 +44,7 @@ pub mod fit;
 pub mod linalg;
 pub mod location;
 pub mod mean;
+pub mod relative_pose;
 pub mod rotation;
 pub(crate) mod simd;
 #[cfg(test)]

@@ -90,8 +90,8 @@ impl Statistics {
 }
 
 /// np.median: the middle order statistic, or the mean of the two middle ones, by selection
-/// (O(n)) on a copy.
-fn median(values: &[f64]) -> f64 {
+/// (O(n)) on a copy. Callers pass a non-empty `values` (the selection panics on an empty one).
+pub(crate) fn median(values: &[f64]) -> f64 {
     let mut scratch = values.to_vec();
     let mid = scratch.len() / 2;
     let (below, upper, _) = scratch.select_nth_unstable_by(mid, f64::total_cmp);
