@@ -27,6 +27,7 @@
 
 use super::error::RelativePoseError;
 use super::options::check_thresholds;
+use crate::geometry::fastmath::multiversion;
 use crate::geometry::trajectory::statistics::{compensated_sum, median};
 
 /// Errors per block of the threshold sums: 8 KiB, so a block stays in L1 while every threshold
@@ -108,14 +109,24 @@ fn below_in_block(errors: &[f64], tau: f64) -> Below {
     }
 }
 
+#[inline(always)]
+fn block_sums_generic(errors: &[f64], thresholds: &[f64], out: &mut Vec<Below>) {
+    for block in errors.chunks(BLOCK) {
+        out.extend(thresholds.iter().map(|&tau| below_in_block(block, tau)));
+    }
+}
+
+multiversion! {
+    /// [`Below`] of every block of `errors` for every threshold, block-major (each block is read
+    /// from memory once), into `out`.
+    fn block_sums(errors: &[f64], thresholds: &[f64], out: &mut Vec<Below>) => block_sums_generic
+}
+
 /// The AUC and the accuracy of `errors` at each threshold (checked by the caller), by the
 /// telescoped trapezoids of the module documentation [glue-factory cal_error_auc].
 fn auc_and_accuracy(errors: &[f64], thresholds: &[f64]) -> (Vec<f64>, Vec<f64>) {
-    // One entry per block and threshold, block-major: each block is read once from memory.
-    let blocks: Vec<Below> = errors
-        .chunks(BLOCK)
-        .flat_map(|block| thresholds.iter().map(|&tau| below_in_block(block, tau)))
-        .collect();
+    let mut blocks = Vec::with_capacity(errors.len().div_ceil(BLOCK) * thresholds.len());
+    block_sums(errors, thresholds, &mut blocks);
     let n = errors.len() as f64;
     thresholds
         .iter()
