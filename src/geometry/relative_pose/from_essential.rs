@@ -17,7 +17,7 @@
 //! glue-factory's OpenCV estimator, which fails when recoverPose counts no point) is
 //! unresolved: a failed pair with its [`UnresolvedReason`].
 
-use super::error::RelativePoseError;
+use super::error::{RelativePoseError, RelativePoseField};
 use super::poses::RelativePoses;
 use crate::geometry::essential::{
     Correspondences, EssentialError, EssentialField, EssentialOptions, ImagePoint,
@@ -253,7 +253,7 @@ pub fn estimates_from_essential(
 ) -> Result<EssentialEstimates, RelativePoseError> {
     if correspondences.len() != matrices.len() {
         return Err(RelativePoseError::LengthMismatch {
-            field: super::error::RelativePoseField::Correspondences,
+            field: RelativePoseField::Correspondences,
             found: correspondences.len(),
             expected: matrices.len(),
         });

@@ -15,14 +15,17 @@
 //! error of about ε/sin e. Here the rotation angle comes from the quaternion chords (exact
 //! differences for nearby rotations) and the translation angle from a cross product whose
 //! components are differences of products, each computed by Kahan's algorithm with a fused
-//! multiply-add to within 2 ulp [Jeannerod13], so a 1e-9 rad error keeps its relative accuracy.
+//! multiply-add to a relative error of at most 2u = 2⁻⁵² (C.-P. Jeannerod, N. Louvet,
+//! J.-M. Muller, *Further analysis of Kahan's algorithm for the accurate computation of 2 × 2
+//! determinants*, Math. Comp. 82, 2013; tag Jeannerod13), so a 1e-9 rad error keeps its relative
+//! accuracy (a plain cross product would carry an absolute error of ~1e-16, 1e-7 relative).
 //! The folded angle is atan2 of |t·t_gt|, never π − e, which would lose the digits of a tiny
 //! folded angle to the rounding of π.
 //!
 //! Each vector is first scaled by the power of two that puts its largest component in [1, 2):
 //! exact, it leaves the angle unchanged, and no product of components can over- or underflow.
 
-use super::error::RelativePoseError;
+use super::error::{RelativePoseError, RelativePoseField};
 use super::options::{Combine, MetricKind, PairErrorOptions, TranslationSign};
 use super::poses::RelativePoses;
 use crate::geometry::distance::{Side, metric_into};
@@ -112,7 +115,7 @@ impl<'a> PairKernel<'a> {
         options.validate()?;
         if reference.len() != estimate.len() {
             return Err(RelativePoseError::LengthMismatch {
-                field: super::error::RelativePoseField::ReferenceRotations,
+                field: RelativePoseField::ReferenceRotations,
                 found: reference.len(),
                 expected: estimate.len(),
             });
@@ -215,8 +218,8 @@ fn rotation_errors_into(
     }
 }
 
-/// a·b − c·d to within 2 ulp: Kahan's algorithm, the rounding error of c·d recovered exactly by
-/// a fused multiply-add [Jeannerod13 Thm 1].
+/// a·b − c·d with a relative error of at most 2u: Kahan's algorithm, the rounding error of c·d
+/// recovered exactly by a fused multiply-add [Jeannerod13, Kahan's algorithm].
 #[inline(always)]
 fn difference_of_products(a: f64, b: f64, c: f64, d: f64) -> f64 {
     let w = c * d;

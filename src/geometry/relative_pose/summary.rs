@@ -17,7 +17,7 @@
 //! so one pass over the errors per threshold, with a count, a sum of non-negative terms (no
 //! cancellation) and a maximum, gives each AUC: no sort, and errors may come in any order. An
 //! error of +∞ (a failed pair) is never below τ and counts in N. The sums are taken over blocks
-//! of [`BLOCK`] errors in [`LANES`] independent lanes and the block sums added with Neumaier's
+//! of `BLOCK` errors in `LANES` independent lanes and the block sums added with Neumaier's
 //! compensation, so the error of a sum stays below (BLOCK/LANES + 2) roundings whatever N.
 //! numpy's `trapezoid` of the sorted errors rounds each trapezoid instead: the two agree to a
 //! few ulp of the AUC.
