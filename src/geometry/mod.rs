@@ -9,6 +9,7 @@
 //! | [`fit`] | weighted rotation fitting by SVD, polar decomposition, quaternions | Kanatani 1994 §II |
 //! | [`essential`] | essential-matrix decomposition G = h × R, the twisted pair | Kanatani 1994 §III–IV |
 //! | [`covariance`] | covariance of a rotation fitted to three vectors | Kanatani 1994 §V |
+//! | [`handeye`] | hand-eye calibration AX = XB (Kanatani's axis fit, OpenCV's five methods) and AX = ZB | Kanatani 1994 §II, OpenCV 4.14 |
 //! | [`contour`] | iso-error grids of Φ6 and their contour lines | Huynh 2009 §5.1 |
 //! | [`mean`] | chordal and geodesic means and medians, uniqueness, spread | Markley 2007, Hartley 2013 |
 //! | [`trajectory`] | poses, association, alignment, APE/RPE, TUM/KITTI/EuRoC text | evo 1.38, Umeyama 1991, Kanatani 1994 §II |
@@ -40,6 +41,7 @@ pub mod essential;
 pub mod euler;
 pub mod fastmath;
 pub mod fit;
+pub mod handeye;
 pub mod linalg;
 pub mod location;
 pub mod mean;

@@ -31,6 +31,7 @@ pub(crate) use dominant::{
     LANES as DOMINANT_LANES, WIDE_LANES, dominant_row_psd4, dominant_rows_psd4,
     dominant_rows_upper, dominant_rows_upper_wide, wide_squarings,
 };
+pub(crate) use eigen::jacobi_rotation;
 pub use eigen::symmetric_eigen;
 pub use psd::{COVARIANCE_RTOL, CovarianceDefect, check_covariance};
 pub use svd3::{Svd3, svd3};
