@@ -5,7 +5,7 @@ Reference implementation: evo 1.38.1 from PyPI (pinned; numpy and scipy as evo p
 in a development venv only -- evo is no runtime dependency of the service:
 
     python3 -m venv /work/venv-traj && /work/venv-traj/bin/pip install evo==1.38.1
-    /work/venv-traj/bin/python scripts/gen_trajectory_reference.py [--tum /work/shared/data/tum]
+    /work/venv-traj/bin/python scripts/gen_trajectory_reference.py [--tum tests/data/tum]
 
 It writes
   * tests/data/trajectories/*: three small synthetic pairs (seeded), a TUM pair with jittered
@@ -16,8 +16,9 @@ It writes
 
 Cases run through evo's own API as evo_ape / evo_rpe do (main_ape.ape, main_rpe.rpe): association
 by sync.associate_trajectories, then traj.align / traj.align_origin, then metrics.APE / metrics.RPE.
-The TUM data of /work/shared (fr1/xyz with an RGBD-SLAM estimate, fr2/desk with ORB-SLAM) is read
-in place, never copied; its cases are marked "shared".
+The TUM RGB-D data (fr1/xyz with an RGBD-SLAM estimate, fr2/desk with ORB-SLAM; CC BY 4.0, copied
+unchanged into tests/data/tum, see tests/data/README.md) is read from there; its cases are marked
+"shared" (the tests read those files from tests/data/tum).
 """
 
 import argparse
@@ -299,7 +300,7 @@ def cases_for(dataset, small, offset):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--tum", default=os.path.join(ROOT, "..", "shared", "data", "tum"))
+    ap.add_argument("--tum", default=os.path.join(ROOT, "tests", "data", "tum"))
     args = ap.parse_args()
 
     files = make_synthetic()

@@ -3,8 +3,8 @@
 //! seeded random trajectories, the orientation weight on fr1/xyz, the errors of bad files and
 //! options with their pointers, and the SVG figure.
 //!
-//! The TUM cases read the shared data at `$ROTSVC_TUM_DATA` or `$CARGO_MANIFEST_DIR/../shared/
-//! data/tum` and say why they are skipped when it is not there.
+//! The TUM cases read the TUM RGB-D files copied into tests/data/tum (CC BY 4.0, see
+//! tests/data/README.md): every case runs.
 
 use crate::helpers::{TestApp, TestResponse, assert_problem, f64s, spawn_app};
 use crate::support::{random_quaternion, random_vector, rng};
@@ -44,39 +44,30 @@ fn evo() -> &'static Value {
     })
 }
 
-/// The shared TUM data, or why there is none.
-fn tum_dir() -> Result<PathBuf, String> {
-    let dir = std::env::var_os("ROTSVC_TUM_DATA")
-        .map_or_else(|| manifest().join("../shared/data/tum"), PathBuf::from);
-    if dir.join("freiburg1_xyz-groundtruth.txt").is_file() {
-        Ok(dir)
-    } else {
-        Err(format!(
-            "no TUM data at {} (set ROTSVC_TUM_DATA)",
-            dir.display()
-        ))
-    }
+/// The TUM RGB-D files of the repository (tests/data/tum, the JSON's `"shared": true` datasets).
+fn tum_dir() -> PathBuf {
+    manifest().join("tests/data/tum")
 }
 
-/// `{"format", "text"}` of a file of a dataset of the JSON, or why it cannot be read.
-fn file_of(dataset: &str, role: &str) -> Result<Value, String> {
+/// `{"format", "text"}` of a file of a dataset of the JSON.
+fn file_of(dataset: &str, role: &str) -> Value {
     let d = &evo()["datasets"][dataset];
     let dir = if d["shared"].as_bool().unwrap() {
-        tum_dir()?
+        tum_dir()
     } else {
         manifest().join("tests/data/trajectories")
     };
     let name = d[role].as_str().unwrap();
-    let text = std::fs::read_to_string(dir.join(name)).map_err(|e| format!("{name}: {e}"))?;
-    Ok(json!({"format": d[&format!("{role}_format")], "text": text}))
+    let text = std::fs::read_to_string(dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+    json!({"format": d[&format!("{role}_format")], "text": text})
 }
 
 /// fr1/xyz as `{"format": "tum", "text"}` (reference, estimate).
-fn fr1_xyz() -> Result<(Value, Value), String> {
-    Ok((
-        file_of("fr1_xyz", "reference")?,
-        file_of("fr1_xyz", "estimate")?,
-    ))
+fn fr1_xyz() -> (Value, Value) {
+    (
+        file_of("fr1_xyz", "reference"),
+        file_of("fr1_xyz", "estimate"),
+    )
 }
 
 fn f(v: &Value) -> f64 {
@@ -239,14 +230,7 @@ async fn run_datasets(names: &[&str]) {
     let mut agree = Agreement::default();
     let mut cases = 0;
     for dataset in names {
-        let (reference, estimate) =
-            match (file_of(dataset, "reference"), file_of(dataset, "estimate")) {
-                (Ok(r), Ok(e)) => (r, e),
-                (Err(why), _) | (_, Err(why)) => {
-                    eprintln!("{dataset}: skipped: {why}");
-                    continue;
-                }
-            };
+        let (reference, estimate) = (file_of(dataset, "reference"), file_of(dataset, "estimate"));
         for (k, case) in evo()["cases"].as_array().unwrap().iter().enumerate() {
             if case["dataset"] != *dataset {
                 continue;
@@ -284,10 +268,6 @@ async fn the_synthetic_tum_kitti_and_euroc_files_give_evos_values_for_every_opti
 
 #[tokio::test]
 async fn the_tum_files_give_evos_values_for_every_option() {
-    if let Err(why) = tum_dir() {
-        eprintln!("skipped: {why}");
-        return;
-    }
     run_datasets(&["fr1_xyz", "fr2_desk"]).await;
 }
 
@@ -390,10 +370,7 @@ async fn rpe_does_not_change_under_a_global_rigid_motion_of_the_estimate() {
 
 #[tokio::test]
 async fn the_orientation_weight_lowers_the_aligned_rotation_error_on_fr1_xyz() {
-    let (reference, estimate) = match fr1_xyz() {
-        Ok(pair) => pair,
-        Err(why) => return eprintln!("skipped: {why}"),
-    };
+    let (reference, estimate) = fr1_xyz();
     let app = spawn_app().await;
     let mut rmse = vec![];
     for (alignment, w) in [("none", 0.0), ("se3", 0.0), ("se3", 0.1), ("se3", 1.0)] {
@@ -717,7 +694,7 @@ async fn the_answer_has_the_contracts_shape_with_the_requests_names() {
 #[tokio::test]
 async fn the_svg_answer_plots_the_first_error_with_its_statistics_and_labelled_axes() {
     let app = spawn_app().await;
-    let (reference, estimate) = fr1_xyz().unwrap_or_else(|_| (short_tum(), short_tum()));
+    let (reference, estimate) = fr1_xyz();
     for (kind, label) in [
         ("ape", "APE translation (m)"),
         ("rpe", "RPE translation (m)"),
@@ -798,10 +775,7 @@ async fn the_svg_answer_plots_the_first_error_with_its_statistics_and_labelled_a
 #[tokio::test]
 async fn files_as_multipart_parts_give_the_json_answer_and_npz_on_request() {
     use crate::helpers::Part;
-    let (reference, estimate) = match fr1_xyz() {
-        Ok(pair) => pair,
-        Err(why) => return eprintln!("skipped: {why}"),
-    };
+    let (reference, estimate) = fr1_xyz();
     let app = spawn_app().await;
     let options = json!({"alignment": "se3", "errors": ["translation", "geodesic"]});
     for kind in ["ape", "rpe"] {
