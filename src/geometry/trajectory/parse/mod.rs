@@ -26,7 +26,13 @@
 //! - A KITTI rotation block must be a rotation within the service's matrix tolerance (max |RᵀR −
 //!   I| ≤ 1e-6, det > 0; evo's `is_so3` uses the same 1e-6 and rejects the pose when it takes an
 //!   angle); its quaternion is taken by Shepperd's method as scipy's `from_matrix` does, evo
-//!   does not orthonormalise.
+//!   does not orthonormalise. With [`ParseOptions::orthonormalize`] each block is projected onto
+//!   the nearest proper rotation instead [Kanatani94 Thm 1] (KITTI files write rotations to a
+//!   few digits; the KITTI segments need rotations).
+//!
+//! The text is read in one pass (see [`parse_trajectory_with`]): a line that the fast reading
+//! does not take whole is read again by the rules above, so both give the same poses, bit for
+//! bit, and the same errors (checked against the line-by-line reading in the tests).
 //! - Stamps that decrease are an error (evo loads them, flags them in `check()`, and its
 //!   association then falls back to a linear search); equal stamps are accepted.
 
@@ -241,7 +247,18 @@ pub fn detect_format(
     }
 }
 
-/// Reads a trajectory text in `format`.
+/// Options of [`parse_trajectory_with`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ParseOptions {
+    /// KITTI: project each 3 × 3 block onto the nearest proper rotation [Kanatani94 Thm 1, eq 13]
+    /// instead of requiring it to be a rotation within the tolerance (the contract's
+    /// `"orthonormalize": true`; the KITTI segments want it, since KITTI files write rotations
+    /// to a few digits). TUM and EuRoC quaternions are normalised either way.
+    pub orthonormalize: bool,
+}
+
+/// Reads a trajectory text in `format`, KITTI blocks checked as rotations
+/// ([`parse_trajectory_with`] with the default [`ParseOptions`]).
 ///
 /// # Errors
 ///
@@ -249,15 +266,227 @@ pub fn detect_format(
 /// not a finite number, a zero quaternion, a KITTI block that is not a rotation, a decreasing
 /// stamp; [`ParseErrorKind::NoPoses`] for a text without data lines.
 pub fn parse_trajectory(text: &str, format: TrajectoryFormat) -> Result<Trajectory, ParseError> {
-    let mut timestamps = Vec::new();
-    let mut positions = Vec::new();
-    let mut orientations = Vec::new();
-    let mut previous = f64::NEG_INFINITY;
-    for (line, content) in data_lines(text) {
+    parse_trajectory_with(text, format, &ParseOptions::default())
+}
+
+/// Reads a trajectory text in `format` with `options`, in one pass over the text.
+///
+/// Each line is read once: fields are parsed where they stand by a correctly rounded float
+/// parser that reports how many bytes it took ([`fast_float2::parse_partial`], bit-identical to
+/// `str::parse::<f64>`), the separators are skipped between them, and a comment is skipped to
+/// its end by `memchr`. A line with anything else (a bad or non-finite field, a wrong field
+/// count, a separator other than space, tab or comma, non-ASCII white space) is read again by
+/// the line-by-line rules of the module documentation, which give the error, so the errors and
+/// what is accepted are those of evo's readers as described above.
+///
+/// # Errors
+///
+/// As [`parse_trajectory`]; with `orthonormalize` a KITTI block is never a
+/// [`ParseErrorKind::NotARotation`] or [`ParseErrorKind::ImproperRotation`].
+pub fn parse_trajectory_with(
+    text: &str,
+    format: TrajectoryFormat,
+    options: &ParseOptions,
+) -> Result<Trajectory, ParseError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let bytes = text.as_bytes();
+    let mut poses = Poses::with_capacity(text.len() / BYTES_PER_POSE_GUESS, format);
+    let mut values = [0.0; KITTI_FIELDS];
+    let (mut pos, mut line) = (0usize, 0usize);
+    while pos < bytes.len() {
+        line += 1;
+        match scan_line(bytes, pos, format, &mut values) {
+            Scan::Skip(next) => pos = next,
+            Scan::Data(next) => {
+                pos = next;
+                poses.push(line, &values, format, options)?;
+            }
+            Scan::Unusual => {
+                let end = memchr::memchr(b'\n', bytes.get(pos..).unwrap_or_default())
+                    .map_or(bytes.len(), |k| pos + k);
+                // `str::lines`: a "\r" is part of the line ending only before "\n".
+                let content = text.get(pos..end).unwrap_or_default();
+                let content = match bytes.get(end) {
+                    Some(b'\n') => content.strip_suffix('\r').unwrap_or(content),
+                    _ => content,
+                };
+                pos = end + 1;
+                if line_fields(line, content, format, &mut values)? {
+                    poses.push(line, &values, format, options)?;
+                }
+            }
+        }
+    }
+    poses.finish(format)
+}
+
+/// The 1-based line of the text on which pose `index` (0-based, in text order) stands, for
+/// errors about a pose that the parse accepted (e.g. an estimate stamp that does not increase);
+/// `None` when the text has at most `index` data lines.
+pub fn pose_line(text: &str, index: usize) -> Option<usize> {
+    data_lines(text).nth(index).map(|(line, _)| line)
+}
+
+/// Fields of a KITTI line, the most of any format.
+const KITTI_FIELDS: usize = 12;
+
+/// Fields read from a TUM or EuRoC line.
+const TUM_FIELDS: usize = 8;
+
+/// Bytes of text per pose assumed when reserving the pose vectors (a TUM line of fr2/desk has
+/// 68, a KITTI line with 6 digits about 160): the vectors take about as many bytes as the text,
+/// and grow as usual when the lines are shorter.
+const BYTES_PER_POSE_GUESS: usize = 64;
+
+/// What [`scan_line`] found at the start of a line.
+enum Scan {
+    /// A blank or comment line; the next line starts at the index.
+    Skip(usize),
+    /// A data line whose fields are in the values; the next line starts at the index.
+    Data(usize),
+    /// Anything else: read the line again by the line-by-line rules.
+    Unusual,
+}
+
+/// Spaces and tabs from `i` on: the index of the first other byte.
+#[inline]
+fn skip_blanks(bytes: &[u8], mut i: usize) -> usize {
+    while let Some(b' ' | b'\t') = bytes.get(i) {
+        i += 1;
+    }
+    i
+}
+
+/// The start of the next line if a line ends at `i` ("\n", "\r\n" or the end of the text).
+#[inline]
+fn line_end(bytes: &[u8], i: usize) -> Option<usize> {
+    match (bytes.get(i), bytes.get(i + 1)) {
+        (None, _) => Some(i),
+        (Some(b'\n'), _) => Some(i + 1),
+        (Some(b'\r'), Some(b'\n')) => Some(i + 2),
+        _ => None,
+    }
+}
+
+/// The fast reading of the line that starts at `pos`: blank and `#` lines, and data lines of
+/// exactly the format's fields (TUM, KITTI: separated by spaces and tabs; EuRoC: by commas with
+/// spaces or tabs around them, and anything after the eighth field up to the line's end).
+#[inline]
+fn scan_line(bytes: &[u8], pos: usize, format: TrajectoryFormat, values: &mut [f64]) -> Scan {
+    let mut i = skip_blanks(bytes, pos);
+    if let Some(next) = line_end(bytes, i) {
+        return Scan::Skip(next);
+    }
+    if bytes.get(i) == Some(&b'#') {
+        let rest = bytes.get(i..).unwrap_or_default();
+        return Scan::Skip(memchr::memchr(b'\n', rest).map_or(bytes.len(), |k| i + k + 1));
+    }
+    let (fields, comma) = match format {
+        TrajectoryFormat::Tum => (TUM_FIELDS, false),
+        TrajectoryFormat::Kitti => (KITTI_FIELDS, false),
+        TrajectoryFormat::Euroc => (TUM_FIELDS, true),
+    };
+    for (k, slot) in values.iter_mut().take(fields).enumerate() {
+        let Ok((value, used)) =
+            fast_float2::parse_partial::<f64, _>(bytes.get(i..).unwrap_or_default())
+        else {
+            return Scan::Unusual;
+        };
+        if !value.is_finite() {
+            return Scan::Unusual;
+        }
+        *slot = value;
+        let after = i + used;
+        i = skip_blanks(bytes, after);
+        if k + 1 == fields {
+            break;
+        }
+        if comma {
+            if bytes.get(i) != Some(&b',') {
+                return Scan::Unusual;
+            }
+            i = skip_blanks(bytes, i + 1);
+        } else if i == after {
+            // No blank after the field: a line end (too few fields) or another separator.
+            return Scan::Unusual;
+        }
+    }
+    if let Some(next) = line_end(bytes, i) {
+        return Scan::Data(next);
+    }
+    if comma && bytes.get(i) == Some(&b',') {
+        // [evo file_interface.py read_euroc_csv_trajectory]: further columns are ignored.
+        let rest = bytes.get(i..).unwrap_or_default();
+        return Scan::Data(memchr::memchr(b'\n', rest).map_or(bytes.len(), |k| i + k + 1));
+    }
+    Scan::Unusual
+}
+
+/// The fields of one line by the line-by-line rules (module documentation) into `values`:
+/// `Ok(false)` for a blank or comment line.
+fn line_fields(
+    line: usize,
+    content: &str,
+    format: TrajectoryFormat,
+    values: &mut [f64; KITTI_FIELDS],
+) -> Result<bool, ParseError> {
+    let trimmed = content.trim_start();
+    if trimmed.is_empty() || trimmed.starts_with('#') {
+        return Ok(false);
+    }
+    let read: &[f64] = match format {
+        TrajectoryFormat::Tum => {
+            &numbers::<TUM_FIELDS>(line, content.split_ascii_whitespace(), false)?
+        }
+        TrajectoryFormat::Euroc => {
+            &numbers::<TUM_FIELDS>(line, content.split(',').map(str::trim), true)?
+        }
+        TrajectoryFormat::Kitti => {
+            &numbers::<KITTI_FIELDS>(line, content.split_ascii_whitespace(), false)?
+        }
+    };
+    for (slot, v) in values.iter_mut().zip(read) {
+        *slot = *v;
+    }
+    Ok(true)
+}
+
+/// The poses read so far.
+struct Poses {
+    timestamps: Vec<f64>,
+    positions: Vec<Vector3<f64>>,
+    orientations: Vec<UnitQuat>,
+    /// The last stamp (seconds).
+    previous: f64,
+}
+
+impl Poses {
+    fn with_capacity(poses: usize, format: TrajectoryFormat) -> Self {
+        let stamps = if format == TrajectoryFormat::Kitti {
+            0
+        } else {
+            poses
+        };
+        Self {
+            timestamps: Vec::with_capacity(stamps),
+            positions: Vec::with_capacity(poses),
+            orientations: Vec::with_capacity(poses),
+            previous: f64::NEG_INFINITY,
+        }
+    }
+
+    /// The pose of one data line's fields: quaternion or rotation block checked, stamps
+    /// non-decreasing.
+    fn push(
+        &mut self,
+        line: usize,
+        values: &[f64; KITTI_FIELDS],
+        format: TrajectoryFormat,
+        options: &ParseOptions,
+    ) -> Result<(), ParseError> {
         let (stamp, position, orientation) = match format {
             TrajectoryFormat::Tum => {
-                let v: [f64; 8] = numbers(line, content.split_ascii_whitespace(), false)?;
-                let [t, x, y, z, qx, qy, qz, qw] = v;
+                let [t, x, y, z, qx, qy, qz, qw, ..] = *values;
                 (
                     Some(t),
                     Vector3::new(x, y, z),
@@ -265,8 +494,7 @@ pub fn parse_trajectory(text: &str, format: TrajectoryFormat) -> Result<Trajecto
                 )
             }
             TrajectoryFormat::Euroc => {
-                let v: [f64; 8] = numbers(line, content.split(',').map(str::trim), true)?;
-                let [t, x, y, z, qw, qx, qy, qz] = v;
+                let [t, x, y, z, qw, qx, qy, qz, ..] = *values;
                 // [evo file_interface.py read_euroc_csv_trajectory]: np.divide(stamps, 1e9).
                 (
                     Some(t / 1e9),
@@ -275,40 +503,51 @@ pub fn parse_trajectory(text: &str, format: TrajectoryFormat) -> Result<Trajecto
                 )
             }
             TrajectoryFormat::Kitti => {
-                let v: [f64; 12] = numbers(line, content.split_ascii_whitespace(), false)?;
-                let [r11, r12, r13, tx, r21, r22, r23, ty, r31, r32, r33, tz] = v;
+                let [r11, r12, r13, tx, r21, r22, r23, ty, r31, r32, r33, tz] = *values;
                 let m = Matrix3::new(r11, r12, r13, r21, r22, r23, r31, r32, r33);
-                (None, Vector3::new(tx, ty, tz), rotation(line, &m)?)
+                let q = if options.orthonormalize {
+                    projected_rotation(line, &m)?
+                } else {
+                    rotation(line, &m)?
+                };
+                (None, Vector3::new(tx, ty, tz), q)
             }
         };
         if let Some(t) = stamp {
-            if t < previous {
+            if t < self.previous {
                 return Err(ParseError {
                     line: Some(line),
                     column: Some(1),
-                    kind: ParseErrorKind::DecreasingTimestamp { value: t, previous },
+                    kind: ParseErrorKind::DecreasingTimestamp {
+                        value: t,
+                        previous: self.previous,
+                    },
                 });
             }
-            previous = t;
-            timestamps.push(t);
+            self.previous = t;
+            self.timestamps.push(t);
         }
-        positions.push(position);
-        orientations.push(orientation);
+        self.positions.push(position);
+        self.orientations.push(orientation);
+        Ok(())
     }
-    if positions.is_empty() {
-        return Err(ParseError {
-            line: None,
-            column: None,
-            kind: ParseErrorKind::NoPoses,
-        });
+
+    fn finish(self, format: TrajectoryFormat) -> Result<Trajectory, ParseError> {
+        if self.positions.is_empty() {
+            return Err(ParseError {
+                line: None,
+                column: None,
+                kind: ParseErrorKind::NoPoses,
+            });
+        }
+        // Every field was checked finite and the stamps non-decreasing: the invariants of
+        // `Trajectory::new` hold.
+        Ok(Trajectory {
+            timestamps: (format != TrajectoryFormat::Kitti).then_some(self.timestamps),
+            positions: self.positions,
+            orientations: self.orientations,
+        })
     }
-    // Every field was checked finite and the stamps non-decreasing above: the invariants of
-    // `Trajectory::new` hold.
-    Ok(Trajectory {
-        timestamps: (format != TrajectoryFormat::Kitti).then_some(timestamps),
-        positions,
-        orientations,
-    })
 }
 
 /// The first N fields of a line as finite numbers; exactly N unless `at_least`.
@@ -401,163 +640,19 @@ fn rotation(line: usize, m: &Matrix3<f64>) -> Result<UnitQuat, ParseError> {
     })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn err(text: &str, format: TrajectoryFormat) -> ParseError {
-        parse_trajectory(text, format).unwrap_err()
-    }
-
-    #[test]
-    fn tum_lines_parse_with_comments_blank_lines_and_any_white_space() {
-        let text = "\u{feff}# timestamp tx ty tz qx qy qz qw\n\n1.0 1 2 3 0 0 0 1\n  # indented\n\
-                    2.5\t4  5 6  0 0 1 0\r\n";
-        let t = parse_trajectory(text, TrajectoryFormat::Tum).unwrap();
-        assert_eq!(t.timestamps(), Some(&[1.0, 2.5][..]));
-        assert_eq!(t.positions()[1], Vector3::new(4.0, 5.0, 6.0));
-        // Scalar last in TUM: (0, 0, 1, 0) is w = 0, z = 1.
-        assert_eq!(t.orientations()[1].wxyz(), [0.0, 0.0, 0.0, 1.0]);
-    }
-
-    #[test]
-    fn euroc_is_scalar_first_in_nanoseconds_and_ignores_further_columns() {
-        let text = "#timestamp [ns],p_RS_R_x [m],p_RS_R_y [m],p_RS_R_z [m],q_RS_w [],q_RS_x [],q_RS_y [],q_RS_z [],v\n\
-                    1403636579758555392, 4.68, -1.78, 0.78, 0, 1, 0, 0, whatever, 7\n";
-        let t = parse_trajectory(text, TrajectoryFormat::Euroc).unwrap();
-        assert_eq!(t.timestamps(), Some(&[1403636579758555392.0 / 1e9][..]));
-        assert_eq!(t.orientations()[0].wxyz(), [0.0, 1.0, 0.0, 0.0]);
-    }
-
-    #[test]
-    fn kitti_blocks_are_rotations_and_have_no_stamps() {
-        let text = "0 -1 0 1  1 0 0 2  0 0 1 3\n";
-        let t = parse_trajectory(text, TrajectoryFormat::Kitti).unwrap();
-        assert_eq!(t.timestamps(), None);
-        assert_eq!(t.positions()[0], Vector3::new(1.0, 2.0, 3.0));
-        let q = t.orientations()[0];
-        assert!((q.angle() - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
-    }
-
-    #[test]
-    fn a_short_line_names_its_line_and_the_counts() {
-        let e = err(
-            "# c\n1 2 3 4 5 6 7 8\n\n1 2 3 4 5 6 7\n",
-            TrajectoryFormat::Tum,
-        );
-        assert_eq!(e.line, Some(4));
-        assert_eq!(e.column, None);
-        assert_eq!(
-            e.kind,
-            ParseErrorKind::ColumnCount {
-                expected: 8,
-                at_least: false,
-                found: 7
-            }
-        );
-        assert_eq!(e.to_string(), "line 4: expected 8 numbers, found 7");
-        let e = err("1,2,3\n", TrajectoryFormat::Euroc);
-        assert_eq!(
-            e.to_string(),
-            "line 1: expected at least 8 numbers, found 3"
-        );
-    }
-
-    #[test]
-    fn a_bad_field_names_its_line_and_column() {
-        let e = err(
-            "1 2 3 4 5 6 7 8\n\n1 abc 3 4 0 0 0 1\n",
-            TrajectoryFormat::Tum,
-        );
-        assert_eq!((e.line, e.column), (Some(3), Some(2)));
-        assert_eq!(e.to_string(), "line 3, column 2: not a number: \"abc\"");
-        let e = err("1 2 3 4 5 6 7 nan\n", TrajectoryFormat::Tum);
-        assert_eq!((e.line, e.column), (Some(1), Some(8)));
-        assert_eq!(
-            e.kind,
-            ParseErrorKind::NonFinite {
-                text: "nan".to_owned()
-            }
-        );
-        let e = err("1,2,3,inf,1,0,0,0\n", TrajectoryFormat::Euroc);
-        assert_eq!((e.line, e.column), (Some(1), Some(4)));
-    }
-
-    #[test]
-    fn a_zero_quaternion_is_an_error_at_its_first_column() {
-        let e = err("1 2 3 4 0 0 0 0\n", TrajectoryFormat::Tum);
-        assert_eq!((e.line, e.column), (Some(1), Some(5)));
-        assert_eq!(e.kind, ParseErrorKind::ZeroQuaternion);
-    }
-
-    #[test]
-    fn kitti_blocks_that_are_not_rotations_are_errors() {
-        let e = err("1 0 0 0 0 1 0 0 0 0 1.01 0\n", TrajectoryFormat::Kitti);
-        assert_eq!(e.line, Some(1));
-        assert!(
-            matches!(e.kind, ParseErrorKind::NotARotation { deviation, .. }
-            if (deviation - 0.0201).abs() < 1e-12)
-        );
-        let e = err(
-            "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 0 0 1 0 0 0 0 -1 0\n",
-            TrajectoryFormat::Kitti,
-        );
-        assert_eq!(e.line, Some(2));
-        assert_eq!(
-            e.kind,
-            ParseErrorKind::ImproperRotation { determinant: -1.0 }
-        );
-    }
-
-    #[test]
-    fn decreasing_stamps_are_errors_and_equal_ones_are_not() {
-        let ok = "1 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n";
-        assert!(parse_trajectory(ok, TrajectoryFormat::Tum).is_ok());
-        let e = err("2 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n", TrajectoryFormat::Tum);
-        assert_eq!((e.line, e.column), (Some(2), Some(1)));
-        assert_eq!(
-            e.kind,
-            ParseErrorKind::DecreasingTimestamp {
-                value: 1.0,
-                previous: 2.0
-            }
-        );
-    }
-
-    #[test]
-    fn a_text_without_data_lines_has_no_poses() {
-        let e = err("# only\n\n   \n", TrajectoryFormat::Kitti);
-        assert_eq!(e.line, None);
-        assert_eq!(e.kind, ParseErrorKind::NoPoses);
-    }
-
-    #[test]
-    fn the_format_comes_from_the_name_the_file_name_or_the_first_data_line() {
-        let tum = "# x\n1 2 3 4 5 6 7 8\n";
-        let kitti = "1 0 0 0 0 1 0 0 0 0 1 0\n";
-        assert_eq!(
-            detect_format(Some(TrajectoryFormat::Kitti), Some("a.csv"), tum),
-            Ok(TrajectoryFormat::Kitti)
-        );
-        assert_eq!(
-            detect_format(None, Some("data.CSV"), tum),
-            Ok(TrajectoryFormat::Euroc)
-        );
-        assert_eq!(
-            detect_format(None, Some("gt.txt"), tum),
-            Ok(TrajectoryFormat::Tum)
-        );
-        assert_eq!(
-            detect_format(None, None, kitti),
-            Ok(TrajectoryFormat::Kitti)
-        );
-        let e = detect_format(None, None, "\n1 2 3\n").unwrap_err();
-        assert_eq!(e.line, Some(2));
-        assert_eq!(e.kind, ParseErrorKind::UnknownFormat { columns: 3 });
-        assert_eq!(
-            TrajectoryFormat::parse("euroc"),
-            Some(TrajectoryFormat::Euroc)
-        );
-        assert_eq!(TrajectoryFormat::parse("TUM"), None);
-    }
+/// A KITTI rotation block projected onto the nearest proper rotation [Kanatani94 Thm 1, eq 13]
+/// (`geometry::fit::nearest_rotation`; a block that already is one to round-off is kept).
+fn projected_rotation(line: usize, m: &Matrix3<f64>) -> Result<UnitQuat, ParseError> {
+    // Only a non-finite entry fails, and the entries were checked finite field by field.
+    UnitQuat::from_matrix_orthonormalized(m).map_err(|_| ParseError {
+        line: Some(line),
+        column: None,
+        kind: ParseErrorKind::NotARotation {
+            deviation: f64::NAN,
+            tolerance: DEFAULT_MATRIX_TOLERANCE,
+        },
+    })
 }
+
+#[cfg(test)]
+mod tests;
