@@ -12,6 +12,24 @@
 //! applied P′ᵢ ← [R | t] · [R′ᵢ | s t′ᵢ]   (evo: `scale(s)`, then `transform(se3(R, t))`)
 //! ```
 //!
+//! # Position and yaw (rpg_trajectory_evaluation's `align_posyaw`)
+//!
+//! Visual-inertial odometry observes gravity, so only the yaw about the reference's z axis and
+//! the translation are free (4 DoF):
+//!
+//! ```text
+//! posyaw       R = R_z(θ),  θ = atan2(K₁₀ − K₀₁, K₀₀ + K₁₁),  t = p̄ − R p̄′,  s = 1
+//!              K = K_p + w K_R  (K_p, K_R below; w = 0 is rpg's fit)
+//! posyaw_sim3  the same R, s = tr(Rᵀ K_p) / σ′² (Umeyama's scale with R fixed), t = p̄ − s R p̄′
+//! ```
+//!
+//! tr(R_z(θ)ᵀ K) = cos θ (K₀₀ + K₁₁) + sin θ (K₁₀ − K₀₁) + K₂₂, so θ maximises it: the yaw is
+//! the exact minimiser of the objective F below over rotations about z (rpg finds the same θ as
+//! π/2 − atan2(B, A) of Kᵀ; the atan2 of the sine-like and cosine-like sums is exact at every
+//! angle). With the scale, s is the least-squares scale for that R; for w = 0 the pair (θ, s) is
+//! the joint minimiser (s ∝ tr(R_zᵀ K_p), which θ maximises); for w > 0 the yaw is that of the
+//! scale-free objective, as the contract defines it, not re-optimised with s.
+//!
 //! p, R are the reference's positions and orientations, p′, R′ the estimate's; only the first
 //! `align_poses` associated poses enter the fit (evo's `n_to_align`), all are moved. The
 //! Umeyama fits are [`fit_points`] of the fit module (Kanatani's Theorem 1 on the centred
@@ -57,7 +75,7 @@
 
 use super::{EvaluationOption, Role, TrajectoryError};
 use crate::geometry::fit::{
-    FitError, FitField, FitMethod, PointProblem, fit_correlation, fit_points,
+    FitError, FitField, FitMethod, PointProblem, RANK_RTOL, fit_correlation, fit_points,
 };
 use crate::geometry::rotation::UnitQuat;
 use nalgebra::{Matrix3, Similarity3, Translation3, Vector3};
@@ -95,19 +113,27 @@ pub enum AlignmentMethod {
     Scale,
     /// The estimate's first pose onto the reference's first pose (evo's `--align_origin`).
     Origin,
+    /// Yaw about the reference's z axis and translation (rpg_trajectory_evaluation's
+    /// `align_posyaw`, the 4-DoF alignment of visual-inertial odometry).
+    PosYaw,
+    /// `PosYaw` and a scale: Umeyama's scale with the yaw rotation fixed.
+    PosYawSim3,
 }
 
 impl AlignmentMethod {
     /// Every method, in the documentation's order.
-    pub const ALL: [Self; 5] = [
+    pub const ALL: [Self; 7] = [
         AlignmentMethod::None,
         AlignmentMethod::Se3,
         AlignmentMethod::Sim3,
         AlignmentMethod::Scale,
         AlignmentMethod::Origin,
+        AlignmentMethod::PosYaw,
+        AlignmentMethod::PosYawSim3,
     ];
 
-    /// The request spelling: `"none"`, `"se3"`, `"sim3"`, `"scale"`, `"origin"`.
+    /// The request spelling: `"none"`, `"se3"`, `"sim3"`, `"scale"`, `"origin"`, `"posyaw"`,
+    /// `"posyaw_sim3"`.
     pub const fn name(self) -> &'static str {
         match self {
             AlignmentMethod::None => "none",
@@ -115,6 +141,8 @@ impl AlignmentMethod {
             AlignmentMethod::Sim3 => "sim3",
             AlignmentMethod::Scale => "scale",
             AlignmentMethod::Origin => "origin",
+            AlignmentMethod::PosYaw => "posyaw",
+            AlignmentMethod::PosYawSim3 => "posyaw_sim3",
         }
     }
 }
@@ -127,8 +155,8 @@ pub struct AlignmentOptions {
     /// Fit on the first n associated poses only (evo's `n_to_align`; `None` = all; more than
     /// there are = all, as numpy's slicing). Not used by `Origin`.
     pub align_poses: Option<usize>,
-    /// w ≥ 0 of the orientation term (module documentation); 0 is evo. Used by `Se3` and
-    /// `Sim3` only.
+    /// w ≥ 0 of the orientation term (module documentation); 0 is evo (and rpg for the posyaw
+    /// methods). Used by `Se3`, `Sim3`, `PosYaw` and `PosYawSim3` only.
     pub orientation_weight: f64,
 }
 
@@ -311,6 +339,14 @@ pub fn fit_alignment_with_search(
             let (alignment, search) = weighted_sim3(&moments(rp, rq, ep, eq), w)?;
             (alignment, Some(search))
         }
+        AlignmentMethod::PosYaw | AlignmentMethod::PosYawSim3 => (
+            posyaw(
+                &moments(rp, rq, ep, eq),
+                w,
+                options.method == AlignmentMethod::PosYawSim3,
+            )?,
+            None,
+        ),
     }))
 }
 
@@ -454,6 +490,55 @@ fn weighted_se3(m: &Moments, w: f64) -> Result<Alignment, TrajectoryError> {
         rotation: UnitQuat::from_rotation_matrix(&fit.rotation),
         translation: m.ref_centroid - fit.rotation * m.est_centroid,
         scale: 1.0,
+    })
+}
+
+/// Position and yaw, with Umeyama's scale for that rotation when `with_scale` (module
+/// documentation) [rpg align_trajectory.py align_umeyama(yaw_only), get_best_yaw].
+///
+/// The yaw is undetermined when the rotation-like part (K₀₀ + K₁₁, K₁₀ − K₀₁) of the horizontal
+/// correlation vanishes (one pose, positions on a vertical line, and w = 0): that is
+/// [`TrajectoryError::DegenerateAlignment`] with rank 0, the rank of that part.
+fn posyaw(m: &Moments, w: f64, with_scale: bool) -> Result<Alignment, TrajectoryError> {
+    let k = m.k_points + m.k_rotations * w;
+    // tr(R_z(θ)ᵀ K) = cos θ · cos_like + sin θ · sin_like + K₂₂ (nalgebra stores by columns).
+    let [[k00, k10, _], [k01, k11, _], _] = k.data.0;
+    let sin_like = k10 - k01;
+    let cos_like = k00 + k11;
+    if sin_like.hypot(cos_like) <= RANK_RTOL * k.norm() || k.norm() == 0.0 {
+        return Err(TrajectoryError::DegenerateAlignment {
+            poses: m.poses,
+            rank: 0,
+        });
+    }
+    let theta = sin_like.atan2(cos_like); // [rpg align_trajectory.py get_best_yaw]
+    let half = 0.5 * theta;
+    // R_z(θ): the x and y components are exactly zero.
+    let rotation = UnitQuat::from_unit_components([half.cos(), 0.0, 0.0, half.sin()]);
+    let r = rotation.to_matrix();
+    let scale = if with_scale {
+        if m.est_spread <= ZERO_SPREAD_RTOL * m.est_magnitude || m.est_spread == 0.0 {
+            return Err(TrajectoryError::ZeroSpread {
+                trajectory: Role::Estimate,
+            });
+        }
+        // [Umeyama91 eq 42] with R fixed: s = tr(Rᵀ K_p) / σ′².
+        let s = trace_product(&r, &m.k_points) / m.est_spread;
+        if s <= 0.0 || !s.is_finite() {
+            // The reference has no spread, or its correlation with the estimate under this
+            // yaw is not positive: the least-squares scale ≥ 0 is 0.
+            return Err(TrajectoryError::ZeroSpread {
+                trajectory: Role::Reference,
+            });
+        }
+        s
+    } else {
+        1.0
+    };
+    Ok(Alignment {
+        rotation,
+        translation: m.ref_centroid - r * (m.est_centroid * scale),
+        scale,
     })
 }
 
@@ -849,5 +934,211 @@ mod tests {
         a.apply(&mut ep, &mut eq);
         assert!((ep[0] - rp[0]).amax() < 1e-14);
         assert!(crate::geometry::distance::geodesic_distance(&eq[0], &rq[0]) < 1e-15);
+    }
+
+    /// The reference (random walk with orientations) and an exact copy seen from a frame
+    /// turned by `yaw` about z, tilted by `tilt` about x, shifted, and scaled by 1/`scale`.
+    #[allow(clippy::type_complexity)]
+    fn turned_copy(
+        rng: &mut ChaCha8Rng,
+        n: usize,
+        yaw: f64,
+        tilt: f64,
+        scale: f64,
+    ) -> (
+        Vec<Vector3<f64>>,
+        Vec<UnitQuat>,
+        Vec<Vector3<f64>>,
+        Vec<UnitQuat>,
+    ) {
+        let g = UnitQuat::from_axis_angle(&Vector3::z(), yaw)
+            .unwrap()
+            .compose(&UnitQuat::from_axis_angle(&Vector3::x(), tilt).unwrap());
+        let shift = Vector3::new(3.0, -2.0, 0.5);
+        let (mut rp, mut rq, mut ep, mut eq) = (vec![], vec![], vec![], vec![]);
+        let mut p = Vector3::zeros();
+        for _ in 0..n {
+            p += Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-0.3..0.3),
+            );
+            let q = random_quat(rng);
+            rp.push(p);
+            rq.push(q);
+            // p = s g p′ + shift, R = g R′.
+            ep.push(g.inverse().rotate(&(p - shift)) / scale);
+            eq.push(g.inverse().compose(&q));
+        }
+        (rp, rq, ep, eq)
+    }
+
+    fn posyaw_options(method: AlignmentMethod, w: f64) -> AlignmentOptions {
+        AlignmentOptions {
+            method,
+            align_poses: None,
+            orientation_weight: w,
+        }
+    }
+
+    #[test]
+    fn a_copy_turned_about_z_and_shifted_has_zero_error_after_posyaw_with_a_pure_z_rotation() {
+        let mut rng = ChaCha8Rng::seed_from_u64(746);
+        for case in 0..60 {
+            // Yaws over the whole circle, ±π included.
+            let yaw = -std::f64::consts::PI + std::f64::consts::TAU * case as f64 / 59.0;
+            let scale = if case % 2 == 0 { 1.0 } else { 0.37 };
+            let method = if case % 2 == 0 {
+                AlignmentMethod::PosYaw
+            } else {
+                AlignmentMethod::PosYawSim3
+            };
+            let (rp, rq, mut ep, mut eq) = turned_copy(&mut rng, 30, yaw, 0.0, scale);
+            let w = [0.0, 0.5][case % 4 / 2];
+            let a = fit_alignment(
+                PoseSlices::new(&rp, &rq),
+                PoseSlices::new(&ep, &eq),
+                &posyaw_options(method, w),
+            )
+            .unwrap()
+            .unwrap();
+            let [_, x, y, _] = a.rotation.wxyz();
+            assert_eq!((x, y), (0.0, 0.0), "a rotation about z only");
+            let want = UnitQuat::from_axis_angle(&Vector3::z(), yaw).unwrap();
+            let angle = crate::geometry::distance::geodesic_distance(&a.rotation, &want);
+            assert!(angle < 1e-14, "case {case}: yaw off by {angle}");
+            assert!(
+                (a.scale - scale).abs() < 1e-13 * scale,
+                "{} vs {scale}",
+                a.scale
+            );
+            a.apply(&mut ep, &mut eq);
+            for (p, pe) in rp.iter().zip(&ep) {
+                assert!((p - pe).amax() < 1e-12, "case {case}: {p} vs {pe}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_copy_also_tilted_about_x_keeps_an_error_after_posyaw_but_not_after_se3() {
+        let mut rng = ChaCha8Rng::seed_from_u64(295);
+        let (rp, rq, ep, eq) = turned_copy(&mut rng, 40, 1.1, 0.05, 1.0);
+        let rms_after = |method| {
+            let a = fit_alignment(
+                PoseSlices::new(&rp, &rq),
+                PoseSlices::new(&ep, &eq),
+                &posyaw_options(method, 0.0),
+            )
+            .unwrap()
+            .unwrap();
+            let (mut p, mut q) = (ep.clone(), eq.clone());
+            a.apply(&mut p, &mut q);
+            let sse: f64 = rp.iter().zip(&p).map(|(a, b)| (a - b).norm_squared()).sum();
+            (sse / rp.len() as f64).sqrt()
+        };
+        let (posyaw, se3) = (
+            rms_after(AlignmentMethod::PosYaw),
+            rms_after(AlignmentMethod::Se3),
+        );
+        assert!(se3 < 1e-12, "{se3}");
+        // The tilt of 0.05 rad over a walk of a few metres leaves centimetres.
+        assert!(posyaw > 1e-2, "{posyaw}");
+    }
+
+    #[test]
+    fn the_posyaw_yaw_minimises_the_objective_over_z_rotations_and_its_scale_is_least_squares() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        for case in 0..40 {
+            // A turned, tilted, scaled copy with noise on both sides of the fit.
+            let yaw = rng.random_range(-3.0..3.0);
+            let (rp, rq, mut ep, mut eq) = turned_copy(&mut rng, 50, yaw, 0.2, 0.7);
+            for (p, q) in ep.iter_mut().zip(eq.iter_mut()) {
+                *p += Vector3::new(
+                    rng.random_range(-0.2..0.2),
+                    rng.random_range(-0.2..0.2),
+                    rng.random_range(-0.2..0.2),
+                );
+                *q = small_rotation(&mut rng, 0.2).compose(q);
+            }
+            let w = [0.0, 0.1, 1.0, 10.0][case % 4];
+            for method in [AlignmentMethod::PosYaw, AlignmentMethod::PosYawSim3] {
+                let a = fit_alignment(
+                    PoseSlices::new(&rp, &rq),
+                    PoseSlices::new(&ep, &eq),
+                    &posyaw_options(method, w),
+                )
+                .unwrap()
+                .unwrap();
+                let f0 = objective(&a, &rp, &rq, &ep, &eq, w);
+                for k in 0..40 {
+                    let size = 10f64.powi(-(k % 6) - 1);
+                    let mut b = a;
+                    let turn =
+                        UnitQuat::from_axis_angle(&Vector3::z(), rng.random_range(-size..size));
+                    b.rotation = turn.unwrap().compose(&a.rotation);
+                    // The best translation for the turned rotation keeps the comparison fair.
+                    let n = rp.len() as f64;
+                    let (cr, ce) = (
+                        rp.iter().sum::<Vector3<f64>>() / n,
+                        ep.iter().sum::<Vector3<f64>>() / n,
+                    );
+                    b.translation = cr - b.rotation.to_matrix() * ce * b.scale;
+                    let f_yaw = objective(&b, &rp, &rq, &ep, &eq, w);
+                    // posyaw_sim3 takes the yaw of the scale-free objective (the contract's
+                    // two steps), the joint optimum only for w = 0.
+                    if method == AlignmentMethod::PosYaw || w == 0.0 {
+                        assert!(
+                            f_yaw >= f0 * (1.0 - 1e-13),
+                            "{method:?} w {w}: {f_yaw} < {f0}"
+                        );
+                    }
+                    if method == AlignmentMethod::PosYawSim3 {
+                        // Only the positions depend on s: for the fixed yaw, s is least squares.
+                        let mut c = a;
+                        c.scale *= 1.0 + rng.random_range(-size..size);
+                        c.translation = cr - a.rotation.to_matrix() * ce * c.scale;
+                        let f_s = objective(&c, &rp, &rq, &ep, &eq, w);
+                        assert!(f_s >= f0 * (1.0 - 1e-13), "w {w}: {f_s} < {f0}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_vertical_line_gives_no_yaw_unless_the_orientations_weigh_in() {
+        let line: Vec<Vector3<f64>> = (0..6).map(|i| Vector3::new(1.0, 2.0, i as f64)).collect();
+        let q: Vec<UnitQuat> = (0..6)
+            .map(|i| {
+                UnitQuat::from_axis_angle(&Vector3::new(1.0, 1.0, 0.0), 0.2 * i as f64).unwrap()
+            })
+            .collect();
+        let fit = |method, w| {
+            fit_alignment(
+                PoseSlices::new(&line, &q),
+                PoseSlices::new(&line, &q),
+                &posyaw_options(method, w),
+            )
+        };
+        for method in [AlignmentMethod::PosYaw, AlignmentMethod::PosYawSim3] {
+            assert_eq!(
+                fit(method, 0.0),
+                Err(TrajectoryError::DegenerateAlignment { poses: 6, rank: 0 })
+            );
+            let a = fit(method, 1.0).unwrap().unwrap();
+            assert!(a.rotation.angle() < 1e-15);
+            assert!((a.scale - 1.0).abs() < 1e-15);
+        }
+        // One pose: nothing to fit.
+        assert!(matches!(
+            fit_alignment(
+                PoseSlices::new(&line[..1], &q[..1]),
+                PoseSlices::new(&line[..1], &q[..1]),
+                &posyaw_options(AlignmentMethod::PosYaw, 0.0),
+            ),
+            Err(TrajectoryError::DegenerateAlignment { rank: 0, .. })
+        ));
+        assert_eq!(AlignmentMethod::PosYawSim3.name(), "posyaw_sim3");
+        assert_eq!(AlignmentMethod::ALL.len(), 7);
     }
 }

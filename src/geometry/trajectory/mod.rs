@@ -24,7 +24,7 @@
 //! |---|---|---|
 //! | [`parse`] | TUM, KITTI and EuRoC text, format detection, line/column errors | evo `tools/file_interface.py` |
 //! | [`association`] | nearest-stamp matching by a merge walk | evo `core/sync.py` |
-//! | [`alignment`] | Umeyama se3/sim3/scale, origin, orientation-weighted fits | Umeyama 1991, Kanatani 1994 §II, evo `core/geometry.py` |
+//! | [`alignment`] | Umeyama se3/sim3/scale, origin, orientation-weighted fits, position and yaw | Umeyama 1991, Kanatani 1994 §II, evo `core/geometry.py`, rpg_trajectory_evaluation |
 //! | [`pairs`] | RPE pairs by frames, path length or angle | evo `core/filters.py` |
 //! | [`statistics`] | rmse, mean, median, std, min, max, sse | evo `core/metrics.py` (numpy) |
 //! | [`evaluate`] | [`evaluate_ape`], [`evaluate_rpe`]: options, error sequences, results | evo `core/metrics.py`, `main_ape.py`, `main_rpe.py` |
@@ -392,7 +392,9 @@ pub enum TrajectoryError {
     },
     /// The poses used for the alignment do not determine its rotation: the correlation of the
     /// positions (plus the orientations, weighted) has rank < 2, e.g. fewer than three poses
-    /// or collinear positions (evo: "Degenerate covariance rank").
+    /// or collinear positions (evo: "Degenerate covariance rank"). For `posyaw` the rank is 0:
+    /// the rotation-like part of the horizontal correlation vanishes (one pose, or positions
+    /// on a vertical line without an orientation weight), so no yaw is determined.
     DegenerateAlignment {
         /// Poses used for the alignment.
         poses: usize,
@@ -456,7 +458,8 @@ impl fmt::Display for TrajectoryError {
             TrajectoryError::DegenerateAlignment { poses, rank } => write!(
                 f,
                 "the {poses} pose(s) used for the alignment do not determine its rotation \
-                 (correlation rank {rank} < 2: fewer than three poses, or collinear positions)"
+                 (correlation rank {rank} < 2: fewer than three poses, or collinear positions; \
+                 for posyaw, no horizontal motion)"
             ),
             TrajectoryError::ZeroSpread { trajectory } => write!(
                 f,
