@@ -160,18 +160,27 @@ pub struct RpeResult {
     pub pairs: Vec<(usize, usize)>,
 }
 
-/// The associated poses, the estimate aligned.
-struct Matched {
-    ref_positions: Vec<Vector3<f64>>,
-    ref_orientations: Vec<UnitQuat>,
-    est_positions: Vec<Vector3<f64>>,
-    est_orientations: Vec<UnitQuat>,
-    timestamps: Option<Vec<f64>>,
+/// The associated poses (the estimate aligned once [`Matched::align`] ran), by the nearest
+/// stamp ([`Matched::nearest`]) or by interpolation (`interpolation::Interpolated`).
+pub(crate) struct Matched {
+    pub(crate) ref_positions: Vec<Vector3<f64>>,
+    pub(crate) ref_orientations: Vec<UnitQuat>,
+    pub(crate) est_positions: Vec<Vector3<f64>>,
+    pub(crate) est_orientations: Vec<UnitQuat>,
+    /// The reference's stamps of the pairs, else the estimate's.
+    pub(crate) timestamps: Option<Vec<f64>>,
+    pub(crate) summary: AssociationSummary,
 }
 
 /// Checks the relations, the association and the alignment options (RPE checks its pairs'
 /// after these).
 fn check_options(options: &ApeOptions) -> Result<(), TrajectoryError> {
+    check_relations_and_alignment(options)?;
+    association::check_options(&options.association)
+}
+
+/// Checks the relations and the alignment options.
+pub(crate) fn check_relations_and_alignment(options: &ApeOptions) -> Result<(), TrajectoryError> {
     if options.errors.is_empty() {
         return Err(TrajectoryError::NoErrorRelations);
     }
@@ -183,11 +192,10 @@ fn check_options(options: &ApeOptions) -> Result<(), TrajectoryError> {
     {
         return Err(TrajectoryError::MissingEulerSequence { index });
     }
-    association::check_options(&options.association)?;
     alignment::check_options(&options.alignment)
 }
 
-fn gather<T: Copy>(values: &[T], indices: &[usize]) -> Vec<T> {
+pub(crate) fn gather<T: Copy>(values: &[T], indices: &[usize]) -> Vec<T> {
     // The indices come from `associate` over these very trajectories: all in range.
     indices
         .iter()
@@ -195,46 +203,68 @@ fn gather<T: Copy>(values: &[T], indices: &[usize]) -> Vec<T> {
         .collect()
 }
 
-/// Steps 1 and 2: association, then the alignment fitted and applied.
-fn associate_and_align(
-    reference: &Trajectory,
-    estimate: &Trajectory,
-    options: &ApeOptions,
-) -> Result<(Matched, Option<Alignment>, AssociationSummary), TrajectoryError> {
-    let Association {
-        reference: ri,
-        estimate: ei,
-    } = associate(reference, estimate, &options.association)?;
-    let timestamps = match (reference.timestamps(), estimate.timestamps()) {
-        (Some(t), _) => Some(gather(t, &ri)),
-        (None, Some(t)) => Some(gather(t, &ei)),
-        (None, None) => None,
-    };
-    let mut m = Matched {
-        ref_positions: gather(reference.positions(), &ri),
-        ref_orientations: gather(reference.orientations(), &ri),
-        est_positions: gather(estimate.positions(), &ei),
-        est_orientations: gather(estimate.orientations(), &ei),
-        timestamps,
-    };
-    let alignment = fit_alignment(
-        PoseSlices::new(&m.ref_positions, &m.ref_orientations),
-        PoseSlices::new(&m.est_positions, &m.est_orientations),
-        &options.alignment,
-    )?;
-    if let Some(a) = &alignment {
-        a.apply(&mut m.est_positions, &mut m.est_orientations);
+impl Matched {
+    /// Step 1 by evo's nearest stamp (or by index without stamps).
+    pub(crate) fn nearest(
+        reference: &Trajectory,
+        estimate: &Trajectory,
+        options: &AssociationOptions,
+    ) -> Result<Self, TrajectoryError> {
+        let Association {
+            reference: ri,
+            estimate: ei,
+        } = associate(reference, estimate, options)?;
+        let timestamps = match (reference.timestamps(), estimate.timestamps()) {
+            (Some(t), _) => Some(gather(t, &ri)),
+            (None, Some(t)) => Some(gather(t, &ei)),
+            (None, None) => None,
+        };
+        Ok(Self {
+            ref_positions: gather(reference.positions(), &ri),
+            ref_orientations: gather(reference.orientations(), &ri),
+            est_positions: gather(estimate.positions(), &ei),
+            est_orientations: gather(estimate.orientations(), &ei),
+            timestamps,
+            summary: AssociationSummary {
+                matched: ri.len(),
+                reference_poses: reference.len(),
+                estimate_poses: estimate.len(),
+            },
+        })
     }
-    let summary = AssociationSummary {
-        matched: ri.len(),
-        reference_poses: reference.len(),
-        estimate_poses: estimate.len(),
-    };
-    Ok((m, alignment, summary))
+
+    /// Step 2: the alignment fitted on the pairs and applied to the estimate.
+    pub(crate) fn align(
+        &mut self,
+        options: &AlignmentOptions,
+    ) -> Result<Option<Alignment>, TrajectoryError> {
+        let alignment = fit_alignment(
+            PoseSlices::new(&self.ref_positions, &self.ref_orientations),
+            PoseSlices::new(&self.est_positions, &self.est_orientations),
+            options,
+        )?;
+        if let Some(a) = &alignment {
+            a.apply(&mut self.est_positions, &mut self.est_orientations);
+        }
+        Ok(alignment)
+    }
+}
+
+/// Pᵢ⁻¹ Pⱼ = [Rᵢᵀ Rⱼ | Rᵢᵀ (tⱼ − tᵢ)] of poses i and j (`None` out of range).
+pub(crate) fn relative_pose(
+    positions: &[Vector3<f64>],
+    orientations: &[UnitQuat],
+    i: usize,
+    j: usize,
+) -> Option<(UnitQuat, Vector3<f64>)> {
+    let (pi, pj) = (positions.get(i)?, positions.get(j)?);
+    let (qi, qj) = (orientations.get(i)?, orientations.get(j)?);
+    let qi_inv = qi.inverse();
+    Some((qi_inv.compose(qj), qi_inv.rotate(&(pj - pi))))
 }
 
 /// Rotation-metric values of the pairs (a_k, b_k): Φ(a_k* b_k, I) for every metric.
-fn rotation_errors(
+pub(crate) fn rotation_errors(
     metric: Metric,
     a: &[UnitQuat],
     b: &[UnitQuat],
@@ -351,7 +381,17 @@ pub fn evaluate_ape(
     options: &ApeOptions,
 ) -> Result<ApeResult, TrajectoryError> {
     check_options(options)?;
-    let (m, alignment, association) = associate_and_align(reference, estimate, options)?;
+    let mut m = Matched::nearest(reference, estimate, &options.association)?;
+    let alignment = m.align(&options.alignment)?;
+    ape_of(m, alignment, options)
+}
+
+/// Steps 3–5 of APE on the matched, aligned poses.
+pub(crate) fn ape_of(
+    m: Matched,
+    alignment: Option<Alignment>,
+    options: &ApeOptions,
+) -> Result<ApeResult, TrajectoryError> {
     // [evo metrics.py APE]: translation = ‖t′ − t‖ on the positions.
     let translation: Vec<f64> = m
         .ref_positions
@@ -369,7 +409,7 @@ pub fn evaluate_ape(
         errors,
         timestamps: m.timestamps,
         alignment,
-        association,
+        association: m.summary,
     })
 }
 
@@ -390,16 +430,19 @@ pub fn evaluate_rpe(
 ) -> Result<RpeResult, TrajectoryError> {
     check_options(&options.ape)?;
     pairs::check_options(&options.pairs)?;
-    let (m, alignment, association) = associate_and_align(reference, estimate, &options.ape)?;
+    let mut m = Matched::nearest(reference, estimate, &options.ape.association)?;
+    let alignment = m.align(&options.ape.alignment)?;
+    rpe_of(m, alignment, options)
+}
+
+/// The pairs and steps 3–5 of RPE on the matched, aligned poses.
+pub(crate) fn rpe_of(
+    m: Matched,
+    alignment: Option<Alignment>,
+    options: &RpeOptions,
+) -> Result<RpeResult, TrajectoryError> {
     // [evo metrics.py RPE.process_data]: pairs from the (aligned) estimate.
     let pairs = select_pairs(&m.est_positions, &m.est_orientations, &options.pairs)?;
-    let relative = |positions: &[Vector3<f64>], orientations: &[UnitQuat], i: usize, j: usize| {
-        let (pi, pj) = (positions.get(i)?, positions.get(j)?);
-        let (qi, qj) = (orientations.get(i)?, orientations.get(j)?);
-        let qi_inv = qi.inverse();
-        // Pᵢ⁻¹ Pⱼ = [Rᵢᵀ Rⱼ | Rᵢᵀ (tⱼ − tᵢ)]
-        Some((qi_inv.compose(qj), qi_inv.rotate(&(pj - pi))))
-    };
     let n = pairs.len();
     let (mut ref_rel, mut est_rel, mut translation) = (
         Vec::with_capacity(n),
@@ -409,8 +452,8 @@ pub fn evaluate_rpe(
     for &(i, j) in &pairs {
         // The pairs index the associated poses they were chosen from: always in range.
         let (Some((qa, ta)), Some((qb, tb))) = (
-            relative(&m.ref_positions, &m.ref_orientations, i, j),
-            relative(&m.est_positions, &m.est_orientations, i, j),
+            relative_pose(&m.ref_positions, &m.ref_orientations, i, j),
+            relative_pose(&m.est_positions, &m.est_orientations, i, j),
         ) else {
             continue;
         };
@@ -431,7 +474,7 @@ pub fn evaluate_rpe(
             errors,
             timestamps,
             alignment,
-            association,
+            association: m.summary,
         },
         pairs,
     })

@@ -28,6 +28,8 @@
 //! | [`pairs`] | RPE pairs by frames, path length or angle | evo `core/filters.py` |
 //! | [`statistics`] | rmse, mean, median, std, min, max, sse | evo `core/metrics.py` (numpy) |
 //! | [`evaluate`] | [`evaluate_ape`], [`evaluate_rpe`]: options, error sequences, results | evo `core/metrics.py`, `main_ape.py`, `main_rpe.py` |
+//! | [`interpolation`] | the estimate interpolated at the reference stamps (linear, slerp) | numpy `interp`, scipy `Slerp` |
+//! | [`protocol`] | [`AssociationMethod`] (nearest or interpolated), APE/RPE by either | the contract v1.2 |
 //!
 //! Angles are in radians throughout; the API converts to degrees. Poses are stored as
 //! structure-of-arrays (positions as nalgebra vectors, orientations as the crate's checked
@@ -38,8 +40,10 @@
 pub mod alignment;
 pub mod association;
 pub mod evaluate;
+pub mod interpolation;
 pub mod pairs;
 pub mod parse;
+pub mod protocol;
 pub mod statistics;
 
 pub use alignment::{Alignment, AlignmentMethod, AlignmentOptions, PoseSlices, fit_alignment};
@@ -48,8 +52,13 @@ pub use evaluate::{
     ApeOptions, ApeResult, AssociationSummary, ErrorRelation, ErrorSeries, Evaluation, RpeOptions,
     RpeResult, evaluate_ape, evaluate_rpe,
 };
+pub use interpolation::{Interpolated, InterpolationOptions, interpolate};
 pub use pairs::{DeltaUnit, PairOptions, select_pairs};
-pub use parse::{ParseError, ParseErrorKind, TrajectoryFormat, detect_format, parse_trajectory};
+pub use parse::{
+    ParseError, ParseErrorKind, ParseOptions, TrajectoryFormat, detect_format, parse_trajectory,
+    parse_trajectory_with, pose_line,
+};
+pub use protocol::{AssociationMethod, evaluate_ape_by, evaluate_rpe_by};
 pub use statistics::Statistics;
 
 use crate::geometry::rotation::UnitQuat;
@@ -476,3 +485,152 @@ impl fmt::Display for TrajectoryError {
 }
 
 impl std::error::Error for TrajectoryError {}
+
+/// An option of the v1.2 protocols (interpolation, segments) that has an invalid value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProtocolOption {
+    /// The interpolation's `max_gap` (seconds, finite, ≥ 0).
+    MaxGap,
+    /// The interpolation's `offset` (seconds, finite).
+    Offset,
+    /// The segments' `step` (frames, ≥ 1).
+    Step,
+    /// A segment length (finite, > 0).
+    Length {
+        /// Its index in the list.
+        index: usize,
+    },
+}
+
+impl ProtocolOption {
+    /// The option's name (`"max_gap"`, `"offset"`, `"step"`, `"lengths"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ProtocolOption::MaxGap => "max_gap",
+            ProtocolOption::Offset => "offset",
+            ProtocolOption::Step => "step",
+            ProtocolOption::Length { .. } => "lengths",
+        }
+    }
+}
+
+/// Why an evaluation by the v1.2 protocols (interpolated association, KITTI segments) cannot be
+/// done.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ProtocolError {
+    /// A failure shared with APE and RPE (options, nearest-stamp association, alignment).
+    Evaluation(TrajectoryError),
+    /// An option is out of its range (see [`ProtocolOption`]).
+    InvalidOption {
+        /// The option.
+        option: ProtocolOption,
+        /// The value given.
+        value: f64,
+    },
+    /// The interpolated association needs timestamps on both trajectories.
+    MissingTimestamps {
+        /// The trajectory without them.
+        trajectory: Role,
+    },
+    /// The interpolated association needs strictly increasing estimate stamps (after the
+    /// offset); this one is not larger than the one before it.
+    EstimateStampNotIncreasing {
+        /// The index of the estimate pose (the text line: `parse::pose_line`).
+        index: usize,
+        /// Its stamp (seconds, before the offset).
+        value: f64,
+        /// The stamp before it.
+        previous: f64,
+    },
+    /// No reference stamp lies on the estimate's stamps or between two of them at most
+    /// `max_gap` apart.
+    NoInterpolatedPoses {
+        /// Poses of the reference.
+        reference_poses: usize,
+        /// Poses of the estimate.
+        estimate_poses: usize,
+        /// The `max_gap` used.
+        max_gap: f64,
+        /// The `offset` used.
+        offset: f64,
+    },
+    /// The list of segment lengths is empty.
+    NoSegmentLengths,
+    /// The reference path is not longer than the shortest segment length: there is no segment.
+    NoSegments {
+        /// The shortest length asked.
+        shortest: f64,
+        /// The reference's path length over the associated poses.
+        path_length: f64,
+        /// The associated poses.
+        poses: usize,
+    },
+}
+
+impl From<TrajectoryError> for ProtocolError {
+    fn from(e: TrajectoryError) -> Self {
+        ProtocolError::Evaluation(e)
+    }
+}
+
+impl fmt::Display for ProtocolError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            ProtocolError::Evaluation(e) => e.fmt(f),
+            ProtocolError::InvalidOption { option, value } => {
+                let range = match option {
+                    ProtocolOption::MaxGap => "a finite number ≥ 0 (seconds)",
+                    ProtocolOption::Offset => "a finite number (seconds)",
+                    ProtocolOption::Step => "an integer ≥ 1 (frames)",
+                    ProtocolOption::Length { .. } => "finite and > 0",
+                };
+                match option {
+                    ProtocolOption::Length { index } => {
+                        write!(f, "segment length {index} must be {range}, got {value}")
+                    }
+                    _ => write!(f, "{} must be {range}, got {value}", option.name()),
+                }
+            }
+            ProtocolError::MissingTimestamps { trajectory } => write!(
+                f,
+                "the interpolated association needs timestamps, and the {} has none",
+                trajectory.name()
+            ),
+            ProtocolError::EstimateStampNotIncreasing {
+                index,
+                value,
+                previous,
+            } => write!(
+                f,
+                "estimate timestamp {index} ({value}) is not larger than the one before it \
+                 ({previous}): interpolation needs strictly increasing estimate stamps"
+            ),
+            ProtocolError::NoInterpolatedPoses {
+                reference_poses,
+                estimate_poses,
+                max_gap,
+                offset,
+            } => write!(
+                f,
+                "no reference stamp ({reference_poses} poses) lies between two estimate stamps \
+                 ({estimate_poses} poses) at most max_gap {max_gap} s apart, with offset \
+                 {offset} s"
+            ),
+            ProtocolError::NoSegmentLengths => write!(f, "no segment length asked"),
+            ProtocolError::NoSegments {
+                shortest,
+                path_length,
+                poses,
+            } => write!(
+                f,
+                "no segment: the reference path over the {poses} associated poses is \
+                 {path_length} long, not longer than the shortest segment length {shortest}"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for ProtocolError {}
+
+#[cfg(test)]
+mod tests;
