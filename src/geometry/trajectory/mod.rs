@@ -30,6 +30,7 @@
 //! | [`evaluate`] | [`evaluate_ape`], [`evaluate_rpe`]: options, error sequences, results | evo `core/metrics.py`, `main_ape.py`, `main_rpe.py` |
 //! | [`interpolation`] | the estimate interpolated at the reference stamps (linear, slerp) | numpy `interp`, scipy `Slerp` |
 //! | [`protocol`] | [`AssociationMethod`] (nearest or interpolated), APE/RPE by either | the contract v1.2 |
+//! | [`segments`] | KITTI odometry segments: t_rel (%), r_rel (deg/100 m), per length | KITTI devkit, `kitti-odom-eval` |
 //!
 //! Angles are in radians throughout; the API converts to degrees. Poses are stored as
 //! structure-of-arrays (positions as nalgebra vectors, orientations as the crate's checked
@@ -44,6 +45,7 @@ pub mod interpolation;
 pub mod pairs;
 pub mod parse;
 pub mod protocol;
+pub mod segments;
 pub mod statistics;
 
 pub use alignment::{Alignment, AlignmentMethod, AlignmentOptions, PoseSlices, fit_alignment};
@@ -59,6 +61,9 @@ pub use parse::{
     parse_trajectory_with, pose_line,
 };
 pub use protocol::{AssociationMethod, evaluate_ape_by, evaluate_rpe_by};
+pub use segments::{
+    LengthSummary, RotationSeries, SegmentOptions, SegmentResult, Segments, evaluate_segments,
+};
 pub use statistics::Statistics;
 
 use crate::geometry::rotation::UnitQuat;

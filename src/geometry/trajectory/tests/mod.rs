@@ -6,6 +6,7 @@
 
 mod interpolation;
 mod posyaw;
+mod segments;
 
 use crate::geometry::rotation::UnitQuat;
 use crate::geometry::trajectory::{
