@@ -225,11 +225,21 @@ fn data_files() -> Vec<(PathBuf, TrajectoryFormat)> {
 }
 
 #[test]
-fn the_one_pass_reading_gives_the_line_by_line_poses_bit_for_bit_on_every_data_file() {
+fn every_number_and_pose_of_the_data_files_reads_bit_for_bit_as_with_str_parse() {
     let files = data_files();
     assert!(files.len() >= 10, "{files:?}");
+    let mut tokens = 0;
     for (path, format) in files {
         let text = std::fs::read_to_string(&path).unwrap();
+        // Every number of the file, parsed alone by both parsers: the same bits.
+        for (_, line) in data_lines(&text) {
+            for token in line.split(|c: char| c.is_ascii_whitespace() || c == ',') {
+                if token.parse::<f64>().is_ok() {
+                    assert_same_float(token);
+                    tokens += 1;
+                }
+            }
+        }
         for orthonormalize in [false, true] {
             let options = ParseOptions { orthonormalize };
             let fast = parse_trajectory_with(&text, format, &options)
@@ -238,6 +248,7 @@ fn the_one_pass_reading_gives_the_line_by_line_poses_bit_for_bit_on_every_data_f
             assert_eq!(bits(&fast), bits(&slow), "{}", path.display());
         }
     }
+    assert!(tokens > 250_000, "{tokens}");
 }
 
 /// A number as a data file may write it: shortest round trip, fixed or scientific with a given
