@@ -197,7 +197,16 @@ fn rotation_errors_into(
 ) {
     match metric {
         // [Huynh09 eq 23, eq 34]: Φ6 = 4 atan2(d, s); Φ3 = 2 atan2(d, s) [eq 19]
-        MetricKind::Chords(metric) => metric_into(metric, Side::Each(a), Side::Each(b), scale, out),
+        MetricKind::Chords(metric) => {
+            // Unit quaternions: the fast kernel takes every pair.
+            let _ = metric_into(
+                metric,
+                Side::Each(UnitQuat::components(a)),
+                Side::Each(UnitQuat::components(b)),
+                scale,
+                out,
+            );
+        }
         MetricKind::Euler(sequence) => {
             // [Huynh09 eq 17] on the canonical angles of the sequence
             let mut angles_a = [[0.0; 3]; EULER_BLOCK];
