@@ -3,8 +3,9 @@
 #
 # 1. installs openapi-python-client 0.29.1 and jsonschema into a venv (.venv-ci/client),
 # 2. starts the release binary on a free 127.0.0.1 port (stopped on exit),
-# 3. generates the Python client from the served /openapi.json and runs
-#    scripts/client_check.py through it (typed calls, and jsonschema checks of the schemas),
+# 3. generates the Python client from the served /openapi.json under every --meta (none,
+#    poetry, setup, pdm, uv), imports every generated module and runs scripts/client_check.py
+#    through each (typed calls, and jsonschema checks of the schemas),
 # 4. lints the committed spec with Redocly (redocly.yaml) and Spectral (.spectral.yaml).
 #
 #   ROTSVC_BIN (a built binary; default: cargo build --release)   CLIENT_VENV   SKIP_LINT=1
@@ -28,18 +29,54 @@ curl -fsS "$base/openapi.json" -o "$workdir/openapi.json"
 cmp "$workdir/openapi.json" "$ROTSVC_REPO/openapi/openapi.json" \
     || die "the served /openapi.json differs from openapi/openapi.json"
 
-log "openapi-python-client generate --url $base/openapi.json"
-(cd "$workdir" && "$venv/bin/openapi-python-client" generate --url "$base/openapi.json" \
-    --meta none --output-path rotation_service_client \
-    --config "$ROTSVC_REPO/scripts/openapi-python-client.yaml" >"$workdir/generate.log" 2>&1) \
-    || { cat "$workdir/generate.log" >&2; die "the client could not be generated"; }
-if grep -q "WARNING" "$workdir/generate.log"; then
-    cat "$workdir/generate.log" >&2
-    die "the generator warned: a part of the spec is not usable by a generated client"
-fi
+# Every --meta the generator offers: the package is the output directory itself under `none`
+# and a folder of the project directory under the others; the config's hook must work in both.
+# Each generated client must import every module and pass client_check.py.
+metas=(none poetry setup pdm uv)
+for meta in "${metas[@]}"; do
+    if [[ $meta == none ]]; then
+        out="$workdir/meta-none/rotation_service_client"
+        pythonpath="$workdir/meta-none"
+    else
+        out="$workdir/meta-$meta"
+        pythonpath="$out"
+    fi
+    mkdir -p "$(dirname "$out")"
+    log "openapi-python-client generate --meta $meta --url $base/openapi.json"
+    "$venv/bin/openapi-python-client" generate --url "$base/openapi.json" --meta "$meta" \
+        --output-path "$out" --config "$ROTSVC_REPO/scripts/openapi-python-client.yaml" \
+        >"$workdir/generate-$meta.log" 2>&1 \
+        || { cat "$workdir/generate-$meta.log" >&2; die "--meta $meta: the client could not be generated"; }
+    if grep -q "WARNING" "$workdir/generate-$meta.log"; then
+        cat "$workdir/generate-$meta.log" >&2
+        die "--meta $meta: the generator warned: a part of the spec is not usable by a generated client"
+    fi
+    PYTHONPATH="$pythonpath" "$venv/bin/python" - "$meta" <<'PY' || die "--meta $meta: a generated module does not import"
+import importlib, pkgutil, sys
+import rotation_service_client as pkg
+names = [m.name for m in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + ".")]
+for name in names:
+    importlib.import_module(name)
+print(f"--meta {sys.argv[1]}: all {len(names)} modules import")
+PY
+    CLIENT_CHECK_KEY=$key PYTHONPATH="$pythonpath" "$venv/bin/python" \
+        "$ROTSVC_REPO/scripts/client_check.py" "$base" "$workdir/openapi.json" \
+        || die "--meta $meta: the client check failed"
+done
 
-CLIENT_CHECK_KEY=$key PYTHONPATH="$workdir" "$venv/bin/python" "$ROTSVC_REPO/scripts/client_check.py" \
-    "$base" "$workdir/openapi.json"
+# Whether the served spec still needs the config's post-hook (see the yaml): a generation
+# without it either imports (the hook can go) or does not (it stays). Informational only.
+sed '/^post_hooks:/,$d' "$ROTSVC_REPO/scripts/openapi-python-client.yaml" >"$workdir/no-hook.yaml"
+echo "post_hooks: []" >>"$workdir/no-hook.yaml"
+"$venv/bin/openapi-python-client" generate --url "$base/openapi.json" --meta none \
+    --output-path "$workdir/no-hook/rotation_service_client" --config "$workdir/no-hook.yaml" \
+    >"$workdir/generate-no-hook.log" 2>&1 || true
+if PYTHONPATH="$workdir/no-hook" "$venv/bin/python" -c \
+    'import rotation_service_client.api.distances.distances' 2>/dev/null; then
+    log "note: the spec now generates cleanly without the post-hook; it can be removed"
+else
+    log "note: without the post-hook the generated client still fails to import (hook needed)"
+fi
 
 if [[ "${SKIP_LINT:-0}" != 1 ]]; then
     if ! command -v npx >/dev/null; then
