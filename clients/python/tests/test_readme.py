@@ -15,7 +15,7 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 
 def test_the_readme_example_runs(url: str) -> None:
     tum_dir()
-    code = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)[0]
+    code = "\n".join(re.findall(r"```python\n(.*?)```", README.read_text(), re.S))
     code = code.replace("http://localhost:8080", url)
     if TUM != REPO / "tests" / "data" / "tum":      # a local run with ROTSVC_TUM_DIR
         code = code.replace("tests/data/tum/", f"{TUM}/")
@@ -23,8 +23,10 @@ def test_the_readme_example_runs(url: str) -> None:
                          timeout=300)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
-    assert lines[0].startswith("(1000000,)")
+    assert lines[0] == "(1000000,) float64"
     assert lines[1] == "[45.]"
     assert lines[2] == "(100, 3, 3) True {}"
+    assert lines[3] == "True True"
     assert lines[4] == "422 [('/a/quaternions/1', 'zero-length quaternion')]"
     assert lines[5].startswith("785 0.01347008884973")
+    assert lines[6] == "True"
