@@ -72,10 +72,12 @@ class Stub(http.server.BaseHTTPRequestHandler):
 
     queue: list[tuple[int, dict[str, str], bytes]] = []
     seen: list[float] = []
+    headers_seen: list[dict[str, str]] = []
 
     def do_POST(self) -> None:  # noqa: N802
         self.rfile.read(int(self.headers.get("Content-Length", 0)))
         Stub.seen.append(time.monotonic())
+        Stub.headers_seen.append(dict(self.headers.items()))
         if Stub.queue:
             status, headers, body = Stub.queue.pop(0)
         else:
@@ -97,7 +99,7 @@ def stub() -> Iterator[str]:
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Stub)
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
-    Stub.queue, Stub.seen = [], []
+    Stub.queue, Stub.seen, Stub.headers_seen = [], [], []
     try:
         yield f"http://127.0.0.1:{server.server_address[1]}"
     finally:
@@ -153,3 +155,11 @@ def test_a_refused_connection_surfaces_as_itself() -> None:
     assert not isinstance(e.value, ProblemError)
     assert isinstance(e.value, urllib3.exceptions.NewConnectionError)
     assert time.monotonic() - start < 2            # no retries, no back-off
+
+
+def test_the_api_key_is_sent_as_a_bearer_token(stub: str) -> None:
+    Client(stub, api_key="s3cret").distances([1.0, 0, 0, 0], [1.0, 0, 0, 0])
+    Client(stub).distances([1.0, 0, 0, 0], [1.0, 0, 0, 0])
+    assert Stub.headers_seen[0]["Authorization"] == "Bearer s3cret"
+    assert "Authorization" not in Stub.headers_seen[1]
+    assert Stub.headers_seen[0]["Content-Type"] == "application/json"

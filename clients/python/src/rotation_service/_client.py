@@ -24,7 +24,7 @@ from ._results import (
 )
 from ._rotations import Rotations, batch_array, rotation_batch
 from ._trajectory import Trajectory, trajectory_input
-from ._transport import Accept, Transport
+from ._transport import Transport
 
 Metrics = Union[str, Sequence[str], None]
 AxisSpec = Union[Mapping[str, float], Sequence[float], None]
@@ -204,20 +204,17 @@ class Client:
                            noise_sigma=noise_sigma, degrees=degrees or None)
         fields: dict[str, Any] = {}
         if correlation is not None:
-            fields["correlation"] = wire_array(correlation)
-            main = fields["correlation"]
-            single_ndim = 2
+            fields["correlation"] = main = wire_array(correlation)
+        elif source is None or target is None:
+            raise ValueError("fit needs source and target, or correlation")
         else:
-            if source is None or target is None:
-                raise ValueError("fit needs source and target, or correlation")
-            fields["source"], fields["target"] = wire_array(source), wire_array(target)
-            main = fields["source"]
-            single_ndim = 2
+            fields["source"] = main = wire_array(source)
+            fields["target"] = wire_array(target)
         if weights is not None:
             fields["weights"] = wire_array(weights)
         if covariances is not None:
             fields["covariances"] = wire_array(covariances)
-        if main.ndim == single_ndim:
+        if main.ndim == 2:
             return FitResult.from_answer(self.post("/v1/fit", {**fields, **options}), False)
         answer = self.post("/v1/fit", {"problems": Stacked({**fields, **options}, len(main))},
                            20 * len(main))
@@ -322,5 +319,3 @@ class Client:
                                            _options(**options))
         return self.post_svg("/v1/trajectories/rpe", request)
 
-
-_ = Accept  # re-exported for typing users of post()

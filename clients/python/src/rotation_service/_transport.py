@@ -18,6 +18,7 @@ from ._request import all_finite, arrays_of, as_json_tree, dumps, without_arrays
 __version__ = "0.1.0"
 
 Accept = Literal["data", "svg"]
+_SHORT = {"application/json": "json", "application/x-npz": "npz", "image/svg+xml": "svg"}
 
 
 def retry_after_seconds(value: str | None, default: float = 1.0) -> float:
@@ -84,8 +85,7 @@ class Transport:
         else:
             body = dumps(as_json_tree(tree))
             headers = self._headers("application/json", want)
-        self.last = ("npy" if binary else "json", want.rsplit("/", 1)[-1].replace("x-", "")
-                     .replace("svg+xml", "svg"))
+        self.last = ("npy" if binary else "json", _SHORT[want])
         return self._send("POST", path, body, headers)
 
     def get(self, path: str) -> Any:
